@@ -1,0 +1,199 @@
+"""The fleet file: TOML read into strict msgspec Structs.
+
+A bad file fails at start with the path of the bad field and what was expected, for example
+``deploy/x.toml: bad config at `$.uav[1].listen[0]`: Expected `str`, got `int```.
+Deployment variants are files under ``deploy/``; ``deploy/local.toml`` is a 3-drone fleet on
+loopback.  :func:`local_fleet` builds the same shape for any size and ports (tests, benches,
+``fleet config local``).
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+from typing import Annotated
+
+import msgspec
+
+from fleet.errors import ConfigError
+
+PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
+UavId = Annotated[int, msgspec.Meta(ge=1, le=255)]
+
+
+class Strict(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):
+    pass
+
+
+class LatLonAlt(Strict):
+    lat_deg: Annotated[float, msgspec.Meta(ge=-90, le=90)]
+    lon_deg: Annotated[float, msgspec.Meta(ge=-180, le=180)]
+    alt_m: float = 0.0
+
+
+class ZenohOptions(Strict):
+    mode: str = "peer"
+    multicast_scouting: bool = False
+    multicast_interface: str = "auto"
+    lease_ms: Annotated[int, msgspec.Meta(ge=500, le=60000)] = 2000
+    keep_alive: Annotated[int, msgspec.Meta(ge=1, le=16)] = 4
+    retry_max_ms: Annotated[int, msgspec.Meta(ge=100, le=60000)] = 1000
+    extra_json5: dict[str, str] = {}
+
+
+class Rates(Strict):
+    state_hz: Annotated[float, msgspec.Meta(gt=0, le=100)] = 10.0
+    telemetry_hz: Annotated[float, msgspec.Meta(gt=0, le=50)] = 2.0
+    local_view_hz: Annotated[float, msgspec.Meta(gt=0, le=50)] = 2.0
+
+
+class Status(Strict):
+    stale_after_s: PositiveFloat = 1.0
+
+
+class Security(Strict):
+    signing_key_hex: str = ""
+    signing_key_file: str = ""
+
+
+class Lease(Strict):
+    duration_s: PositiveFloat = 8.0
+    enter_margin_s: PositiveFloat = 3.0
+    renew_before_s: PositiveFloat = 4.0
+
+
+class Zone(Strict):
+    name: str
+
+
+class Uav(Strict):
+    id: UavId
+    listen: list[str] = []
+    connect: list[str] = []
+    local: str = ""  # local interface endpoint; default: a Unix socket under the runtime dir
+    mavlink: str = ""  # e.g. udpin:127.0.0.1:14540 (PX4 SITL instance i: 14540+i)
+    home: LatLonAlt | None = None
+    waiting_spot: LatLonAlt | None = None
+
+
+class FleetConfig(Strict):
+    fleet: Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_-]{1,32}$")]
+    uav: list[Uav]
+    zone: list[Zone] = msgspec.field(default_factory=lambda: [Zone(name="drop")])
+    zenoh: ZenohOptions = ZenohOptions()
+    rates: Rates = Rates()
+    status: Status = Status()
+    security: Security = Security()
+    lease: Lease = Lease()
+
+    def member(self, uav: int) -> Uav:
+        for u in self.uav:
+            if u.id == uav:
+                return u
+        ids = ", ".join(str(u.id) for u in self.uav)
+        raise ConfigError("--uav", f"drone {uav} is not in the roster (ids: {ids})")
+
+    @property
+    def roster(self) -> list[int]:
+        return [u.id for u in self.uav]
+
+    def signing_key(self) -> bytes:
+        sec = self.security
+        text = sec.signing_key_hex
+        if sec.signing_key_file:
+            text = Path(sec.signing_key_file).read_text().strip()
+        try:
+            key = bytes.fromhex(text)
+        except ValueError:
+            raise ConfigError("$.security.signing_key_hex", "expected 64 hex digits") from None
+        if len(key) != 32:
+            raise ConfigError("$.security", f"signing key must be 32 bytes, got {len(key)}")
+        return key
+
+    def local_endpoint(self, uav: int) -> str:
+        ep = self.member(uav).local
+        if ep:
+            return ep
+        run = os.environ.get("XDG_RUNTIME_DIR") or "/tmp"
+        return f"unixsock-stream/{run}/fleet-{self.fleet}-{uav}.sock"
+
+
+def _check(cfg: FleetConfig, source: str | None) -> FleetConfig:
+    ids = cfg.roster
+    if not ids:
+        raise ConfigError("$.uav", "the roster is empty", source)
+    if len(set(ids)) != len(ids):
+        raise ConfigError("$.uav", f"duplicate drone ids in {ids}", source)
+    if cfg.zenoh.mode not in ("peer", "client"):
+        raise ConfigError("$.zenoh.mode", f"expected 'peer' or 'client', got {cfg.zenoh.mode!r}",
+                          source)
+    names = [z.name for z in cfg.zone]
+    if len(set(names)) != len(names) or not all(n.isidentifier() for n in names):
+        raise ConfigError("$.zone", f"zone names must be unique identifiers, got {names}", source)
+    lease = cfg.lease
+    if not lease.enter_margin_s < lease.duration_s or not lease.renew_before_s < lease.duration_s:
+        raise ConfigError("$.lease", "enter_margin_s and renew_before_s must be below duration_s",
+                          source)
+    for i, u in enumerate(cfg.uav):
+        for j, ep in enumerate([*u.listen, *u.connect]):
+            if "/" not in ep:
+                raise ConfigError(f"$.uav[{i}]", f"endpoint {ep!r} is not proto/address", source)
+    return cfg
+
+
+def parse(text: str, source: str | None = None) -> FleetConfig:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("$", f"not valid TOML: {exc}", source) from None
+    try:
+        cfg = msgspec.convert(raw, FleetConfig)
+    except msgspec.ValidationError as exc:
+        msg = str(exc)
+        path = msg.rsplit(" - at ", 1)[1].strip("`") if " - at " in msg else "$"
+        raise ConfigError(path, msg.rsplit(" - at ", 1)[0], source) from None
+    return _check(cfg, source)
+
+
+def load(path: str | os.PathLike[str]) -> FleetConfig:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError("$", f"cannot read fleet file: {exc.strerror}", str(p)) from None
+    return parse(text, str(p))
+
+
+def dumps(cfg: FleetConfig) -> str:
+    import tomli_w
+
+    def drop_none(v: object) -> object:  # TOML has no null: an absent key means the default
+        if isinstance(v, dict):
+            return {k: drop_none(x) for k, x in v.items() if x is not None}
+        if isinstance(v, list):
+            return [drop_none(x) for x in v]
+        return v
+
+    return tomli_w.dumps(drop_none(msgspec.to_builtins(cfg)))
+
+
+def local_fleet(n: int, base_port: int, fleet: str = "local", key_hex: str | None = None,
+                sock_dir: str | None = None, **overrides: object) -> FleetConfig:
+    """A fleet of ``n`` drones on loopback: drone i listens on base_port+i-1 and connects to
+    every drone before it (a full mesh), multicast scouting off."""
+    uavs = []
+    for i in range(1, n + 1):
+        local = f"unixsock-stream/{sock_dir}/fleet-{fleet}-{i}.sock" if sock_dir else ""
+        uavs.append(Uav(
+            id=i,
+            listen=[f"tcp/127.0.0.1:{base_port + i - 1}"],
+            connect=[f"tcp/127.0.0.1:{base_port + j - 1}" for j in range(1, i)],
+            local=local,
+            mavlink=f"udpin:127.0.0.1:{14540 + i - 1}",
+        ))
+    cfg = FleetConfig(fleet=fleet, uav=uavs,
+                      security=Security(signing_key_hex=key_hex or os.urandom(32).hex()))
+    if overrides:
+        cfg = msgspec.structs.replace(cfg, **overrides)  # type: ignore[arg-type]
+    return _check(cfg, None)

@@ -1,0 +1,39 @@
+"""The ground station's terminal table, built from an observer snapshot (pure: dict in, table out)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rich.table import Table
+
+_STYLE = {"alive": "green", "stale": "yellow", "lost": "bold red", "unknown": "dim"}
+
+
+def _f(v: Any, fmt: str) -> str:
+    return "-" if v is None else format(v, fmt)
+
+
+def fleet_table(snap: dict[str, Any]) -> Table:
+    t = Table(title=f"fleet {snap['fleet']}", expand=False)
+    for col in ("uav", "status", "age s", "worker", "state", "lat", "lon", "alt m", "batt %",
+                "bad input"):
+        t.add_column(col, justify="right" if col in ("uav", "age s", "alt m", "batt %") else "left")
+    for d in snap["drones"]:
+        st = d["status"]
+        bad = d.get("bad_input") or {}
+        bad_txt = ", ".join(f"{k} {v}" for k, v in sorted(bad.items())) or "0"
+        t.add_row(str(d["uav"]), f"[{_STYLE.get(st, '')}]{st}[/]", _f(d.get("age_s"), ".2f"),
+                  "yes" if d.get("worker_alive") else "no", d.get("state", ""),
+                  _f(d.get("lat_deg"), ".7f"), _f(d.get("lon_deg"), ".7f"),
+                  _f(d.get("alt_m"), ".2f"), _f(d.get("battery_pct"), ".0f"), bad_txt)
+    zones = snap.get("zones") or {}
+    for name, z in zones.items():
+        queue = " ".join(str(u) for u in z.get("queue", [])) or "-"
+        t.caption = (t.caption or "") + (
+            f"zone {name}: holder {z.get('holder') or '-'}, epoch {z.get('epoch', '-')}, "
+            f"queue {queue}   ")
+    gbad = snap.get("gcs_bad_input") or {}
+    if gbad:
+        t.caption = (t.caption or "") + "gcs dropped: " + ", ".join(
+            f"{k} {v}" for k, v in sorted(gbad.items()))
+    return t

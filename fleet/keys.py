@@ -1,0 +1,93 @@
+"""Every zenoh key expression the fleet uses, built and parsed in this one module.
+
+Fleet network (between drones and the ground station):
+
+    fleet/<fleet>/alive/<uav>                 liveliness token of the drone's peer daemon
+    fleet/<fleet>/alive/<uav>/worker          liveliness token of its worker (mirrored by the daemon)
+    fleet/<fleet>/uav/<uav>/state             compact state, signed MAVLink 2 FLEET_STATE, 10 Hz
+    fleet/<fleet>/uav/<uav>/telemetry         msgspec Telemetry, 2 Hz
+    fleet/<fleet>/uav/<uav>/event             msgspec Event, on event
+    fleet/<fleet>/uav/<uav>/view              queryable: the daemon's view of the fleet (msgspec)
+    fleet/<fleet>/zone/<zone>/vote/<uav>      queryable: the drone's drop-zone voter
+    fleet/<fleet>/zone/<zone>/lease           lease announcements (grants, renewals, releases)
+    fleet/<fleet>/gcs/command/<verb>          operator commands
+
+A drone writes only under its own ``uav/<uav>``, ``alive/<uav>`` and ``vote/<uav>`` keys, so
+access control can pin each family to one certificate.
+
+Local interface (worker <-> its own daemon, on a separate zenoh session over a Unix socket
+that never joins the fleet network):
+
+    local/worker/report        worker -> daemon: mission state, position, telemetry
+    local/worker/alive         liveliness token of the worker
+    local/worker/event         worker -> daemon: an event to publish on the drone's event key
+    local/fleet/view           daemon -> worker: the fleet view (also a queryable)
+    local/fleet/command        daemon -> worker: operator commands addressed to this drone
+    local/zone/<zone>/...      lease requests and answers (see fleet.consensus)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+ROOT = "fleet"
+
+
+@dataclass(frozen=True)
+class Keys:
+    fleet: str
+
+    @property
+    def base(self) -> str:
+        return f"{ROOT}/{self.fleet}"
+
+    def alive(self, uav: int | str) -> str:
+        return f"{self.base}/alive/{uav}"
+
+    def worker_alive(self, uav: int | str) -> str:
+        return f"{self.base}/alive/{uav}/worker"
+
+    def alive_all(self) -> str:
+        return f"{self.base}/alive/**"
+
+    def uav(self, uav: int | str, topic: str) -> str:
+        return f"{self.base}/uav/{uav}/{topic}"
+
+    def uav_all(self, topic: str) -> str:
+        return f"{self.base}/uav/*/{topic}"
+
+    def vote(self, zone: str, uav: int | str) -> str:
+        return f"{self.base}/zone/{zone}/vote/{uav}"
+
+    def lease(self, zone: str) -> str:
+        return f"{self.base}/zone/{zone}/lease"
+
+    def command(self, verb: str) -> str:
+        return f"{self.base}/gcs/command/{verb}"
+
+    def parse(self, key: str) -> tuple[str, ...]:
+        """The parts of ``key`` after ``fleet/<fleet>/``; empty when it is not ours."""
+        prefix = self.base + "/"
+        if not key.startswith(prefix):
+            return ()
+        return tuple(key[len(prefix):].split("/"))
+
+
+def parse_uav(part: str) -> int | None:
+    """A uav id from a key chunk, or None when the chunk is not a plain positive integer."""
+    if not part.isdigit() or len(part) > 5:
+        return None
+    v = int(part)
+    return v if 1 <= v <= 65535 else None
+
+
+class LocalKeys:
+    REPORT = "local/worker/report"
+    WORKER_ALIVE = "local/worker/alive"
+    EVENT = "local/worker/event"
+    VIEW = "local/fleet/view"
+    COMMAND = "local/fleet/command"
+
+    @staticmethod
+    def zone(zone: str, topic: str) -> str:
+        return f"local/zone/{zone}/{topic}"

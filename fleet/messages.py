@@ -1,0 +1,156 @@
+"""Every msgspec message of the fleet, with one encoder and one decoder per key family.
+
+Messages are tagged, frozen Structs; new fields get defaults so that older peers still decode
+newer messages.  Field names carry units (``alt_m``, ``stamp_s``).  :func:`decode` raises
+:class:`fleet.errors.DecodeError` with kind ``bad_payload`` (not msgpack, truncated) or
+``wrong_schema`` (msgpack of the wrong shape or type).  The compact state message is MAVLink,
+not msgspec: see :mod:`fleet.mavlink.state`.
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Any, TypeVar
+
+import msgspec
+
+from fleet.errors import DecodeError
+
+
+class MissionState(enum.IntEnum):
+    """Mission states on the wire; the same numbers as FLEET_MISSION_STATE in fleet.xml."""
+
+    NO_WORKER = 0
+    IDLE = 1
+    TAKEOFF = 2
+    SEARCH = 3
+    PICKING = 4
+    GO_TO_DROP = 5
+    WAITING_TO_DROP = 6
+    DROP = 7
+    GO_HOME = 8
+    LANDED = 9
+    HOLD = 10
+    ABORT = 11
+
+    @classmethod
+    def name_of(cls, value: int) -> str:
+        try:
+            return cls(value).name.lower()
+        except ValueError:
+            return f"unknown({value})"
+
+
+class Msg(msgspec.Struct, frozen=True, tag=True, forbid_unknown_fields=False):
+    """Base of every tagged fleet message."""
+
+
+class Telemetry(Msg, tag="telemetry"):
+    uav: int
+    stamp_s: float
+    state: int = MissionState.NO_WORKER
+    worker_alive: bool = False
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_m: float | None = None
+    e_m: float | None = None
+    n_m: float | None = None
+    u_m: float | None = None
+    battery_pct: float | None = None
+    flight_mode: str = ""
+    armed: bool = False
+    holding_object: bool = False
+    delivered: int = 0
+    uptime_s: float = 0.0
+    bad_input: dict[str, int] = {}
+    inbox_dropped: int = 0
+
+
+class Event(Msg, tag="event"):
+    uav: int
+    stamp_s: float
+    kind: str
+    text: str = ""
+    data: dict[str, Any] = {}
+
+
+class MemberView(Msg, tag="member"):
+    uav: int
+    status: str  # alive | stale | lost | unknown
+    age_s: float | None = None
+    state: int = MissionState.NO_WORKER
+    worker_alive: bool = False
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_m: float | None = None
+    battery_pct: float | None = None
+    bad_input: dict[str, int] = {}
+
+
+class FleetView(Msg, tag="view"):
+    uav: int  # whose view this is
+    stamp_s: float
+    members: list[MemberView] = []
+    bad_input: dict[str, int] = {}
+    inbox_dropped: int = 0
+
+
+class Command(Msg, tag="command"):
+    verb: str  # start | abort | hold | resume | go_home | clear_zone
+    stamp_s: float
+    uav: int | None = None  # None: every drone
+    zone: str | None = None
+    operator: str = ""
+
+
+class WorkerReport(Msg, tag="report"):
+    """Local interface, worker -> daemon."""
+
+    stamp_s: float
+    state: int
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    alt_m: float | None = None
+    e_m: float | None = None
+    n_m: float | None = None
+    u_m: float | None = None
+    battery_pct: float | None = None
+    flight_mode: str = ""
+    armed: bool = False
+    holding_object: bool = False
+    delivered: int = 0
+
+
+class WorkerEvent(Msg, tag="worker_event"):
+    """Local interface, worker -> daemon: an event to publish on the drone's event key."""
+
+    stamp_s: float
+    kind: str
+    text: str = ""
+    data: dict[str, Any] = {}
+
+
+T = TypeVar("T")
+
+_encoder = msgspec.msgpack.Encoder()
+_decoders: dict[Any, msgspec.msgpack.Decoder[Any]] = {}
+
+
+def encode(msg: Msg) -> bytes:
+    return _encoder.encode(msg)
+
+
+def decode(data: bytes, kind: type[T]) -> T:
+    dec = _decoders.get(kind)
+    if dec is None:
+        dec = _decoders[kind] = msgspec.msgpack.Decoder(kind)
+    try:
+        return dec.decode(data)
+    except msgspec.ValidationError as exc:
+        raise DecodeError("wrong_schema", str(exc)) from None
+    except msgspec.DecodeError as exc:
+        raise DecodeError("bad_payload", str(exc)) from None
+
+
+def to_builtins(msg: Any) -> Any:
+    return msgspec.to_builtins(msg)

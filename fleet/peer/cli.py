@@ -1,0 +1,42 @@
+"""``fleet peer --config FILE --uav ID``: run one drone's peer daemon until SIGINT/SIGTERM."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+
+import msgspec
+
+from fleet import config as fconfig
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("peer", help="run a drone's peer daemon")
+    p.add_argument("-c", "--config", required=True, help="fleet file (TOML)")
+    p.add_argument("--uav", type=int, required=True, help="this drone's id in the roster")
+    p.add_argument("-l", "--listen", action="append", default=None,
+                   help="zenoh endpoint to listen on (replaces the fleet file's)")
+    p.add_argument("-e", "--connect", action="append", default=None,
+                   help="zenoh endpoint to connect to (replaces the fleet file's)")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from fleet.peer.daemon import Daemon
+
+    cfg = fconfig.load(args.config)
+    member = cfg.member(args.uav)
+    if args.listen is not None or args.connect is not None:
+        member = msgspec.structs.replace(
+            member, listen=args.listen if args.listen is not None else member.listen,
+            connect=args.connect if args.connect is not None else member.connect)
+        cfg = msgspec.structs.replace(
+            cfg, uav=[member if u.id == member.id else u for u in cfg.uav])
+    daemon = Daemon(cfg, args.uav, services=[])
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: daemon.stop())
+    daemon.open()
+    try:
+        return daemon.run()
+    finally:
+        daemon.close()

@@ -1,0 +1,316 @@
+"""The peer daemon: a drone's only face to the fleet network.
+
+It declares the drone's liveliness token, publishes the compact state (10 Hz) and telemetry
+(2 Hz), keeps the fleet view, answers view queries, mirrors its worker's liveliness, hosts the
+services that plug into it (the drop-zone lease) and serves the worker over the local interface
+(:mod:`fleet.peer.local`).  One owner thread (the caller of :meth:`Daemon.run`) does every zenoh
+call; callbacks only offer to the inbox.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Protocol
+
+import zenoh
+
+from fleet import log, messages as m
+from fleet.clock import Clock, SystemClock
+from fleet.config import FleetConfig
+from fleet.keys import Keys, LocalKeys, parse_uav
+from fleet.mavlink.state import CompactState, StateEncoder
+from fleet.peer import zconf
+from fleet.peer.inbox import Inbox, Item
+from fleet.peer.intake import Intake
+from fleet.peer.view import View
+
+_log = log.get("fleet.peer")
+
+
+class Service(Protocol):
+    """A part of the daemon with its own zenoh declarations (for example the zone lease)."""
+
+    tags: frozenset[str]
+
+    def start(self, daemon: "Daemon") -> None: ...
+
+    def handle(self, item: Item, now: float) -> None: ...
+
+    def tick(self, now: float) -> None: ...
+
+    def status(self) -> dict[str, Any]: ...
+
+    def close(self) -> None: ...
+
+
+def sample_offer(inbox: Inbox, tag: str):
+    """A zenoh callback that copies key and payload out and offers them (never blocks)."""
+
+    def cb(sample: zenoh.Sample) -> None:
+        inbox.offer(tag, str(sample.key_expr), sample.payload.to_bytes())
+
+    return cb
+
+
+def token_offer(inbox: Inbox, tag: str):
+    def cb(sample: zenoh.Sample) -> None:
+        inbox.offer(tag, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
+
+    return cb
+
+
+def query_offer(inbox: Inbox, tag: str):
+    def cb(query: zenoh.Query) -> None:
+        if not inbox.offer(tag, str(query.key_expr), query):
+            query.drop()
+
+    return cb
+
+
+class Daemon:
+    def __init__(self, cfg: FleetConfig, uav: int, clock: Clock | None = None,
+                 services: list[Service] | None = None) -> None:
+        self.cfg, self.uav = cfg, uav
+        self.member = cfg.member(uav)
+        self.clock = clock or SystemClock()
+        self.keys = Keys(cfg.fleet)
+        self.inbox = Inbox()
+        self.view = View(cfg.roster, cfg.status.stale_after_s)
+        self.intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
+        self.services = list(services or [])
+        self._encoder = StateEncoder(uav, cfg.signing_key(), self.clock.wall())
+        self.report: m.WorkerReport | None = None
+        self.worker_alive = False
+        self.started_mono = self.clock.monotonic()
+        self._stop = threading.Event()
+        self._decls: list[Any] = []
+        self._worker_token: zenoh.LivelinessToken | None = None
+        self.fleet: zenoh.Session | None = None
+        self.local: zenoh.Session | None = None
+
+    # -- life cycle -------------------------------------------------------------------------
+    def open(self) -> None:
+        cfg, k, inbox = self.cfg, self.keys, self.inbox
+        self.fleet = zenoh.open(zconf.fleet_config(cfg.zenoh, self.member.listen,
+                                                   self.member.connect))
+        self.local = zenoh.open(zconf.local_config(cfg.local_endpoint(self.uav), listen=True))
+        f, loc = self.fleet, self.local
+        remote = zenoh.Locality.REMOTE
+        self._state_pub = f.declare_publisher(
+            k.uav(self.uav, "state"), congestion_control=zenoh.CongestionControl.DROP,
+            priority=zenoh.Priority.DATA_HIGH, express=True)
+        self._telemetry_pub = f.declare_publisher(k.uav(self.uav, "telemetry"))
+        self._decls += [
+            self._state_pub, self._telemetry_pub,
+            f.declare_subscriber(k.uav_all("*"), sample_offer(inbox, "uav"), allowed_origin=remote),
+            f.declare_subscriber(k.command("**"), sample_offer(inbox, "command")),
+            f.liveliness().declare_subscriber(k.alive_all(), token_offer(inbox, "alive"),
+                                              history=True),
+            f.declare_queryable(k.uav(self.uav, "view"), query_offer(inbox, "view_query")),
+            loc.declare_subscriber(LocalKeys.REPORT, sample_offer(inbox, "report")),
+            loc.declare_subscriber(LocalKeys.EVENT, sample_offer(inbox, "worker_event")),
+            loc.liveliness().declare_subscriber(LocalKeys.WORKER_ALIVE,
+                                                token_offer(inbox, "worker_alive"), history=True),
+            loc.declare_queryable(LocalKeys.VIEW, query_offer(inbox, "local_view_query")),
+        ]
+        self._token = f.liveliness().declare_token(k.alive(self.uav))
+        for svc in self.services:
+            svc.start(self)
+        _log.info("peer daemon up: fleet %s, listen %s, connect %s, local %s", cfg.fleet,
+                  self.member.listen, self.member.connect, cfg.local_endpoint(self.uav),
+                  extra={"uav": self.uav})
+
+    def stop(self) -> None:
+        """Ask :meth:`run` to return; safe from a signal handler or another thread."""
+        self._stop.set()
+        self.inbox.offer_stop()
+
+    def close(self) -> None:
+        for svc in reversed(self.services):
+            svc.close()
+        if self._worker_token is not None:
+            self._worker_token.undeclare()
+        if getattr(self, "_token", None) is not None:
+            self._token.undeclare()
+        for d in reversed(self._decls):
+            d.undeclare()
+        self._decls.clear()
+        for s in (self.local, self.fleet):
+            if s is not None:
+                s.close()
+        _log.info("peer daemon down", extra={"uav": self.uav})
+
+    # -- the owner loop -----------------------------------------------------------------------
+    def run(self) -> int:
+        rates = self.cfg.rates
+        periods = {"state": 1 / rates.state_hz, "telemetry": 1 / rates.telemetry_hz,
+                   "local_view": 1 / rates.local_view_hz, "services": 0.02}
+        due = dict.fromkeys(periods, self.clock.monotonic())
+        while not self._stop.is_set():
+            now = self.clock.monotonic()
+            for name, t in due.items():
+                if now >= t:
+                    self._periodic(name, now)
+                    due[name] = max(t + periods[name], now)
+            item = self.inbox.wait_get(min(due.values()) - self.clock.monotonic())
+            if item is not None:
+                self.dispatch(item)
+                # drain what is already there before looking at the timers again
+                for _ in range(256):
+                    item = self.inbox.wait_get(0)
+                    if item is None:
+                        break
+                    self.dispatch(item)
+        return 0
+
+    def _periodic(self, name: str, now: float) -> None:
+        if name == "state":
+            self._state_pub.put(self._encoder.encode(self.compact_state(), self.clock.wall()))
+        elif name == "telemetry":
+            self._telemetry_pub.put(m.encode(self.telemetry(now)))
+        elif name == "local_view":
+            assert self.local is not None
+            self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
+        else:
+            for svc in self.services:
+                svc.tick(now)
+
+    def dispatch(self, item: Item) -> None:
+        now = self.clock.monotonic()
+        handler = _HANDLERS.get(item.tag)
+        if handler is not None:
+            handler(self, item, now)
+            return
+        for svc in self.services:
+            if item.tag in svc.tags:
+                svc.handle(item, now)
+                return
+        self.intake.drop("other", "unknown_tag", item.tag, "no handler")
+
+    # -- handlers ---------------------------------------------------------------------------
+    def _on_uav(self, item: Item, now: float) -> None:
+        acc = self.intake.accept(item.key, item.payload, self.clock.wall())
+        if acc is None or acc.uav == self.uav:
+            return
+        if acc.family == "state":
+            self.view.on_state(acc.msg, now)
+        elif acc.family == "telemetry":
+            self.view.on_telemetry(acc.msg, now)
+
+    def _on_command(self, item: Item, now: float) -> None:
+        acc = self.intake.accept(item.key, item.payload, self.clock.wall())
+        if acc is not None and acc.msg.uav in (None, self.uav):
+            _log.info("operator command %s", acc.msg.verb, extra={"uav": self.uav})
+            assert self.local is not None
+            self.local.put(LocalKeys.COMMAND, item.payload)
+
+    def _on_alive(self, item: Item, now: float) -> None:
+        parts = self.keys.parse(item.key)
+        uav = parse_uav(parts[1]) if len(parts) >= 2 else None
+        if uav is None or uav not in self.view.members or len(parts) > 3:
+            self.intake.drop("alive", "unknown_uav", item.key, "token outside the roster")
+            return
+        if len(parts) == 2:
+            self.view.on_token(uav, item.payload, now)
+        elif parts[2] == "worker":
+            self.view.on_worker_token(uav, item.payload)
+
+    def _on_view_query(self, item: Item, now: float) -> None:
+        q: zenoh.Query = item.payload
+        q.reply(self.keys.uav(self.uav, "view"), m.encode(self.fleet_view(now)))
+        q.drop()
+
+    def _on_local_view_query(self, item: Item, now: float) -> None:
+        q: zenoh.Query = item.payload
+        q.reply(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
+        q.drop()
+
+    def _on_report(self, item: Item, now: float) -> None:
+        try:
+            self.report = m.decode(item.payload, m.WorkerReport)
+        except Exception as exc:  # DecodeError; a local bug must not kill the daemon
+            self.intake.drop("local", getattr(exc, "kind", "bad_payload"), "worker", str(exc))
+
+    def _on_worker_event(self, item: Item, now: float) -> None:
+        try:
+            ev = m.decode(item.payload, m.WorkerEvent)
+        except Exception as exc:
+            self.intake.drop("local", getattr(exc, "kind", "bad_payload"), "worker", str(exc))
+            return
+        self.publish_event(ev.kind, ev.text, ev.data)
+
+    def _on_worker_alive(self, item: Item, now: float) -> None:
+        alive = bool(item.payload)
+        if alive == self.worker_alive:
+            return
+        self.worker_alive = alive
+        assert self.fleet is not None
+        if alive:
+            self._worker_token = self.fleet.liveliness().declare_token(
+                self.keys.worker_alive(self.uav))
+            self.publish_event("worker_up", "worker attached")
+        else:
+            if self._worker_token is not None:
+                self._worker_token.undeclare()
+                self._worker_token = None
+            self.report = None
+            _log.warning("worker lost", extra={"uav": self.uav})
+            self.publish_event("worker_lost", "worker process gone; daemon keeps running")
+
+    # -- what the daemon says ----------------------------------------------------------------
+    def publish_event(self, kind: str, text: str = "", data: dict[str, Any] | None = None) -> None:
+        assert self.fleet is not None
+        ev = m.Event(uav=self.uav, stamp_s=self.clock.wall(), kind=kind, text=text,
+                     data=data or {})
+        self.fleet.put(self.keys.uav(self.uav, "event"), m.encode(ev))
+
+    def compact_state(self) -> CompactState:
+        r = self.report
+        if r is None or not self.worker_alive:
+            return CompactState(self.uav, m.MissionState.NO_WORKER)
+        return CompactState(self.uav, r.state, r.lat_deg, r.lon_deg, r.alt_m)
+
+    def bad_input(self) -> dict[str, int]:
+        return dict(self.intake.counts)
+
+    def telemetry(self, now: float) -> m.Telemetry:
+        r = self.report if self.worker_alive else None
+        return m.Telemetry(
+            uav=self.uav, stamp_s=self.clock.wall(), state=self.compact_state().state,
+            worker_alive=self.worker_alive,
+            lat_deg=r.lat_deg if r else None, lon_deg=r.lon_deg if r else None,
+            alt_m=r.alt_m if r else None, e_m=r.e_m if r else None, n_m=r.n_m if r else None,
+            u_m=r.u_m if r else None, battery_pct=r.battery_pct if r else None,
+            flight_mode=r.flight_mode if r else "", armed=r.armed if r else False,
+            holding_object=r.holding_object if r else False, delivered=r.delivered if r else 0,
+            uptime_s=now - self.started_mono, bad_input=self.bad_input(),
+            inbox_dropped=self.inbox.dropped)
+
+    def fleet_view(self, now: float) -> m.FleetView:
+        members = []
+        for mv in self.view.snapshot(now):
+            if mv.uav == self.uav:
+                s = self.compact_state()
+                mv = m.MemberView(uav=self.uav, status="alive", age_s=0.0, state=s.state,
+                                  worker_alive=self.worker_alive, lat_deg=s.lat_deg,
+                                  lon_deg=s.lon_deg, alt_m=s.alt_m,
+                                  battery_pct=self.report.battery_pct if self.report else None,
+                                  bad_input=self.bad_input())
+            members.append(mv)
+        return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
+                           bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped)
+
+
+_HANDLERS = {
+    "uav": Daemon._on_uav,
+    "command": Daemon._on_command,
+    "alive": Daemon._on_alive,
+    "view_query": Daemon._on_view_query,
+    "local_view_query": Daemon._on_local_view_query,
+    "report": Daemon._on_report,
+    "worker_event": Daemon._on_worker_event,
+    "worker_alive": Daemon._on_worker_alive,
+}
+
+

@@ -1,0 +1,90 @@
+"""Inbound fleet samples in, typed messages out; everything else counted and logged once.
+
+Pure apart from the logger: :meth:`Intake.accept` takes a key, the payload bytes and the wall
+time, and returns a decoded message or None.  A drop is counted under ``<family>/<kind>`` (for
+example ``state/bad_signature``, ``telemetry/wrong_schema``, ``event/id_mismatch``) and logged
+once per kind and sender, where the sender is the uav part of the key.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+from fleet import messages as m
+from fleet.errors import DecodeError
+from fleet.keys import Keys, parse_uav
+from fleet.log import OnceLogger
+from fleet.mavlink.state import CompactState, StateDecoder
+
+# family -> msgspec type of the payload (the state family is MAVLink, handled apart)
+_TYPES: dict[str, type] = {"telemetry": m.Telemetry, "event": m.Event, "view": m.FleetView}
+
+
+@dataclass(frozen=True)
+class Accepted:
+    family: str
+    uav: int | None
+    msg: Any  # CompactState | Telemetry | Event | FleetView | Command
+
+
+class Intake:
+    def __init__(self, keys: Keys, roster: list[int], key: bytes, logger: logging.Logger,
+                 me: int | None = None) -> None:
+        self.keys = keys
+        self.roster = set(roster)
+        self.me = me
+        self.counts: Counter[str] = Counter()
+        self._state = StateDecoder(key)
+        self._once = OnceLogger(logger)
+
+    def drop(self, family: str, kind: str, sender: str, detail: str) -> None:
+        self.counts[f"{family}/{kind}"] += 1
+        self._once.warn_once((family, kind, sender), "dropped %s message from %s: %s: %s",
+                             family, sender, kind, detail[:200], uav=self.me)
+
+    def accept(self, key: str, payload: bytes, wall_s: float) -> Accepted | None:
+        parts = self.keys.parse(key)
+        if len(parts) == 3 and parts[0] == "uav":
+            return self._uav_message(parts[2], parts[1], payload, wall_s)
+        if len(parts) >= 3 and parts[:2] == ("gcs", "command"):
+            return self._command(parts[2], payload)
+        self.drop("other", "bad_key", key, "key outside the fleet's scheme")
+        return None
+
+    def _uav_message(self, family: str, part: str, payload: bytes, wall_s: float
+                     ) -> Accepted | None:
+        uav = parse_uav(part)
+        if uav is None or uav not in self.roster:
+            self.drop(family, "unknown_uav", part, "uav id not in the roster")
+            return None
+        try:
+            if family == "state":
+                msg: Any = self._state.decode(payload, uav, wall_s)
+                return Accepted(family, uav, msg)
+            kind = _TYPES.get(family)
+            if kind is None:
+                self.drop(family, "bad_key", part, f"unknown topic {family!r}")
+                return None
+            msg = m.decode(payload, kind)
+        except DecodeError as exc:
+            self.drop(family, exc.kind, part, exc.detail)
+            return None
+        if msg.uav != uav:
+            self.drop(family, "id_mismatch", part, f"message says uav {msg.uav}")
+            return None
+        return Accepted(family, uav, msg)
+
+    def _command(self, verb: str, payload: bytes) -> Accepted | None:
+        try:
+            cmd = m.decode(payload, m.Command)
+        except DecodeError as exc:
+            self.drop("command", exc.kind, verb, exc.detail)
+            return None
+        if cmd.verb != verb:
+            self.drop("command", "id_mismatch", verb, f"payload verb {cmd.verb!r}")
+            return None
+        return Accepted("command", cmd.uav, cmd)
+

@@ -1,0 +1,102 @@
+"""The local interface between a worker and its own peer daemon, on the drone itself.
+
+Transport: a zenoh session over a Unix socket (``unixsock-stream/<runtime dir>/fleet-<fleet>-<uav>.sock``
+by default, see :meth:`fleet.config.FleetConfig.local_endpoint`) that the daemon listens on and
+the worker connects to; no scouting, no gossip, no TCP listener, and never connected to the fleet
+session, so nothing of it crosses the fleet network.
+
+Keys and messages (msgspec, :mod:`fleet.messages`):
+
+======================  ==================  =============================================
+``local/worker/alive``  liveliness token    the worker is attached (the daemon mirrors it
+                                            as ``fleet/<fleet>/alive/<uav>/worker``)
+``local/worker/report`` worker -> daemon    ``WorkerReport``: mission state, position,
+                                            battery, flight mode (at the state rate)
+``local/worker/event``  worker -> daemon    ``WorkerEvent``, published on the drone's event key
+``local/fleet/view``    daemon -> worker    ``FleetView`` at 2 Hz; also a queryable
+``local/fleet/command`` daemon -> worker    ``Command`` from the ground station for this drone
+``local/zone/...``      both ways           the drop-zone lease (see :mod:`fleet.consensus`)
+======================  ==================  =============================================
+
+:class:`LocalClient` is the worker's side.  Its callbacks only store the latest view and queue
+commands; the worker's own thread makes every zenoh call.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from fleet import messages as m
+from fleet.errors import DecodeError, LinkError
+from fleet.keys import LocalKeys
+from fleet.peer import zconf
+
+
+class LocalClient:
+    def __init__(self, endpoint: str, *, declare_alive: bool = True) -> None:
+        self.endpoint = endpoint
+        self.session = zenoh.open(zconf.local_config(endpoint, listen=False))
+        self._lock = threading.Lock()
+        self._view: m.FleetView | None = None
+        self.commands: collections.deque[m.Command] = collections.deque(maxlen=64)
+        self.bad = 0
+        self._subs = [
+            self.session.declare_subscriber(LocalKeys.VIEW, self._on_view),
+            self.session.declare_subscriber(LocalKeys.COMMAND, self._on_command),
+        ]
+        self._token = (self.session.liveliness().declare_token(LocalKeys.WORKER_ALIVE)
+                       if declare_alive else None)
+
+    def _on_view(self, sample: zenoh.Sample) -> None:
+        try:
+            view = m.decode(sample.payload.to_bytes(), m.FleetView)
+        except DecodeError:
+            self.bad += 1
+            return
+        with self._lock:
+            self._view = view
+
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        try:
+            self.commands.append(m.decode(sample.payload.to_bytes(), m.Command))
+        except DecodeError:
+            self.bad += 1
+
+    def latest_view(self) -> m.FleetView | None:
+        with self._lock:
+            return self._view
+
+    def put_report(self, report: m.WorkerReport) -> None:
+        self.session.put(LocalKeys.REPORT, m.encode(report))
+
+    def put_event(self, kind: str, text: str = "", data: dict[str, Any] | None = None) -> None:
+        ev = m.WorkerEvent(stamp_s=time.time(), kind=kind, text=text, data=data or {})
+        self.session.put(LocalKeys.EVENT, m.encode(ev))
+
+    def wait_view(self, timeout_s: float = 2.0) -> m.FleetView:
+        """Ask the daemon for its view now; raises LinkError when it does not answer in time."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            for reply in self.session.get(LocalKeys.VIEW, timeout=min(0.5, timeout_s)):
+                if reply.ok is not None:
+                    return m.decode(reply.ok.payload.to_bytes(), m.FleetView)
+            time.sleep(0.05)  # daemon not reachable yet: the session is still connecting
+        raise LinkError(f"no answer from the peer daemon at {self.endpoint} in {timeout_s} s")
+
+    def close(self) -> None:
+        if self._token is not None:
+            self._token.undeclare()
+        for s in self._subs:
+            s.undeclare()
+        self.session.close()
+
+    def __enter__(self) -> "LocalClient":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

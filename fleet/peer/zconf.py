@@ -1,0 +1,55 @@
+"""zenoh session configurations built from the fleet file.
+
+Two kinds of session exist on a drone: the *fleet* session (peer mode, the configured
+listen/connect endpoints, the short transport lease) and the *local* session of the daemon
+(a Unix socket only, no scouting of any kind), which the worker joins.  Nothing ever connects
+the two, so local traffic cannot reach the fleet network.
+"""
+
+from __future__ import annotations
+
+import json
+
+import zenoh
+
+from fleet.config import ZenohOptions
+from fleet.errors import ConfigError
+
+
+def _set(cfg: zenoh.Config, key: str, value: object) -> None:
+    cfg.insert_json5(key, json.dumps(value))
+
+
+def fleet_config(opts: ZenohOptions, listen: list[str], connect: list[str],
+                 mode: str | None = None) -> zenoh.Config:
+    cfg = zenoh.Config()
+    _set(cfg, "mode", mode or opts.mode)
+    _set(cfg, "listen/endpoints", list(listen))
+    _set(cfg, "connect/endpoints", list(connect))
+    _set(cfg, "scouting/multicast/enabled", opts.multicast_scouting)
+    if opts.multicast_scouting:
+        _set(cfg, "scouting/multicast/interface", opts.multicast_interface)
+    _set(cfg, "transport/link/tx/lease", opts.lease_ms)
+    _set(cfg, "transport/link/tx/keep_alive", opts.keep_alive)
+    _set(cfg, "connect/retry", {"period_init_ms": min(250, opts.retry_max_ms),
+                                "period_max_ms": opts.retry_max_ms, "period_increase_factor": 2})
+    for key, value in opts.extra_json5.items():
+        try:
+            cfg.insert_json5(key, value)
+        except zenoh.ZError as exc:
+            raise ConfigError(f"$.zenoh.extra_json5.{key}", f"zenoh refused it: {exc}") from None
+    return cfg
+
+
+def local_config(endpoint: str, *, listen: bool) -> zenoh.Config:
+    """The daemon listens on ``endpoint``; the worker (``listen=False``) connects to it."""
+    cfg = zenoh.Config()
+    _set(cfg, "mode", "peer")
+    _set(cfg, "listen/endpoints", [endpoint] if listen else [])
+    _set(cfg, "connect/endpoints", [] if listen else [endpoint])
+    _set(cfg, "scouting/multicast/enabled", False)
+    _set(cfg, "scouting/gossip/enabled", False)
+    _set(cfg, "transport/link/tx/lease", 1000)
+    _set(cfg, "connect/retry", {"period_init_ms": 100, "period_max_ms": 500,
+                                "period_increase_factor": 2})
+    return cfg
