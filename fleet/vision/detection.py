@@ -1,0 +1,82 @@
+"""What the detectors return, and the contour-to-record steps both detectors share.
+
+``Detection`` is one disc: its colour, pixel centre and radius from the paper's circle fit
+(``cv2.minEnclosingCircle`` of an outer contour) and a score, the contour's area over the circle's
+(1 for a clean disc, low for a smear).  ``ZoneDetection`` is the drop zone's rotated rectangle.
+Detections come sorted by distance to the image centre, so the paper's choice, the closest disc,
+is the first of its colour (:func:`closest`).  Pure functions of masks; no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import msgspec
+import numpy as np
+
+from fleet.vision.thresholds import DetectParams
+
+
+class Detection(msgspec.Struct, frozen=True):
+    color: str
+    x: float
+    y: float
+    radius: float
+    score: float
+
+
+class ZoneDetection(msgspec.Struct, frozen=True):
+    x: float
+    y: float
+    width: float
+    height: float
+    angle_deg: float
+    corners: list[tuple[float, float]]
+    score: float
+
+
+class Result(msgspec.Struct, frozen=True):
+    detections: list[Detection]
+    drop_zone: ZoneDetection | None
+
+
+def kernel(size_px: int) -> np.ndarray:
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size_px, size_px))
+
+
+def circles(contours, color: str, params: DetectParams) -> list[Detection]:
+    """One detection per outer contour whose enclosing circle is at least the minimum size."""
+    out = []
+    for c in contours:
+        (x, y), r = cv2.minEnclosingCircle(c)
+        if r < params.min_radius_px:
+            continue
+        score = min(1.0, cv2.contourArea(c) / (math.pi * r * r))
+        out.append(Detection(color, float(x), float(y), float(r), round(float(score), 4)))
+    return out
+
+
+def by_distance(dets: list[Detection], width: int, height: int) -> list[Detection]:
+    cx, cy = (width - 1) / 2, (height - 1) / 2
+    return sorted(dets, key=lambda d: ((d.x - cx) ** 2 + (d.y - cy) ** 2, d.color, d.y, d.x))
+
+
+def zone(contours, params: DetectParams) -> ZoneDetection | None:
+    """The largest blob above the minimum area, as a rotated rectangle."""
+    best = max(contours, key=cv2.contourArea, default=None)
+    if best is None:
+        return None
+    area = cv2.contourArea(best)
+    if area < params.zone_min_area_px:
+        return None
+    (x, y), (w, h), angle = cv2.minAreaRect(best)
+    corners = [(float(px), float(py)) for px, py in cv2.boxPoints(((x, y), (w, h), angle))]
+    score = min(1.0, area / max(w * h, 1e-9))
+    return ZoneDetection(float(x), float(y), float(w), float(h), float(angle), corners,
+                         round(float(score), 4))
+
+
+def closest(dets: list[Detection], color: str) -> Detection | None:
+    """The paper's choice: the disc of ``color`` closest to the image centre, or None."""
+    return next((d for d in dets if d.color == color), None)
