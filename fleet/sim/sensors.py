@@ -1,0 +1,57 @@
+"""Pure sensor models for the simulated vehicle: GPS (noise, rate, fix), the estimator's
+local position, and the downward LiDAR.  Each takes the true state and a seeded RNG."""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from fleet.sim.physics import State
+
+
+@dataclass(frozen=True, slots=True)
+class GpsSpec:
+    rate_hz: float = 5.0
+    sigma_h_m: float = 0.5  # horizontal error spread (a u-blox M8N without RTK)
+    sigma_v_m: float = 0.8
+    tau_s: float = 30.0  # GPS error wanders slowly
+    satellites: int = 14
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorSpec:
+    sigma_m: float = 0.03  # EKF2 position noise once GPS, IMU and baro are fused
+    tau_s: float = 3.0
+
+
+@dataclass(frozen=True, slots=True)
+class LidarSpec:
+    rate_hz: float = 10.0
+    sigma_m: float = 0.02  # a LIDAR-Lite v3: about 2.5 cm
+    min_m: float = 0.05
+    max_m: float = 40.0
+
+
+@dataclass(frozen=True, slots=True)
+class Error3:
+    """A slowly wandering error (Ornstein-Uhlenbeck) on three axes."""
+
+    e: float = 0.0
+    n: float = 0.0
+    u: float = 0.0
+
+    def step(self, dt: float, tau_s: float, sigma_h: float, sigma_v: float,
+             rng: random.Random) -> "Error3":
+        a = math.exp(-dt / tau_s)
+        k = math.sqrt(1.0 - a * a)
+        return Error3(a * self.e + sigma_h * k * rng.gauss(0, 1),
+                      a * self.n + sigma_h * k * rng.gauss(0, 1),
+                      a * self.u + sigma_v * k * rng.gauss(0, 1))
+
+
+def lidar_range_m(s: State, rng: random.Random, spec: LidarSpec = LidarSpec(),
+                  ground_u_m: float = 0.0) -> float:
+    """Distance to the ground below, seen through the tilt of a point-mass (none), with noise."""
+    d = s.u_m - ground_u_m + 0.1 + rng.gauss(0.0, spec.sigma_m)  # mounted 10 cm above the feet
+    return min(max(d, spec.min_m), spec.max_m)
