@@ -179,6 +179,12 @@ class Requester:
         self.stats["asks"] += 1
         return [QueryVoters(self.zone, ask, self.cfg.round_s)]
 
+    def _occupants(self, now: Now) -> set[int]:
+        """Drones that a voter reports inside, from answers to recent asks only."""
+        recent = now.mono_s - self.cfg.pending_ttl_s
+        return {u for v in self.views.values() if self.sent.get(v.round, recent - 1) > recent
+                for u in v.occupied if u != self.uav}
+
     def _good_bounds(self, now: Now) -> list[float]:
         return sorted((b for e, b in self.votes.values() if e == self.epoch and b > now.mono_s),
                       reverse=True)
@@ -189,7 +195,7 @@ class Requester:
             return []
         good = bounds[self.quorum - 1]
         if self.phase == "want":
-            others = {u for v in self.views.values() for u in v.occupied if u != self.uav}
+            others = self._occupants(now)
             if good - now.mono_s < self.cfg.min_enter_s or others:
                 return []
             self.phase, self.fence = "hold", good

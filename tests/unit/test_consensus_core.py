@@ -1,0 +1,147 @@
+"""The pure lease core, message by message: grants, queue order, fencing, epochs, spoofing."""
+
+from __future__ import annotations
+
+from fleet.consensus import DroneCore, LeaseConfig, Now
+from fleet.consensus.messages import Ask, Released, ReqRef, Vote, decode, encode
+from fleet.consensus.types import (
+    AskReceived, ClearReceived, Entered, MustExit, NoteReceived, Occupancy, Publish, QueryVoters,
+    Renewed, Reply, VoteReceived,
+)
+from fleet.consensus.messages import Clear
+
+ROSTER = (1, 2, 3)
+CFG = LeaseConfig()
+
+
+def at(t: float) -> Now:
+    return Now(t, 1.7e9 + t)
+
+
+class Net:
+    """Three cores, perfect network, synchronous delivery; ``down`` drops a drone's traffic."""
+
+    def __init__(self, t0: float = 10.0) -> None:
+        self.t = t0
+        self.cores = {u: DroneCore(u, ROSTER, ["z"], at(0.0), CFG) for u in ROSTER}
+        self.down: set[int] = set()
+        self.seen: dict[int, list] = {u: [] for u in ROSTER}
+
+    def run(self, src: int, effects: list) -> None:
+        for e in effects:
+            self.seen[src].append(e)
+            if isinstance(e, QueryVoters):
+                for v, core in self.cores.items():
+                    if v in self.down or src in self.down:
+                        continue
+                    for r in core.handle(AskReceived(7, src, e.payload), at(self.t)):
+                        self.run(src, self.cores[src].handle(VoteReceived(v, r.payload), at(self.t)))
+            elif isinstance(e, Publish):
+                for v, core in self.cores.items():
+                    if v not in self.down and src not in self.down:
+                        self.run(v, core.handle(NoteReceived(src, e.payload), at(self.t)))
+
+    def step(self, dt: float) -> None:
+        end = self.t + dt
+        while self.t < end - 1e-9:
+            self.t += 0.05
+            for u, core in self.cores.items():
+                self.run(u, core.tick(at(self.t)))
+
+
+def test_uncontended_request_enters_with_self_fenced_deadline() -> None:
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    entered = [e for e in net.seen[1] if isinstance(e, Entered)]
+    assert entered and entered[0].deadline_mono_s == net.t + CFG.good_s
+    st = net.cores[1].status("z", at(net.t))
+    assert st.holding and st.epoch == 1 and abs(st.remaining_s - CFG.good_s) < 1e-9
+
+
+def test_second_requester_waits_then_enters_after_release() -> None:
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    net.run(2, net.cores[2].request("z", at(net.t)))
+    assert net.cores[2].status("z", at(net.t)).phase == "want"
+    assert net.cores[2].status("z", at(net.t)).queue_position == 1
+    net.step(0.5)
+    net.run(1, net.cores[1].release("z", at(net.t)))
+    net.step(0.3)
+    st = net.cores[2].status("z", at(net.t))
+    assert st.holding and st.epoch == 2
+
+
+def test_holder_renews_and_keeps_the_zone() -> None:
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    net.step(10.0)
+    assert net.cores[1].status("z", at(net.t)).holding
+    assert any(isinstance(e, Renewed) for e in net.seen[1])
+
+
+def test_partitioned_holder_must_exit_before_voters_expire() -> None:
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    granted_at = net.t
+    net.run(2, net.cores[2].request("z", at(net.t)))
+    net.down = {1}
+    net.step(4.0)
+    exits = [e for e in net.seen[1] if isinstance(e, MustExit)]
+    assert exits and exits[0].deadline_mono_s < granted_at + CFG.lease_s
+    # uav 1 reported nothing inside, so uav 2 gets the zone once every promise to 1 has expired
+    assert net.cores[2].status("z", at(net.t)).holding
+
+
+def test_voter_is_silent_for_one_lease_after_start() -> None:
+    core = DroneCore(2, ROSTER, ["z"], at(100.0), CFG)
+    ask = Ask("z", 1, 1, 1, ReqRef(1, 1), 1)
+    (reply,) = core.handle(AskReceived(1, 1, encode(ask)), at(100.0 + CFG.lease_s - 0.01))
+    assert isinstance(reply, Reply) and reply.vote.reason == "recovering"
+    (reply,) = core.handle(AskReceived(2, 1, encode(ask)), at(100.0 + CFG.lease_s))
+    assert reply.vote.granted
+
+
+def test_voter_grants_earliest_pending_and_rejects_stale_epoch() -> None:
+    core = DroneCore(3, ROSTER, ["z"], at(0.0), CFG)
+    late = Ask("z", 2, 1, 50, ReqRef(50, 2), 1)
+    early = Ask("z", 1, 1, 40, ReqRef(40, 1), 1)
+    core.handle(AskReceived(1, 1, encode(early)), at(5.0))  # granted to 1 at epoch 1
+    (r,) = core.handle(AskReceived(2, 2, encode(late)), at(5.1))
+    assert r.vote.reason == "busy" and r.vote.promised == ReqRef(40, 1)
+    core.handle(NoteReceived(1, encode(Released("z", 1, 1, 60, ReqRef(40, 1)))), at(5.2))
+    (r,) = core.handle(AskReceived(3, 2, encode(late)), at(5.3))
+    assert r.vote.reason == "stale_epoch" and r.vote.epoch == 1
+    (r,) = core.handle(AskReceived(4, 2, encode(Ask("z", 2, 2, 61, ReqRef(50, 2), 2))), at(5.4))
+    assert r.vote.granted and r.vote.promised_epoch == 2
+    assert core.statistics()["voter.stale_epoch"] == 1
+
+
+def test_spoofed_sender_and_garbage_are_counted_not_raised() -> None:
+    core = DroneCore(3, ROSTER, ["z"], at(0.0), CFG)
+    ask = Ask("z", 1, 1, 40, ReqRef(40, 1), 1)
+    assert core.handle(AskReceived(1, 2, encode(ask)), at(5.0)) == []
+    vote = Vote("z", 2, 1, 1, 3, 1, ReqRef(1, 3), True, "granted")
+    assert core.handle(VoteReceived(1, encode(vote)), at(5.0)) == []
+    assert core.handle(NoteReceived(1, b"\xff\x00"), at(5.0)) == []
+    stats = core.statistics()
+    assert stats["voter.spoofed"] == 1 and stats["requester.spoofed"] == 1
+    assert stats["bad_payload"] == 1
+
+
+def test_drone_last_known_inside_blocks_until_operator_clear() -> None:
+    core = DroneCore(3, ROSTER, ["z"], at(0.0), CFG)
+    core.handle(Occupancy("z", 1, True, 10), at(5.0))
+    ask = Ask("z", 2, 1, 50, ReqRef(50, 2), 1)
+    (r,) = core.handle(AskReceived(1, 2, encode(ask)), at(5.0))
+    assert r.vote.reason == "occupied" and r.vote.occupied == (1,)
+    core.handle(ClearReceived(encode(Clear("z", 0, 0, 11, 1))), at(6.0))
+    (r,) = core.handle(AskReceived(2, 2, encode(ask)), at(6.0))
+    assert r.vote.granted
+
+
+def test_zones_are_independent() -> None:
+    core = DroneCore(1, ROSTER, ["a", "b"], at(0.0), CFG)
+    ea = core.request("a", at(5.0))
+    eb = core.request("b", at(5.0))
+    assert [e.zone for e in ea + eb] == ["a", "b"]
+    assert decode(ea[0].payload).zone == "a"
