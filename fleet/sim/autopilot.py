@@ -177,6 +177,7 @@ class Autopilot:
             self._failsafe_land_at = None
             self._say(mav.MAV_SEVERITY_CRITICAL, "Failsafe: landing")
             self._enter(modes.LAND, now)
+            self.failsafe = True
         if not self.armed:
             return Inputs(armed=False)
         return self._mode_inputs(now, s)
