@@ -256,9 +256,11 @@ class Camera:
                 t = on_disc[int(rng.integers(len(on_disc)))]
                 jx, jy = rng.uniform(-0.6, 0.6, 2) * (t.radius_px or 1.0)
                 x, y = t.x_px + jx, t.y_px + jy
+                size = min(light.glint_px, 0.25 * t.radius_px)  # a highlight, not a cover
             else:
                 x, y = rng.uniform(0, self.width_px), rng.uniform(0, self.height_px)
-            texture_light.add_glint(img, x, y, light.glint_px * rng.uniform(0.6, 1.4), 420.0)
+                size = light.glint_px
+            texture_light.add_glint(img, x, y, size * rng.uniform(0.6, 1.4), 420.0)
 
     def _zone_truth(self, pose: Pose, zone: DropZone) -> ZoneTruth:
         hw, hl = zone.width_m / 2, zone.length_m / 2

@@ -46,13 +46,16 @@ def kernel(size_px: int) -> np.ndarray:
 
 
 def circles(contours, color: str, params: DetectParams) -> list[Detection]:
-    """One detection per outer contour whose enclosing circle is at least the minimum size."""
+    """One detection per outer contour whose enclosing circle is at least the minimum size and
+    which fills enough of it (the circle fit's check)."""
     out = []
     for c in contours:
         (x, y), r = cv2.minEnclosingCircle(c)
         if r < params.min_radius_px:
             continue
         score = min(1.0, cv2.contourArea(c) / (math.pi * r * r))
+        if score < params.min_score:
+            continue
         out.append(Detection(color, float(x), float(y), float(r), round(float(score), 4)))
     return out
 

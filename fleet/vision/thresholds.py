@@ -10,7 +10,7 @@ Values are in OpenCV's 8-bit conventions: LAB as (L*255/100, a+128, b+128); HLS 
     [drop_zone]
     ...
     [detect]
-    min_radius_px = 4.0
+    min_radius_px = 3.0
 
 Parsing is strict (unknown fields fail with their path).  Only :func:`loads`/:func:`dumps` here;
 the CLI does the file I/O.
@@ -37,9 +37,10 @@ class ColorThresholds(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
 
 
 class DetectParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    min_radius_px: float = 4.0  # smaller circles are noise
-    open_px: int = 3  # elliptical opening kernel (removes specks)
+    min_radius_px: float = 3.0  # smaller circles are noise
+    open_px: int = 2  # opening kernel (removes specks; 3 would erase far, foreshortened discs)
     close_px: int = 5  # elliptical closing kernel (fills glints)
+    min_score: float = 0.35  # contour area over circle area; grass clumps are ragged
     zone_min_area_px: float = 400.0  # smallest drop zone blob
 
 
