@@ -66,6 +66,7 @@ class Tracker:
         self.expected_mode: str | None = None
         self.expected_armed: bool | None = None
         self.took_off = False
+        self.flew = False  # airborne since the last arming
         self.lost = False
         self.unknown = 0
 
@@ -117,8 +118,10 @@ class Tracker:
             ours = armed == self.expected_armed or (
                 not armed and self.expected_mode in (modes.LAND, modes.RETURN)
                 and t.landed)
-            why = "" if ours else ("landed" if t.landed else "changed by someone else")
+            why = "" if ours else ("landed" if t.landed and self.flew
+                                   else "changed by someone else")
             out.append(Event("armed_changed", now, t.armed, armed, ours, why))
+            self.flew = False
         t.mode, t.armed = mode, armed
         t.stamps["armed"] = now
         return out
@@ -142,6 +145,9 @@ class Tracker:
 
     def _ext_state(self, msg, now):
         self.tel.landed_state = msg.landed_state
+        if self.tel.armed and msg.landed_state not in (mav.MAV_LANDED_STATE_ON_GROUND,
+                                                       mav.MAV_LANDED_STATE_UNDEFINED):
+            self.flew = True
 
     def _battery(self, msg, now):
         cells = [v for v in msg.voltages if v != 65535]
