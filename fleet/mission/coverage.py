@@ -1,11 +1,12 @@
 """Zig-zag (boustrophedon) coverage of one partition at search altitude.
 
 Lines are parallel to the sweep direction that needs the fewest lines (tried along every edge of
-the partition's hull), evenly spaced at no more than ``footprint * (1 - overlap)``, the first and
-the last one half a footprint inside the partition's extent.  Each line is cut to the part of the
-partition within half a footprint of it, so the union of the footprints swept along the lanes
-covers the whole partition (a test checks it by area).  A band that meets the partition in two
-pieces (around the drop zone's corner) gives two lanes.
+the partition's hull) and evenly spaced at no more than ``spacing = footprint * (1 - overlap)``,
+the first and the last half a spacing inside the partition's extent.  Each line becomes a lane
+over the whole extent of the partition within half a spacing of it, so every point of the
+partition is at most half a spacing across-track from a lane (where the camera still detects
+well), and the footprints swept along the lanes cover the partition (a test checks it by area).
+A band that meets the partition in two pieces (around the drop zone's corner) gives two lanes.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ def sweep_angle_rad(piece: Polygon, footprint_m: float, spacing_m: float) -> flo
         a = math.atan2(y1 - y0, x1 - x0)
         rot = affinity.rotate(hull, -a, origin=(0, 0), use_radians=True)
         _, miny, _, maxy = rot.bounds
-        n = _line_count(maxy - miny, footprint_m, spacing_m)
+        n = _line_count(maxy - miny, spacing_m, spacing_m)
         key = (n, maxy - miny, a)
         if best is None or key[:2] < best[:2]:
             best = key
@@ -56,29 +57,30 @@ def _line_count(height_m: float, footprint_m: float, spacing_m: float) -> int:
 
 
 def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
-          start_near: Xy | None = None) -> list[Lane]:
-    """Lanes covering ``piece`` in flying order, starting at the end nearest ``start_near``."""
+          start_near: Xy | None = None, max_lane_m: float | None = None) -> list[Lane]:
+    """Lanes covering ``piece`` in flying order, starting at the end nearest ``start_near``.
+
+    ``max_lane_m`` cuts long passes into equal collinear pieces: the unit of work that the
+    sharing protocol hands over (the drone flies straight through the joins)."""
     spacing = footprint_m * (1.0 - overlap)
     a = sweep_angle_rad(piece, footprint_m, spacing)
     rot = affinity.rotate(piece, -a, origin=(0, 0), use_radians=True)
     minx, miny, maxx, maxy = rot.bounds
     h = maxy - miny
-    n = _line_count(h, footprint_m, spacing)
-    ys = [miny + h / 2] if n == 1 else [miny + footprint_m / 2 + k * (h - footprint_m) / (n - 1)
+    n = _line_count(h, spacing, spacing)
+    ys = [miny + h / 2] if n == 1 else [miny + spacing / 2 + k * (h - spacing) / (n - 1)
                                         for k in range(n)]
-    half = footprint_m / 2
+    d = 0.0 if n == 1 else (h - spacing) / (n - 1)
     rows: list[list[tuple[float, float, float]]] = []
-    for y in ys:
-        band = rot.intersection(box(minx - 1, y - half, maxx + 1, y + half))
+    for k, y in enumerate(ys):
+        lo = miny - 1 if k == 0 else y - d / 2
+        hi = maxy + 1 if k == n - 1 else y + d / 2
+        band = rot.intersection(box(minx - 1, lo, maxx + 1, hi))
         parts = [g for g in getattr(band, "geoms", [band]) if g.area > 1e-9]
         row = []
         for g in parts:
             gx0, _, gx1, _ = g.bounds
-            if gx1 - gx0 >= footprint_m:
-                x0, x1 = gx0 + half, gx1 - half
-            else:
-                x0 = x1 = (gx0 + gx1) / 2
-            row.append((x0, max(x1, x0 + 1e-3), y))
+            row.append((gx0, max(gx1, gx0 + 1e-3), y))
         row.sort()
         rows.append(row)
     segs: list[tuple[Xy, Xy]] = []
@@ -94,7 +96,15 @@ def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
     if start_near is not None and world:
         if math.dist(world[-1][1], start_near) < math.dist(world[0][0], start_near):
             world = [(q, p) for p, q in reversed(world)]
+    if max_lane_m:
+        world = [piece_ for p, q in world for piece_ in _cut(p, q, max_lane_m)]
     return [Lane(first_id + i, p, q) for i, (p, q) in enumerate(world)]
+
+
+def _cut(p: Xy, q: Xy, max_m: float) -> list[tuple[Xy, Xy]]:
+    k = max(1, math.ceil(math.dist(p, q) / max_m - 1e-9))
+    pts = [(p[0] + (q[0] - p[0]) * i / k, p[1] + (q[1] - p[1]) * i / k) for i in range(k + 1)]
+    return list(zip(pts, pts[1:]))
 
 
 def swept_area(lanes_: list[Lane], footprint_m: float) -> Polygon:

@@ -39,9 +39,10 @@ class MissionSpec(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     release_alt_m: float = 2.0
     speed_m_s: float = 2.0
     camera_fov_deg: float = 90.0  # usable detection cone of the downward camera
-    overlap: float = 0.2  # fraction of the footprint shared by neighbouring lines
+    overlap: float = 0.3  # fraction of the footprint shared by neighbouring lines
     wait_offset_m: float = 2.0  # waiting spots this far outside the drop-zone edge
     home_offset_m: float = 4.0  # default homes this far beyond the waiting spots
+    max_lane_m: float = 12.0  # lanes are cut into pieces this long (the unit of shared work)
 
 
 class FieldFile(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

@@ -1,0 +1,337 @@
+"""The mission state machine of one drone: ``step(state, inputs, now) -> (state, commands)``.
+
+The paper's states (take off and go to start, object search, object picking, go to drop, waiting
+to drop, drop, go home and land) plus what reliability needs: ``hold`` (operator command or loss
+of OFFBOARD; ``resume`` goes back), ``go_home`` on low battery or operator command, ``aborted``
+(land where it is), ``return`` (back to where the object was found after a drop or a failed pick)
+and ``await_work`` (area done, but the sharing protocol or the strategy may still hand out work).
+
+The drop zone is entered only with a lease granted with at least ``enter_margin_s`` left; inside,
+the lease is renewed below ``renew_below_s`` and the zone is left at once when less than
+``exit_margin_s`` is left or the lease is lost.  Pure: no clock, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+
+from fleet.mission import picking, route
+from fleet.mission.commands import (Command, Delivered, Grip, Inputs, Land, LaneDone, Picked,
+                                    Release, ReleaseLease, RenewLease, RequestLease, Sighting,
+                                    StateChanged, GotoEnu, Xy)
+from fleet.mission.coverage import Lane
+
+AIRBORNE = {"takeoff", "go_to_start", "search", "picking", "go_to_drop", "waiting", "drop",
+            "return", "await_work", "go_home"}
+
+
+class MissionConfig(msgspec.Struct, frozen=True):
+    wait_xy: Xy
+    drop_xy: Xy
+    home_xy: Xy
+    search_alt_m: float = 3.0
+    release_alt_m: float = 2.0
+    speed_m_s: float = 2.0
+    arrive_tol_m: float = 0.5
+    lookahead_m: float = 2.0
+    alt_tol_m: float = 0.3
+    battery_low_frac: float = 0.2
+    enter_margin_s: float = 15.0
+    renew_below_s: float = 10.0
+    exit_margin_s: float = 3.0
+    lease_retry_s: float = 2.0
+    release_confirm_s: float = 0.5
+    release_retry_s: float = 2.0
+    release_timeout_s: float = 6.0
+    skip_radius_m: float = 1.0
+    keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box, plus a margin
+    fence: tuple[float, float, float, float] | None = None  # the field's bounding box
+    pick: picking.PickConfig = picking.PickConfig()
+
+
+class MissionState(msgspec.Struct, frozen=True):
+    mode: str = "takeoff"
+    lanes: tuple[Lane, ...] = ()
+    lane_phase: int = 0  # 0: to the lane's start, 1: along it, 2: dwelling at its end
+    pick_on_sight: bool = True
+    since_s: float = 0.0
+    anchor: tuple[float, float, float] | None = None  # takeoff / hold / await position
+    resume_xy: Xy | None = None
+    pick: picking.PickState | None = None
+    held: str | None = None
+    skip: tuple[Xy, ...] = ()
+    drop_phase: str = "enter"  # enter | release | exit
+    drop_result: str = ""  # delivered | lease | gripper
+    lease_sent_s: float = -1e9
+    release_sent_s: float = -1e9
+    has_lease: bool = False
+    carrying: bool = False
+    home_after: bool = False
+    delivered: int = 0
+    reason: str = ""
+
+
+def initial(lanes: tuple[Lane, ...], pick_on_sight: bool = True) -> MissionState:
+    return MissionState(lanes=lanes, pick_on_sight=pick_on_sight)
+
+
+def _to(s: MissionState, mode: str, reason: str, now: float, out: list[Command], **kw) -> MissionState:
+    out.append(StateChanged(s.mode, mode, reason))
+    return msgspec.structs.replace(s, mode=mode, since_s=now, reason=reason, **kw)
+
+
+def _at(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> bool:
+    return (math.hypot(inp.pos[0] - xy[0], inp.pos[1] - xy[1]) <= cfg.arrive_tol_m
+            and abs(inp.pos[2] - z) <= cfg.alt_tol_m)
+
+
+def _goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
+    return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
+
+
+def _transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
+    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``)."""
+    if cfg.keep_out is not None:
+        xy = route.via((inp.pos[0], inp.pos[1]), xy, cfg.keep_out, fence=cfg.fence)
+    return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
+
+
+def step(s: MissionState, inp: Inputs, now: float, cfg: MissionConfig) -> tuple[MissionState, list[Command]]:
+    out: list[Command] = []
+    if s.mode == "takeoff" and s.anchor is None:
+        s = msgspec.structs.replace(s, anchor=inp.pos, since_s=now)
+    if inp.work is not None and s.mode not in ("go_home", "land", "done", "aborted"):
+        s = _take_work(s, inp)
+    op = inp.operator
+    if op == "abort" and s.mode not in ("done", "aborted"):
+        if s.has_lease:
+            out.append(ReleaseLease())
+        s = _to(s, "aborted", "operator abort", now, out, has_lease=False)
+    if s.mode in ("aborted", "land"):
+        return _landing(s, inp, now, out)
+    if s.mode == "done":
+        return s, out
+    if s.mode == "hold":
+        return _hold(s, inp, now, cfg, out)
+    if not inp.offboard or op == "hold":
+        why = "offboard lost" if not inp.offboard else "operator hold"
+        s = _to(s, "hold", why, now, out, held=s.mode, anchor=inp.pos)
+        return _hold(s, inp, now, cfg, out)
+    low = inp.battery_frac < cfg.battery_low_frac
+    if (low or op == "go_home") and s.mode != "go_home":
+        why = "battery low" if low else "operator go home"
+        if s.mode == "drop" or s.has_lease:
+            s = msgspec.structs.replace(s, home_after=True, reason=why)
+        else:
+            if s.mode == "waiting":
+                out.append(ReleaseLease())  # withdraw the request
+            s = _to(s, "go_home", why, now, out)
+    handler = _HANDLERS[s.mode]
+    return handler(s, inp, now, cfg, out)
+
+
+def _take_work(s: MissionState, inp: Inputs) -> MissionState:
+    w = inp.work
+    assert w is not None
+    same = bool(s.lanes and w.lanes and s.lanes[0].id == w.lanes[0].id)
+    return msgspec.structs.replace(s, lanes=w.lanes, pick_on_sight=w.pick_on_sight,
+                                   lane_phase=s.lane_phase if same else 0)
+
+
+def _landing(s, inp, now, out):
+    if s.mode == "land" and inp.landed:
+        return _to(s, "done", "landed", now, out), out
+    out.append(Land())
+    return s, out
+
+
+def _hold(s, inp, now, cfg, out):
+    if s.has_lease and inp.lease.state == "granted" and inp.lease.remaining_s < cfg.renew_below_s \
+            and now - s.lease_sent_s >= cfg.lease_retry_s:
+        out.append(RenewLease())
+        s = msgspec.structs.replace(s, lease_sent_s=now)
+    if inp.operator == "go_home" and inp.offboard and not s.has_lease:
+        return _to(s, "go_home", "operator go home", now, out, held=None), out
+    if inp.operator == "resume" and inp.offboard and s.held is not None:
+        s = _to(s, s.held, "resume", now, out, held=None)
+        return _HANDLERS[s.mode](s, inp, now, cfg, out)
+    if inp.offboard and s.anchor is not None:
+        out.append(GotoEnu(s.anchor[0], s.anchor[1], s.anchor[2], cfg.speed_m_s))
+    return s, out
+
+
+def _takeoff(s, inp, now, cfg, out):
+    ax, ay, _ = s.anchor
+    if inp.pos[2] >= cfg.search_alt_m - cfg.alt_tol_m:
+        return _to(s, "go_to_start", "at search altitude", now, out), out + [Grip()]
+    out.append(GotoEnu(ax, ay, cfg.search_alt_m, cfg.speed_m_s))
+    return s, out
+
+
+def _go_to_start(s, inp, now, cfg, out):
+    if not s.lanes:
+        return _search(s, inp, now, cfg, out)
+    target = s.lanes[0].start
+    if _at(inp, target, cfg.search_alt_m, cfg):
+        s = _to(s, "search", "at start", now, out, lane_phase=1)
+        return _search(s, inp, now, cfg, out)
+    out.append(_transit(inp, target, cfg.search_alt_m, cfg))
+    return s, out
+
+
+def _skipped(s: MissionState, xy: Xy, cfg: MissionConfig) -> bool:
+    return any(math.dist(xy, k) <= cfg.skip_radius_m for k in s.skip)
+
+
+def _search(s, inp, now, cfg, out):
+    if inp.seen and inp.object_xy is not None and not _skipped(s, inp.object_xy, cfg):
+        out.append(Sighting(inp.object_xy[0], inp.object_xy[1]))
+        if s.pick_on_sight and s.mode == "search":
+            pk = picking.start(inp.object_xy, inp.pos, cfg.pick)
+            s = _to(s, "picking", "object seen", now, out, pick=pk, resume_xy=(inp.pos[0], inp.pos[1]))
+            return _picking(s, inp, now, cfg, out)
+    while s.lanes:
+        lane = s.lanes[0]
+        if s.lane_phase == 0:
+            if _at(inp, lane.start, cfg.search_alt_m, cfg):
+                s = msgspec.structs.replace(s, lane_phase=1)
+                continue
+            out.append(_transit(inp, lane.start, cfg.search_alt_m, cfg))
+            return s, out
+        if s.lane_phase == 1:
+            if _at(inp, lane.end, cfg.search_alt_m, cfg):
+                s = msgspec.structs.replace(s, lane_phase=2, since_s=now)
+                continue
+            aim = lane.end
+            if lane.dwell_s == 0 and len(s.lanes) > 1 and math.dist(s.lanes[1].start, lane.end) < 1e-3 \
+                    and math.dist((inp.pos[0], inp.pos[1]), lane.end) < cfg.lookahead_m:
+                aim = s.lanes[1].end  # a collinear join: fly straight through it
+            out.append(_transit(inp, aim, cfg.search_alt_m, cfg))
+            return s, out
+        if now - s.since_s < lane.dwell_s:
+            out.append(_goto(lane.end, cfg.search_alt_m, cfg))
+            return s, out
+        out.append(LaneDone(lane.id))
+        s = msgspec.structs.replace(s, lanes=s.lanes[1:], lane_phase=0)
+    if inp.more_work_expected:
+        return _to(s, "await_work", "area done, waiting for work", now, out, anchor=inp.pos), out
+    return _to(s, "go_home", "area done", now, out), out
+
+
+def _await_work(s, inp, now, cfg, out):
+    if s.lanes:
+        return _to(s, "go_to_start", "new work", now, out), out
+    if not inp.more_work_expected:
+        return _to(s, "go_home", "no more work", now, out), out
+    out.append(_transit(inp, cfg.home_xy, cfg.search_alt_m, cfg))  # wait above home
+    return s, out
+
+
+def _picking(s, inp, now, cfg, out):
+    frame = picking.Frame(now, inp.pos, inp.vel, inp.seen, inp.object_xy, inp.gripper_picked)
+    pk, cmd = picking.step(s.pick, frame, cfg.pick)
+    s = msgspec.structs.replace(s, pick=pk)
+    if pk.phase == "picked":
+        out.append(Picked(pk.object_xy[0], pk.object_xy[1]))
+        s = _to(s, "go_to_drop", "picked", now, out, carrying=True)
+        return _go_to_drop(s, inp, now, cfg, out)
+    if pk.phase == "failed":
+        s = _to(s, "return", f"pick failed after {pk.attempts} attempts", now, out,
+                skip=s.skip + (pk.object_xy,))
+        return _return(s, inp, now, cfg, out)
+    out.append(cmd)
+    return s, out
+
+
+def _go_to_drop(s, inp, now, cfg, out):
+    if _at(inp, cfg.wait_xy, cfg.search_alt_m, cfg):
+        out.append(RequestLease())
+        return _to(s, "waiting", "at waiting spot", now, out, lease_sent_s=now), out
+    out.append(_transit(inp, cfg.wait_xy, cfg.search_alt_m, cfg))
+    return s, out
+
+
+def _waiting(s, inp, now, cfg, out):
+    lease = inp.lease
+    if lease.state == "granted" and lease.remaining_s >= cfg.enter_margin_s:
+        s = _to(s, "drop", "lease granted", now, out, has_lease=True, drop_phase="enter")
+        return _drop(s, inp, now, cfg, out)
+    if now - s.lease_sent_s >= cfg.lease_retry_s:
+        out.append(RenewLease() if lease.state == "granted" else RequestLease())
+        s = msgspec.structs.replace(s, lease_sent_s=now)
+    out.append(_goto(cfg.wait_xy, cfg.search_alt_m, cfg))
+    return s, out
+
+
+def _drop(s, inp, now, cfg, out):
+    lease = inp.lease
+    if s.drop_phase != "exit":
+        if lease.state != "granted" or lease.remaining_s < cfg.exit_margin_s:
+            s = msgspec.structs.replace(s, drop_phase="exit", drop_result="lease")
+        elif lease.remaining_s < cfg.renew_below_s and now - s.lease_sent_s >= cfg.lease_retry_s:
+            out.append(RenewLease())
+            s = msgspec.structs.replace(s, lease_sent_s=now)
+    if s.drop_phase == "enter":
+        if _at(inp, cfg.drop_xy, cfg.release_alt_m, cfg):
+            out.append(Release())
+            s = msgspec.structs.replace(s, drop_phase="release", since_s=now, release_sent_s=now)
+        out.append(_goto(cfg.drop_xy, cfg.release_alt_m, cfg))
+        return s, out
+    if s.drop_phase == "release":
+        return _releasing(s, inp, now, cfg, out)
+    if _at(inp, cfg.wait_xy, cfg.search_alt_m, cfg):
+        out.append(ReleaseLease())
+        s = msgspec.structs.replace(s, has_lease=False)
+        if s.home_after:
+            return _to(s, "go_home", s.reason or "go home after drop", now, out, home_after=False), out
+        if s.drop_result == "delivered":
+            return _to(s, "return", "delivered", now, out), out
+        if s.drop_result == "gripper":
+            return _to(s, "go_home", "gripper did not release", now, out), out
+        out.append(RequestLease())
+        return _to(s, "waiting", "left the zone before the lease ran out", now, out, lease_sent_s=now), out
+    out.append(_goto(cfg.wait_xy, cfg.search_alt_m, cfg))
+    return s, out
+
+
+def _releasing(s, inp, now, cfg, out):
+    if not inp.gripper_picked:
+        if now - s.since_s >= cfg.release_confirm_s and s.carrying:
+            out.append(Delivered())
+            s = msgspec.structs.replace(s, drop_phase="exit", drop_result="delivered", carrying=False,
+                                        delivered=s.delivered + 1)
+            out.append(_goto(cfg.wait_xy, cfg.search_alt_m, cfg))
+            return s, out
+    else:
+        if now - s.since_s >= cfg.release_timeout_s:
+            s = msgspec.structs.replace(s, drop_phase="exit", drop_result="gripper")
+        elif now - s.release_sent_s >= cfg.release_retry_s:
+            out.append(Release())
+            s = msgspec.structs.replace(s, release_sent_s=now)
+    out.append(_goto(cfg.drop_xy, cfg.release_alt_m, cfg))
+    return s, out
+
+
+def _return(s, inp, now, cfg, out):
+    xy = s.resume_xy or (inp.pos[0], inp.pos[1])
+    if _at(inp, xy, cfg.search_alt_m, cfg):
+        return _to(s, "search", "back where the object was", now, out, pick=None), out
+    out.append(_transit(inp, xy, cfg.search_alt_m, cfg))
+    return s, out
+
+
+def _go_home(s, inp, now, cfg, out):
+    if _at(inp, cfg.home_xy, cfg.search_alt_m, cfg):
+        out.append(Land())
+        return _to(s, "land", "at home", now, out), out
+    out.append(_transit(inp, cfg.home_xy, cfg.search_alt_m, cfg))
+    return s, out
+
+
+_HANDLERS = {
+    "takeoff": _takeoff, "go_to_start": _go_to_start, "search": _search, "picking": _picking,
+    "go_to_drop": _go_to_drop, "waiting": _waiting, "drop": _drop, "return": _return,
+    "await_work": _await_work, "go_home": _go_home,
+}

@@ -1,0 +1,63 @@
+"""Transit around the drop zone: a drone that is not dropping never flies over it.
+
+``via(pos, target, box)`` is the point to fly to next: the target itself when the straight line
+stays clear of the box (the drop zone grown by a margin), else the corner of a slightly larger box
+that makes the shortest clear detour (one or two corners).  Stateless, so the FSM asks again at
+every step and the drone turns the corners one by one.
+"""
+
+from __future__ import annotations
+
+import math
+
+Xy = tuple[float, float]
+Box = tuple[float, float, float, float]  # x0, y0, x1, y1
+
+
+def crosses(a: Xy, b: Xy, box: Box) -> bool:
+    """Does the open segment a-b pass through the box's interior? (Liang-Barsky clipping)"""
+    x0, y0, x1, y1 = box
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    t0, t1 = 0.0, 1.0
+    for p, q in ((-dx, a[0] - x0), (dx, x1 - a[0]), (-dy, a[1] - y0), (dy, y1 - a[1])):
+        if abs(p) < 1e-12:
+            if q <= 0:
+                return False
+            continue
+        t = q / p
+        if p < 0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t0 >= t1:
+            return False
+    return t1 - t0 > 1e-9
+
+
+def inside(p: Xy, box: Box) -> bool:
+    return box[0] < p[0] < box[2] and box[1] < p[1] < box[3]
+
+
+def via(pos: Xy, target: Xy, box: Box, margin_m: float = 0.5, fence: Box | None = None) -> Xy:
+    """``fence`` (the field's bounding box) rules out detours through corners outside it."""
+    if inside(pos, box) or inside(target, box) or not crosses(pos, target, box):
+        return target
+    x0, y0, x1, y1 = box[0] - margin_m, box[1] - margin_m, box[2] + margin_m, box[3] + margin_m
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    best: tuple[float, Xy] | None = None
+    ok = [fence is None or (fence[0] <= c[0] <= fence[2] and fence[1] <= c[1] <= fence[3])
+          for c in corners]
+    for i, c in enumerate(corners):
+        if not ok[i] or crosses(pos, c, box):
+            continue
+        if not crosses(c, target, box):
+            cost = math.dist(pos, c) + math.dist(c, target)
+        else:
+            cost = math.inf
+            for j in ((i + 1) % 4, (i - 1) % 4):
+                c2 = corners[j]
+                if ok[j] and not crosses(c, c2, box) and not crosses(c2, target, box):
+                    cost = min(cost, math.dist(pos, c) + math.dist(c, c2) + math.dist(c2, target))
+        if best is None or cost < best[0]:
+            best = (cost, c)
+    return target if best is None else best[1]

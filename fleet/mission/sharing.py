@@ -1,0 +1,323 @@
+"""Sharing the remaining area (beyond the paper): a pure, deterministic protocol core.
+
+Work is counted in lanes of the common plan (``build_plan`` gives every drone the same lane ids).
+Each drone owns an ordered list of remaining lanes; only its owner hands a lane to someone else,
+so a lane has one owner at a time and no lane is flown twice on purpose:
+
+* **Progress** - every drone broadcasts its remaining lanes (first = the one being flown), its
+  position and whether it carries a disc, with ``(epoch, version)``; ``version`` grows with every
+  change of the list.  Receivers keep the highest ``(epoch, version)`` per drone.
+* **Claim / ClaimReply** - a drone with nothing left picks the live drone expected to finish last
+  (its lanes' length over the speed plus its ``busy_s``; ties: lower uav id) and claims the tail of
+  its list (never its current lane), as many lanes as keep the claimer's finish (travel included)
+  no later than the victim's, naming the version it saw.  The victim accepts a claim only if that version is still its own and
+  the lanes are still its own tail, then bumps its version; two finishers claiming at the same
+  moment are thus ordered by the victim, the loser is refused and claims again from fresher views.
+* **Lost drones** - when the transport reports a drone lost, every survivor splits that drone's
+  last reported lanes, minus lanes it is known to have granted away since, into contiguous chunks
+  of equal length over the sorted survivor ids, and takes its own chunk; a disc the lost drone was
+  carrying becomes a spot search at its last position for the lowest survivor.  **Adopt** carries
+  each survivor's knowledge (the base version and the grants) so that all survivors converge on
+  the highest version and the union of the grants, and recompute the same split.
+
+What the transport must do: broadcast every ``Send`` to all peers (the fleet's sharing key),
+deliver messages at least once (duplicates and stale ``seq`` are ignored here), report
+``peer_lost(uav)`` from liveliness, feed ``lane_done`` for every ``LaneDone`` of the FSM and
+``report(pos, carrying)`` about once a second, and call ``tick(now)`` on its own tick.  ``Work`` effects go to the mission FSM as a ``WorkUpdate``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+
+Xy = tuple[float, float]
+
+
+class Progress(msgspec.Struct, frozen=True, tag=True):
+    uav: int
+    epoch: int
+    version: int  # grows when ``lanes`` changes; claims name it
+    seq: int  # grows with every Progress sent; receivers keep the highest (epoch, seq)
+    lanes: tuple[int, ...]
+    x_m: float = 0.0
+    y_m: float = 0.0
+    carrying: bool = False
+    busy_s: float = 0.0  # time it expects to spend off its lanes first (a disc to deliver)
+
+
+class Claim(msgspec.Struct, frozen=True, tag=True):
+    claimer: int
+    epoch: int
+    victim: int
+    victim_version: int
+    lanes: tuple[int, ...]
+
+
+class ClaimReply(msgspec.Struct, frozen=True, tag=True):
+    victim: int
+    version: int  # the victim's version after handling the claim
+    claimer: int
+    lanes: tuple[int, ...]
+    accepted: bool
+
+
+class Adopt(msgspec.Struct, frozen=True, tag=True):
+    uav: int
+    lost: int
+    base_version: int
+    base: tuple[int, ...]
+    grants: tuple[tuple[int, tuple[int, ...]], ...] = ()  # (victim version after, lanes)
+    spot: Xy | None = None
+
+
+Message = Progress | Claim | ClaimReply | Adopt
+
+
+class Send(msgspec.Struct, frozen=True):
+    msg: Message
+
+
+class Work(msgspec.Struct, frozen=True):
+    """My remaining lanes are now ``lanes`` (in order), then the ``spots`` (spot searches)."""
+
+    lanes: tuple[int, ...]
+    spots: tuple[Xy, ...] = ()
+
+
+Effect = Send | Work
+
+
+class SharingCore:
+    """One drone's side of the protocol.  ``lanes_of[uav]`` is the plan's initial assignment."""
+
+    def __init__(self, me: int, lanes_of: dict[int, tuple[int, ...]],
+                 lane_ends: dict[int, tuple[Xy, Xy]], epoch: int = 0,
+                 claim_timeout_s: float = 3.0, speed_m_s: float = 2.0) -> None:
+        self.me = me
+        self.epoch = epoch
+        self.version = 0
+        self.own: list[int] = list(lanes_of[me])
+        self.spots: list[Xy] = []
+        self.lane_ends = lane_ends
+        self.seq = 0
+        self.views = {u: Progress(u, 0, 0, 0, tuple(ls)) for u, ls in lanes_of.items()}
+        self.live = set(lanes_of)
+        self.lost: dict[int, dict] = {}  # lost uav -> knowledge and my current share
+        self.grants: dict[int, set[tuple[int, tuple[int, ...]]]] = {u: set() for u in lanes_of}
+        self.done: set[int] = set()
+        self.pending: tuple[Claim, float] | None = None
+        self.claim_timeout_s = claim_timeout_s
+        self.speed_m_s = speed_m_s
+        self.busy_s = 0.0
+        self.pos: Xy = (0.0, 0.0)
+        self.carrying = False
+        self.stats = {"claims": 0, "granted": 0, "refused": 0, "stale": 0}
+
+    # ---- local side -------------------------------------------------------------------
+    def length_m(self, lanes) -> float:
+        return sum(math.dist(*self.lane_ends[ln]) for ln in lanes if ln in self.lane_ends)
+
+    def _progress(self) -> Send:
+        self.seq += 1
+        p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
+                     self.pos[1], self.carrying, self.busy_s)
+        self.views[self.me] = p
+        return Send(p)
+
+    def lane_done(self, lane_id: int, now: float) -> list[Effect]:
+        """The mission FSM reported ``LaneDone``."""
+        self.done.add(lane_id)
+        if lane_id in self.own:
+            self.own.remove(lane_id)
+            self.version += 1
+        return [self._progress()] + self.tick(now)
+
+    def report(self, pos: Xy, carrying: bool, now: float, busy_s: float = 0.0) -> list[Effect]:
+        """Where the drone is, whether it carries a disc and how long it expects to be busy off its
+        lanes; the shell calls this about once a second."""
+        self.pos, self.carrying, self.busy_s = pos, carrying, busy_s
+        return [self._progress()] + self.tick(now)
+
+    def spot_done(self, spot: Xy) -> None:
+        if spot in self.spots:
+            self.spots.remove(spot)
+
+    def more_work_expected(self) -> bool:
+        """True while some other live drone still has lanes (so work may still come to me)."""
+        return any(self.views[u].lanes for u in self.live if u != self.me) or self.pending is not None
+
+    def tick(self, now: float) -> list[Effect]:
+        if self.pending is not None and now - self.pending[1] > self.claim_timeout_s:
+            self.pending = None
+        if self.own or self.spots or self.pending is not None:
+            return []
+        claim = self._choose_claim()
+        if claim is None:
+            return []
+        self.pending = (claim, now)
+        self.stats["claims"] += 1
+        return [Send(claim)]
+
+    def _finish_s(self, v: Progress) -> float:
+        return v.busy_s + self.length_m(v.lanes) / self.speed_m_s
+
+    def _choose_claim(self) -> Claim | None:
+        best = None
+        for u in sorted(self.live - {self.me}):
+            v = self.views[u]
+            if len(v.lanes) < 2:
+                continue
+            left = self._finish_s(v)
+            if best is None or left > best[0] + 1e-9:
+                best = (left, v)
+        if best is None:
+            return None
+        total, v = best
+        tail = list(v.lanes[1:])
+        take: list[int] = []
+        v_s = total
+        while tail:
+            cand = [tail[-1]] + take
+            far = self.lane_ends[cand[-1]][1]
+            mine = (math.dist(self.pos, far) + self.length_m(cand)) / self.speed_m_s
+            theirs = v_s - self.length_m([tail[-1]]) / self.speed_m_s
+            if mine > theirs and take:
+                break
+            if mine >= total:  # not even one lane is worth flying over for
+                return None
+            take = cand
+            v_s = theirs
+            tail.pop()
+        if not take:
+            return None
+        return Claim(self.me, self.epoch, v.uav, v.version, tuple(take))
+
+    # ---- messages ----------------------------------------------------------------------
+    def receive(self, msg: Message, now: float) -> list[Effect]:
+        if isinstance(msg, Progress):
+            return self._on_progress(msg, now)
+        if isinstance(msg, Claim):
+            return self._on_claim(msg, now)
+        if isinstance(msg, ClaimReply):
+            return self._on_reply(msg, now)
+        if isinstance(msg, Adopt):
+            return self._on_adopt(msg, now)
+        return []
+
+    def _on_progress(self, p: Progress, now: float) -> list[Effect]:
+        if p.uav == self.me or p.uav not in self.views:
+            return []
+        old = self.views[p.uav]
+        if (p.epoch, p.seq) <= (old.epoch, old.seq):
+            self.stats["stale"] += 1
+            return []
+        if p.uav in self.lost:
+            if p.epoch <= self.lost[p.uav]["epoch"]:
+                return []
+            del self.lost[p.uav]  # restarted with a new epoch: live again, its old work stays adopted
+            self.live.add(p.uav)
+        self.views[p.uav] = p
+        return self.tick(now)
+
+    def _on_claim(self, c: Claim, now: float) -> list[Effect]:
+        if c.victim != self.me:
+            return []
+        tail = self.own[1:]
+        ok = (c.victim_version == self.version and c.claimer in self.live
+              and tuple(tail[len(tail) - len(c.lanes):]) == c.lanes and len(c.lanes) > 0)
+        if not ok:
+            self.stats["refused"] += 1
+            return [Send(ClaimReply(self.me, self.version, c.claimer, c.lanes, False))]
+        self.own = self.own[:len(self.own) - len(c.lanes)]
+        self.version += 1
+        self.stats["granted"] += 1
+        self.grants[self.me].add((self.version, c.lanes))
+        return [Send(ClaimReply(self.me, self.version, c.claimer, c.lanes, True)), self._progress(),
+                Work(tuple(self.own), tuple(self.spots))]
+
+    def _on_reply(self, r: ClaimReply, now: float) -> list[Effect]:
+        if r.accepted and r.victim in self.grants:
+            self.grants[r.victim].add((r.version, r.lanes))
+        if r.claimer != self.me or self.pending is None:
+            return []
+        claim = self.pending[0]
+        if claim.victim != r.victim or claim.lanes != r.lanes:
+            return []
+        self.pending = None
+        if not r.accepted:
+            return []
+        lanes = list(r.lanes)
+        if lanes and self.lane_ends:
+            first, last = self.lane_ends[lanes[0]][0], self.lane_ends[lanes[-1]][1]
+            if math.dist(self.pos, last) < math.dist(self.pos, first):
+                lanes.reverse()  # start from the end nearest to me
+        self.own = lanes
+        self.version += 1
+        return [self._progress(), Work(tuple(self.own), tuple(self.spots))]
+
+    # ---- lost drones -------------------------------------------------------------------
+    def peer_lost(self, uav: int, now: float) -> list[Effect]:
+        if uav == self.me or uav not in self.live:
+            return []
+        self.live.discard(uav)
+        if self.pending is not None and self.pending[0].victim == uav:
+            self.pending = None
+        v = self.views[uav]
+        spot = (v.x_m, v.y_m) if v.carrying else None
+        self.lost[uav] = {"epoch": v.epoch, "base_version": v.version, "base": v.lanes,
+                          "grants": set(self.grants[uav]), "spot": spot, "share": (), "spots": ()}
+        return self._reshare(uav, announce=True) + self.tick(now)
+
+    def _on_adopt(self, a: Adopt, now: float) -> list[Effect]:
+        k = self.lost.get(a.lost)
+        if a.lost in self.grants:
+            self.grants[a.lost] |= set(a.grants)
+        if k is None:
+            return []
+        changed = False
+        if a.base_version > k["base_version"]:
+            k["base_version"], k["base"], k["spot"] = a.base_version, a.base, a.spot
+            changed = True
+        new_grants = set(a.grants) - k["grants"]
+        if new_grants:
+            k["grants"] |= new_grants
+            changed = True
+        return self._reshare(a.lost, announce=True) if changed else []
+
+    def _reshare(self, lost: int, announce: bool) -> list[Effect]:
+        k = self.lost[lost]
+        granted = {ln for ver, lanes in k["grants"] if ver > k["base_version"] for ln in lanes}
+        todo = [ln for ln in k["base"] if ln not in granted]
+        survivors = sorted(self.live)
+        share = split_by_length(todo, survivors, self.length_m).get(self.me, ())
+        spots = (k["spot"],) if k["spot"] is not None and survivors and survivors[0] == self.me else ()
+        old, old_spots = set(k["share"]), set(k["spots"])
+        kept = [ln for ln in self.own if ln not in old or ln in share]
+        self.own = kept + [ln for ln in share if ln not in old and ln not in self.done and ln not in kept]
+        self.spots = [s for s in self.spots if s not in old_spots or s in spots] + \
+            [s for s in spots if s not in old_spots]
+        k["share"], k["spots"] = tuple(share), spots
+        self.version += 1
+        out: list[Effect] = [self._progress(), Work(tuple(self.own), tuple(self.spots))]
+        if announce:
+            out.insert(0, Send(Adopt(self.me, lost, k["base_version"], tuple(k["base"]),
+                                     tuple(sorted(k["grants"])), k["spot"])))
+        return out
+
+
+def split_by_length(lanes: list[int], owners: list[int], length_m) -> dict[int, tuple[int, ...]]:
+    """Cut ``lanes`` (in order) into contiguous chunks of about equal length, one per owner."""
+    if not owners:
+        return {}
+    total = length_m(lanes)
+    out: dict[int, list[int]] = {u: [] for u in owners}
+    acc, i = 0.0, 0
+    for ln in lanes:
+        mid = acc + length_m([ln]) / 2
+        while i < len(owners) - 1 and mid > total * (i + 1) / len(owners):
+            i += 1
+        out[owners[i]].append(ln)
+        acc += length_m([ln])
+    return {u: tuple(v) for u, v in out.items()}

@@ -1,0 +1,151 @@
+"""The fast simulator's physics: kinematic drones, a detection model, a magnetic gripper, discs.
+
+Pure and seeded: everything random comes from the ``random.Random`` handed in.  A drone follows
+its last ``GotoEnu`` with a proportional velocity command (capped at the set-point speed
+laterally and ``vz_max_m_s`` vertically), a first-order velocity lag and gusts.  The camera sees
+a disc with a probability that falls with the distance from the image centre (relative to the
+footprint at the current altitude) and reports its position with noise that grows with altitude.
+The magnet grabs a disc, with probability ``pick_success``, when the pad touches it within
+``grip_radius_m`` of its centre; the push-button reads what really happened.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+
+from fleet.mission.commands import Xy
+
+
+@dataclass(frozen=True)
+class SimParams:
+    camera_fov_deg: float = 90.0
+    p_detect_centre: float = 0.9
+    noise_base_m: float = 0.03
+    noise_per_m: float = 0.03  # position noise sigma grows this much per metre of altitude
+    pick_success: float = 0.8
+    grip_radius_m: float = 0.12
+    disc_top_m: float = 0.3
+    gust_m_s: float = 0.08
+    lag_s: float = 0.3
+    gain_1_s: float = 1.5
+    vz_max_m_s: float = 1.0
+    land_m_s: float = 0.7
+    battery_s: float = 1500.0  # full to empty
+
+
+@dataclass
+class Disc:
+    id: int
+    x_m: float
+    y_m: float
+    held_by: int | None = None
+    delivered: bool = False
+
+
+@dataclass
+class Drone:
+    uav: int
+    pos: list[float]
+    vel: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    target: tuple[float, float, float] | None = None
+    speed_m_s: float = 2.0
+    landing: bool = False
+    holding: Disc | None = None
+    touching: bool = False
+    alive: bool = True
+    flown_s: float = 0.0
+
+    @property
+    def landed(self) -> bool:
+        return self.pos[2] <= 0.01 and (self.landing or self.target is None)
+
+
+def move(d: Drone, dt: float, p: SimParams, rng: random.Random) -> None:
+    if d.landing:
+        want = [0.0, 0.0, -p.land_m_s if d.pos[2] > 0 else 0.0]
+    elif d.target is None:
+        want = [0.0, 0.0, 0.0]
+    else:
+        ex, ey, ez = (d.target[0] - d.pos[0], d.target[1] - d.pos[1], d.target[2] - d.pos[2])
+        vx, vy = ex * p.gain_1_s, ey * p.gain_1_s
+        v = math.hypot(vx, vy)
+        if v > d.speed_m_s:
+            vx, vy = vx * d.speed_m_s / v, vy * d.speed_m_s / v
+        vz = max(-p.vz_max_m_s, min(p.vz_max_m_s, ez * p.gain_1_s))
+        want = [vx, vy, vz]
+    k = min(1.0, dt / p.lag_s)
+    airborne = d.pos[2] > 0.01 or want[2] > 0
+    for i in range(3):
+        gust = rng.gauss(0.0, p.gust_m_s) if airborne and i < 2 else 0.0
+        d.vel[i] += (want[i] - d.vel[i]) * k + gust * k
+        d.pos[i] += d.vel[i] * dt
+    if d.pos[2] < 0.0:
+        d.pos[2], d.vel = 0.0, [0.0, 0.0, 0.0]
+    if airborne:
+        d.flown_s += dt
+
+
+def detect(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> Xy | None:
+    """One camera frame: the estimated position of the disc nearest the image centre, if seen."""
+    z = max(d.pos[2] - p.disc_top_m, 0.05)
+    half = z * math.tan(math.radians(p.camera_fov_deg) / 2)
+    best = None
+    for disc in discs:
+        if disc.held_by is not None or disc.delivered:
+            continue
+        r = math.hypot(disc.x_m - d.pos[0], disc.y_m - d.pos[1])
+        if r >= half or rng.random() > p.p_detect_centre * (1.0 - (r / half) ** 4):
+            continue
+        if best is None or r < best[0]:
+            best = (r, disc)
+    if best is None:
+        return None
+    sigma = p.noise_base_m + p.noise_per_m * z
+    return (best[1].x_m + rng.gauss(0.0, sigma), best[1].y_m + rng.gauss(0.0, sigma))
+
+
+def touch(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> None:
+    """The magnetic pad: grabs once per touch-down, with probability ``pick_success``."""
+    low = d.pos[2] <= p.disc_top_m + 0.02
+    if not low:
+        if d.pos[2] > p.disc_top_m + 0.1:
+            d.touching = False
+        return
+    if d.touching or d.holding is not None:
+        return
+    d.touching = True
+    for disc in discs:
+        if disc.held_by is None and not disc.delivered and \
+                math.hypot(disc.x_m - d.pos[0], disc.y_m - d.pos[1]) <= p.grip_radius_m:
+            if rng.random() < p.pick_success:
+                disc.held_by, d.holding = d.uav, disc
+            return
+    if d.pos[2] < p.disc_top_m - 0.005:
+        d.pos[2] = p.disc_top_m - 0.005  # standing on the stand, or nearly: the pad stops here
+
+
+def release(d: Drone, in_zone: bool) -> None:
+    disc = d.holding
+    if disc is None:
+        return
+    disc.held_by, d.holding = None, None
+    if in_zone:
+        disc.delivered = True
+    else:
+        disc.x_m, disc.y_m = d.pos[0], d.pos[1]
+
+
+def place_discs(rng: random.Random, n: int, inside, zone, min_gap_m: float = 2.0) -> list[Disc]:
+    """``inside(x, y)`` says whether a point is in the field; discs keep out of the drop zone."""
+    minx, miny, maxx, maxy = inside.bounds
+    out: list[Disc] = []
+    from shapely.geometry import Point
+
+    safe = inside.buffer(-0.5).difference(zone.buffer(1.0))
+    while len(out) < n:
+        x, y = rng.uniform(minx, maxx), rng.uniform(miny, maxy)
+        if safe.contains(Point(x, y)) and all(math.hypot(x - o.x_m, y - o.y_m) >= min_gap_m for o in out):
+            out.append(Disc(len(out), x, y))
+    return out
