@@ -82,9 +82,10 @@ class Autopilot:
             del self._sp_times[0]
 
     def stream_ok(self, now: float) -> bool:
-        """PX4 takes OFFBOARD only while offboard setpoints arrive at more than 2 Hz."""
-        recent = [t for t in self._sp_times if now - t <= 1.0]
-        return len(recent) >= 3 and now - recent[-1] < 0.5
+        """PX4 takes OFFBOARD only while offboard setpoints arrive at more than 2 Hz: the
+        last one must be younger than 0.5 s (as in PX4, one fresh setpoint is enough to
+        switch; MAVSDK sends one, then switches, then keeps streaming)."""
+        return bool(self._sp_times) and now - self._sp_times[-1] < 0.5
 
     def command(self, cmd: int, p: tuple[float, ...], now: float) -> int:
         handler = _HANDLERS.get(cmd)
