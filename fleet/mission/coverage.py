@@ -3,9 +3,11 @@
 Lines are parallel to the sweep direction that needs the fewest lines (tried along every edge of
 the partition's hull) and evenly spaced at no more than ``spacing = footprint * (1 - overlap)``,
 the first and the last half a spacing inside the partition's extent.  Each line becomes a lane
-over the whole extent of the partition within half a spacing of it, so every point of the
-partition is at most half a spacing across-track from a lane (where the camera still detects
-well), and the footprints swept along the lanes cover the partition (a test checks it by area).
+over the extent of the partition within half a spacing of it, less ``(footprint - spacing) / 2``
+at each end, so every point of the partition is at most half a spacing across-track from a lane
+(where the camera still detects well) and the footprints swept along the lanes cover the
+partition (a test checks it by area).  Where the partition's edge is slanted to the lanes, a lane
+can pass up to about half a spacing beyond it: set the geofence with at least that margin.
 A band that meets the partition in two pieces (around the drop zone's corner) gives two lanes.
 """
 
@@ -71,6 +73,7 @@ def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
     ys = [miny + h / 2] if n == 1 else [miny + spacing / 2 + k * (h - spacing) / (n - 1)
                                         for k in range(n)]
     d = 0.0 if n == 1 else (h - spacing) / (n - 1)
+    inset = (footprint_m - spacing) / 2  # the footprint still reaches past the band's ends
     rows: list[list[tuple[float, float, float]]] = []
     for k, y in enumerate(ys):
         lo = miny - 1 if k == 0 else y - d / 2
@@ -80,6 +83,10 @@ def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
         row = []
         for g in parts:
             gx0, _, gx1, _ = g.bounds
+            if gx1 - gx0 > 2 * inset:
+                gx0, gx1 = gx0 + inset, gx1 - inset
+            else:
+                gx0 = gx1 = (gx0 + gx1) / 2
             row.append((gx0, max(gx1, gx0 + 1e-3), y))
         row.sort()
         rows.append(row)
