@@ -1,0 +1,7 @@
+"""fleet.gripper: the paper's magnetic gripper behind one interface (``grab``, ``release``,
+``held``), with a serial backend for its Arduino (:mod:`.serial_backend`, protocol in
+:mod:`.protocol`) and a simulated one (:mod:`.sim`)."""
+
+from fleet.gripper.base import Gripper, GripperError
+
+__all__ = ["Gripper", "GripperError"]

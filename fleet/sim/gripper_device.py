@@ -1,0 +1,91 @@
+"""The gripper Arduino's side of the line protocol (:mod:`fleet.gripper.protocol`), served by
+the simulator on a file descriptor (a pty master) with the magnet physics behind it.
+
+Non-blocking: ``on_readable(now)`` when the fd has data, ``tick(now)`` to stream the button
+at 10 Hz and apply the physics; the same object runs inside the vehicle runner's loop or in a
+small thread of its own (``serve``).  The button line is what the magnet really holds.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import threading
+from collections.abc import Callable
+
+from fleet.gripper import protocol
+from fleet.sim import magnet
+from fleet.sim.world import World
+
+
+class GripperDevice:
+    def __init__(self, fd: int, world: World, uav: int,
+                 pose_enu: Callable[[], tuple[float, float, float]],
+                 spec: magnet.MagnetSpec = magnet.MagnetSpec(), seed: int = 0) -> None:
+        self.fd = fd
+        os.set_blocking(fd, False)
+        self.world, self.uav, self.pose_enu, self.spec = world, uav, pose_enu, spec
+        self.rng = random.Random(seed)
+        self.state = magnet.MagnetState()
+        self._buf = b""
+        self._next_button = 0.0
+        self._last_button: int | None = None
+        self.commands: list[str] = []
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def _write(self, data: bytes) -> None:
+        try:
+            os.write(self.fd, data)
+        except (BlockingIOError, OSError):
+            pass  # nobody has the port open, or its buffer is full: a real UART drops too
+
+    def on_readable(self, now: float) -> None:
+        try:
+            data = os.read(self.fd, 256)
+        except (BlockingIOError, OSError):
+            return
+        self._buf += data
+        while b"\n" in self._buf:
+            line, self._buf = self._buf.split(b"\n", 1)
+            self._command(line.strip().decode("ascii", "replace"), now)
+        if len(self._buf) > 256:
+            self._buf = b""
+
+    def _command(self, cmd: str, now: float) -> None:
+        self.commands.append(cmd)
+        e, n, _ = self.pose_enu()
+        if cmd == "G":
+            self.state = magnet.grab(self.state)
+        elif cmd == "R":
+            self.state = magnet.release(self.state, self.world, self.uav, e, n)
+        elif cmd == "P":
+            self._write(f"OK P {protocol.FIRMWARE}\n".encode())
+            return
+        else:
+            self._write(f"ERR unknown command {cmd!r}\n".encode())
+            return
+        self._write(f"OK {cmd}\n".encode())
+        self.tick(now, force=True)
+
+    def tick(self, now: float, force: bool = False) -> None:
+        e, n, u = self.pose_enu()
+        self.state = magnet.update(self.state, self.world, self.uav, e, n, u, self.rng, self.spec)
+        b = self.state.button
+        if force or b != self._last_button or now >= self._next_button:
+            self._last_button = b
+            self._next_button = now + 1.0 / protocol.BUTTON_HZ
+            self._write(protocol.button_line(b == 1))
+
+
+def serve(device: GripperDevice, stop: threading.Event, clock) -> None:
+    """Run a device on its own: poll the fd and tick at 50 Hz until ``stop``."""
+    import select
+
+    while not stop.is_set():
+        r, _, _ = select.select([device.fd], [], [], 0.02)
+        now = clock()
+        if r:
+            device.on_readable(now)
+        device.tick(now)
