@@ -78,7 +78,8 @@ class SimVehicle:
         self.parser = mav.MAVLink(None)
         self.parser.robust_parsing = True
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", cfg.base_port_in + cfg.instance))
+        # base_port_in 0 binds any free port (for tests that drive the vehicle directly)
+        self.sock.bind(("127.0.0.1", cfg.base_port_in + cfg.instance if cfg.base_port_in else 0))
         self.sock.setblocking(False)
         self.dest = ("127.0.0.1", cfg.base_port_out + cfg.instance)
 
