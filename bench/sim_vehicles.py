@@ -1,8 +1,9 @@
 """How many simulated PX4 vehicles one process keeps in real time, and the CPU each one costs.
 
 Each run puts N vehicles (one runner thread, PX4 onboard default streams, gusts on) in the air
-by real MAVLink commands, lets them settle, then measures the runner thread's CPU time and its
-late and dropped ticks over a window.  N grows until a run no longer keeps real time.  The
+by real MAVLink commands and into OFFBOARD, fed 20 Hz position setpoints and a 1 Hz heartbeat
+each by a separate sender process (as the workers would), lets them settle, then measures the
+runner thread's CPU time and its late and dropped ticks over a window.  N grows until a run no longer keeps real time.  The
 baseline is a single vehicle measured in the same run.  Prints JSON only, on stdout.
 
     .venv/bin/python bench/sim_vehicles.py [--window-s 4] [--max 256]
@@ -14,6 +15,7 @@ import argparse
 import json
 import os
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -32,6 +34,25 @@ def _deliver(v: SimVehicle, msg, now: float) -> None:
     v.handle(mav.MAVLink(None).parse_buffer(msg.pack(GCS))[0], now)
 
 
+def sender(ports: list[int], duration_s: float) -> int:
+    """Stream setpoints (hover at 3 m) at 20 Hz and heartbeats at 1 Hz to every vehicle."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    enc = mav.MAVLink(None, srcSystem=1, srcComponent=packets.COMPANION_COMPID)
+    beat = packets.heartbeat_companion().pack(enc)
+    frames = [packets.position_target_enu(i + 1, 0, 0.0, 0.0, 3.0).pack(enc)
+              for i in range(len(ports))]
+    t0 = time.monotonic()
+    for k in range(int(duration_s * 20)):
+        for port, frame in zip(ports, frames):
+            sock.sendto(frame, ("127.0.0.1", port))
+            if k % 20 == 0:
+                sock.sendto(beat, ("127.0.0.1", port))
+        delay = t0 + (k + 1) / 20 - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+    return 0
+
+
 def run(n: int, window_s: float, settle_s: float) -> dict:
     out_base = free_udp_block(n)
     sinks = []  # where the streams go; never read, as a busy companion would not be hurried
@@ -48,8 +69,16 @@ def run(n: int, window_s: float, settle_s: float) -> dict:
             _deliver(v, packets.command_long(v.sysid, mav.MAV_CMD_COMPONENT_ARM_DISARM, (1,)), now)
             _deliver(v, packets.command_long(v.sysid, mav.MAV_CMD_NAV_TAKEOFF,
                                              packets.takeoff_params(v.alt0 + 3.0)), now)
+        ports = [str(v.sock.getsockname()[1]) for v in vehicles]
+        feed = subprocess.Popen([sys.executable, __file__, "--sender",
+                                 str(settle_s + window_s + 2.0), *ports],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
         stop = threading.Event()
         runner.run(stop, settle_s)
+        for v in vehicles:
+            _deliver(v, packets.command_long(v.sysid, mav.MAV_CMD_DO_SET_MODE,
+                                             packets.set_mode_params("OFFBOARD")),
+                     time.monotonic())
         airborne = sum(1 for v in vehicles if v.s.u_m > 2.0)
         runner.stats = RunnerStats()
         tx0 = sum(v.counts["tx"] for v in vehicles)
@@ -58,9 +87,13 @@ def run(n: int, window_s: float, settle_s: float) -> dict:
         cpu, wall = time.thread_time() - cpu0, time.monotonic() - wall0
         st = runner.statistics()
         sent = sum(v.counts["tx"] for v in vehicles) - tx0
+        offboard = sum(1 for v in vehicles if v.ap.mode == "OFFBOARD")
+        feed.kill()
+        feed.wait()
         return {
             "vehicles": n,
             "airborne": airborne,
+            "offboard_at_end": offboard,
             "cpu_fraction": round(cpu / wall, 4),
             "cpu_per_vehicle": round(cpu / wall / n, 5),
             "msgs_per_s_per_vehicle": round(sent / wall / n, 1),
@@ -77,6 +110,9 @@ def run(n: int, window_s: float, settle_s: float) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["--sender"]:
+        return sender([int(p) for p in argv[2:]], float(argv[1]))
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--window-s", type=float, default=4.0)
     ap.add_argument("--settle-s", type=float, default=3.0)
