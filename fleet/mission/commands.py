@@ -72,6 +72,14 @@ class Sighting(_Cmd):
     y_m: float
 
 
+class HandOver(_Cmd):
+    """An object seen but left to an idle peer (``Inputs.delegate``): the sharing core makes it a
+    spot lane that the peer claims."""
+
+    x_m: float
+    y_m: float
+
+
 class Picked(_Cmd):
     x_m: float
     y_m: float
@@ -88,7 +96,7 @@ class LaneDone(_Cmd):
 
 
 Command = (GotoEnu | VelocityEnu | Land | Grip | Release | RequestLease | RenewLease | ReleaseLease
-           | StateChanged | Sighting | Picked | Delivered | LaneDone)
+           | StateChanged | Sighting | HandOver | Picked | Delivered | LaneDone)
 
 
 class LeaseStatus(msgspec.Struct, frozen=True):
@@ -123,3 +131,4 @@ class Inputs(msgspec.Struct, frozen=True):
     operator: str | None = None  # "hold", "resume", "abort", "go_home"
     work: WorkUpdate | None = None
     more_work_expected: bool = False  # wait for work (shared, scan-first) instead of going home
+    delegate: bool = False  # a peer is idle: hand over objects seen instead of picking them

@@ -59,11 +59,14 @@ def _line_count(height_m: float, footprint_m: float, spacing_m: float) -> int:
 
 
 def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
-          start_near: Xy | None = None, max_lane_m: float | None = None) -> list[Lane]:
+          start_near: Xy | None = None, max_lane_m: float | None = None,
+          avoid: Polygon | None = None) -> list[Lane]:
     """Lanes covering ``piece`` in flying order, starting at the end nearest ``start_near``.
 
     ``max_lane_m`` cuts long passes into equal collinear pieces: the unit of work that the
-    sharing protocol hands over (the drone flies straight through the joins)."""
+    sharing protocol hands over (the drone flies straight through the joins).  Lanes are cut
+    where they would cross ``avoid`` (the drop zone plus a margin: the FSM flies around it); the
+    footprints from the cut ends still reach over the strip beside it."""
     spacing = footprint_m * (1.0 - overlap)
     a = sweep_angle_rad(piece, footprint_m, spacing)
     rot = affinity.rotate(piece, -a, origin=(0, 0), use_radians=True)
@@ -103,9 +106,60 @@ def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
     if start_near is not None and world:
         if math.dist(world[-1][1], start_near) < math.dist(world[0][0], start_near):
             world = [(q, p) for p, q in reversed(world)]
+    if avoid is not None:
+        world = [part for p, q in world for part in _outside(p, q, avoid)]
+        world = _patch(world, piece.difference(avoid), footprint_m, (c, s), avoid)
     if max_lane_m:
         world = [piece_ for p, q in world for piece_ in _cut(p, q, max_lane_m)]
     return [Lane(first_id + i, p, q) for i, (p, q) in enumerate(world)]
+
+
+def _patch(world: list[tuple[Xy, Xy]], area: Polygon, footprint_m: float, cs: tuple[float, float],
+           avoid: Polygon) -> list[tuple[Xy, Xy]]:
+    """Short extra lanes over what cutting the lanes at ``avoid`` left unseen (a strip beside the
+    drop zone), each put after the lane that ends nearest to it."""
+    from shapely.geometry import Point
+
+    for _ in range(4):
+        lanes_ = [Lane(0, p, q) for p, q in world]
+        gap = area.difference(swept_area(lanes_, footprint_m)) if lanes_ else area
+        holes = [g for g in getattr(gap, "geoms", [gap]) if g.area > 1e-9]
+        if not holes:
+            break
+        for g in holes:
+            pt = g.representative_point()
+            if avoid.buffer(0.05).contains(pt):
+                pt = Point(*_push_out(pt, avoid))
+            p = (pt.x, pt.y)
+            q = (p[0] + 1e-3 * cs[0], p[1] + 1e-3 * cs[1])
+            k = min(range(len(world)), key=lambda i: math.dist(world[i][1], p)) if world else -1
+            world.insert(k + 1, (p, q))
+    return world
+
+
+def _push_out(pt, avoid: Polygon) -> Xy:
+    from shapely.ops import nearest_points
+
+    edge = nearest_points(pt, avoid.exterior)[1]
+    dx, dy = edge.x - pt.x, edge.y - pt.y
+    d = math.hypot(dx, dy) or 1.0
+    return (edge.x + 0.1 * dx / d, edge.y + 0.1 * dy / d)
+
+
+def _outside(p: Xy, q: Xy, avoid: Polygon) -> list[tuple[Xy, Xy]]:
+    line = LineString([p, q])
+    if not line.intersects(avoid):
+        return [(p, q)]
+    rest = line.difference(avoid)
+    parts = [g for g in getattr(rest, "geoms", [rest]) if not g.is_empty and g.length > 0.05]
+    out = []
+    for g in parts:
+        a, b = g.coords[0], g.coords[-1]
+        if math.dist(a, p) > math.dist(b, p):
+            a, b = b, a
+        out.append(((a[0], a[1]), (b[0], b[1])))
+    out.sort(key=lambda ab: math.dist(ab[0], p))
+    return out
 
 
 def _cut(p: Xy, q: Xy, max_m: float) -> list[tuple[Xy, Xy]]:

@@ -18,7 +18,7 @@ import math
 import msgspec
 
 from fleet.mission import picking, route
-from fleet.mission.commands import (Command, Delivered, Grip, Inputs, Land, LaneDone, Picked,
+from fleet.mission.commands import (Command, Delivered, Grip, HandOver, Inputs, Land, LaneDone, Picked,
                                     Release, ReleaseLease, RenewLease, RequestLease, Sighting,
                                     StateChanged, GotoEnu, Xy)
 from fleet.mission.coverage import Lane
@@ -46,7 +46,8 @@ class MissionConfig(msgspec.Struct, frozen=True):
     release_retry_s: float = 2.0
     release_timeout_s: float = 6.0
     skip_radius_m: float = 1.0
-    keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box, plus a margin
+    spot_radius_m: float = 1.0  # a disc picked this close to a spot lane's point ends that lane
+    keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box (x0, y0, x1, y1)
     fence: tuple[float, float, float, float] | None = None  # the field's bounding box
     pick: picking.PickConfig = picking.PickConfig()
 
@@ -61,7 +62,8 @@ class MissionState(msgspec.Struct, frozen=True):
     resume_xy: Xy | None = None
     pick: picking.PickState | None = None
     held: str | None = None
-    skip: tuple[Xy, ...] = ()
+    skip: tuple[Xy, ...] = ()  # objects given up after failed picks
+    handed: tuple[Xy, ...] = ()  # objects handed over (left for a spot search)
     drop_phase: str = "enter"  # enter | release | exit
     drop_result: str = ""  # delivered | lease | gripper
     lease_sent_s: float = -1e9
@@ -186,10 +188,17 @@ def _skipped(s: MissionState, xy: Xy, cfg: MissionConfig) -> bool:
 
 
 def _search(s, inp, now, cfg, out):
-    if inp.seen and inp.object_xy is not None and not _skipped(s, inp.object_xy, cfg):
-        out.append(Sighting(inp.object_xy[0], inp.object_xy[1]))
-        if s.pick_on_sight and s.mode == "search":
-            pk = picking.start(inp.object_xy, inp.pos, cfg.pick)
+    obj = inp.object_xy if inp.seen else None
+    if obj is not None and not _skipped(s, obj, cfg):
+        on_spot = bool(s.lanes) and s.lanes[0].dwell_s > 0  # a courier picks what it came for
+        handed = any(math.dist(obj, k) <= cfg.skip_radius_m for k in s.handed)
+        if not handed or on_spot:
+            out.append(Sighting(obj[0], obj[1]))
+        if s.pick_on_sight and s.mode == "search" and inp.delegate and not on_spot and not handed:
+            out.append(HandOver(obj[0], obj[1]))
+            s = msgspec.structs.replace(s, handed=s.handed + (obj,))
+        elif s.pick_on_sight and s.mode == "search" and (on_spot or not handed):
+            pk = picking.start(obj, inp.pos, cfg.pick)
             s = _to(s, "picking", "object seen", now, out, pick=pk, resume_xy=(inp.pos[0], inp.pos[1]))
             return _picking(s, inp, now, cfg, out)
     while s.lanes:
@@ -235,6 +244,9 @@ def _picking(s, inp, now, cfg, out):
     s = msgspec.structs.replace(s, pick=pk)
     if pk.phase == "picked":
         out.append(Picked(pk.object_xy[0], pk.object_xy[1]))
+        if s.lanes and s.lanes[0].dwell_s > 0 and math.dist(s.lanes[0].start, pk.object_xy) < cfg.spot_radius_m:
+            out.append(LaneDone(s.lanes[0].id))  # the spot search found what it was looking for
+            s = msgspec.structs.replace(s, lanes=s.lanes[1:], lane_phase=0, resume_xy=None)
         s = _to(s, "go_to_drop", "picked", now, out, carrying=True)
         return _go_to_drop(s, inp, now, cfg, out)
     if pk.phase == "failed":

@@ -54,6 +54,7 @@ def build_plan(field: Field, n_uavs: int) -> Plan:
         raise GeometryError("homes", f"{len(field.homes_enu)} homes given for {n_uavs} uavs")
     fp = footprint_m(field)
     m = field.mission
+    avoid = field.drop_zone.buffer(0.5, join_style="mitre")
     uavs = []
     next_id = 0
     for i, piece in enumerate(pieces):
@@ -62,7 +63,7 @@ def build_plan(field: Field, n_uavs: int) -> Plan:
         home = (field.homes_enu[i] if field.homes_enu else
                 partition.spot_on_ray(field.area, field.drop_zone, mid, m.wait_offset_m + m.home_offset_m))
         lanes = coverage.lanes(piece, fp, m.overlap, first_id=next_id, start_near=wait,
-                               max_lane_m=m.max_lane_m)
+                               max_lane_m=m.max_lane_m, avoid=avoid)
         next_id += len(lanes)
         start = lanes[0].start if lanes else wait
         uavs.append(UavPlan(i + 1, piece, tuple(lanes), wait, home, start))
@@ -78,14 +79,12 @@ def heading_rad(a: Xy, b: Xy) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 
-def mission_config(plan: Plan, uav: int, keep_out_margin_m: float = 1.0):
+def mission_config(plan: Plan, uav: int):
     """The mission FSM's configuration for ``uav`` (see :mod:`fleet.mission.fsm`)."""
     from fleet.mission.fsm import MissionConfig
 
     u = plan.for_uav(uav)
     m = plan.field.mission
-    x0, y0, x1, y1 = plan.field.drop_zone.bounds
-    g = keep_out_margin_m
     return MissionConfig(u.wait_xy, plan.drop_xy, u.home_xy, m.search_alt_m, m.release_alt_m,
-                         m.speed_m_s, keep_out=(x0 - g, y0 - g, x1 + g, y1 + g),
+                         m.speed_m_s, keep_out=plan.field.drop_zone.bounds,
                          fence=plan.field.area.bounds)

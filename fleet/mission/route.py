@@ -38,25 +38,29 @@ def inside(p: Xy, box: Box) -> bool:
     return box[0] < p[0] < box[2] and box[1] < p[1] < box[3]
 
 
-def via(pos: Xy, target: Xy, box: Box, margin_m: float = 0.5, fence: Box | None = None) -> Xy:
-    """``fence`` (the field's bounding box) rules out detours through corners outside it."""
-    if inside(pos, box) or inside(target, box) or not crosses(pos, target, box):
+def via(pos: Xy, target: Xy, zone: Box, margin_m: float = 1.5, fence: Box | None = None,
+        clear_m: float = 0.3) -> Xy:
+    """``zone`` is the drop zone's box; lines must stay ``clear_m`` off it, detours turn at
+    corners ``margin_m`` out.  ``fence`` (the field's bounding box) rules out corners outside it.
+    A drone in the zone (or going into it) is let through: that is the ``drop`` state's job."""
+    inner = (zone[0] - clear_m, zone[1] - clear_m, zone[2] + clear_m, zone[3] + clear_m)
+    if inside(pos, inner) or inside(target, inner) or not crosses(pos, target, inner):
         return target
-    x0, y0, x1, y1 = box[0] - margin_m, box[1] - margin_m, box[2] + margin_m, box[3] + margin_m
+    x0, y0, x1, y1 = zone[0] - margin_m, zone[1] - margin_m, zone[2] + margin_m, zone[3] + margin_m
     corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-    best: tuple[float, Xy] | None = None
     ok = [fence is None or (fence[0] <= c[0] <= fence[2] and fence[1] <= c[1] <= fence[3])
           for c in corners]
+    best: tuple[float, Xy] | None = None
     for i, c in enumerate(corners):
-        if not ok[i] or crosses(pos, c, box):
+        if not ok[i] or crosses(pos, c, inner):
             continue
-        if not crosses(c, target, box):
+        if not crosses(c, target, inner):
             cost = math.dist(pos, c) + math.dist(c, target)
         else:
             cost = math.inf
             for j in ((i + 1) % 4, (i - 1) % 4):
                 c2 = corners[j]
-                if ok[j] and not crosses(c, c2, box) and not crosses(c2, target, box):
+                if ok[j] and not crosses(c, c2, inner) and not crosses(c2, target, inner):
                     cost = min(cost, math.dist(pos, c) + math.dist(c, c2) + math.dist(c2, target))
         if best is None or cost < best[0]:
             best = (cost, c)

@@ -45,6 +45,7 @@ class Progress(msgspec.Struct, frozen=True, tag=True):
     y_m: float = 0.0
     carrying: bool = False
     busy_s: float = 0.0  # time it expects to spend off its lanes first (a disc to deliver)
+    spots: tuple[tuple[int, float, float], ...] = ()  # (id, x_m, y_m) of spot lanes in ``lanes``
 
 
 class Claim(msgspec.Struct, frozen=True, tag=True):
@@ -73,6 +74,7 @@ class Adopt(msgspec.Struct, frozen=True, tag=True):
 
 
 Message = Progress | Claim | ClaimReply | Adopt
+SPOT_BASE = 1_000_000  # lane ids from uav * SPOT_BASE up are spot searches of handed-over discs
 
 
 class Send(msgspec.Struct, frozen=True):
@@ -100,7 +102,8 @@ class SharingCore:
         self.version = 0
         self.own: list[int] = list(lanes_of[me])
         self.spots: list[Xy] = []
-        self.lane_ends = lane_ends
+        self.lane_ends = dict(lane_ends)
+        self.spot_cost_s = 40.0  # what a handed-over disc costs its courier, for the estimates
         self.seq = 0
         self.views = {u: Progress(u, 0, 0, 0, tuple(ls)) for u, ls in lanes_of.items()}
         self.live = set(lanes_of)
@@ -111,6 +114,7 @@ class SharingCore:
         self.claim_timeout_s = claim_timeout_s
         self.speed_m_s = speed_m_s
         self.busy_s = 0.0
+        self.spot_seq = 0
         self.pos: Xy = (0.0, 0.0)
         self.carrying = False
         self.stats = {"claims": 0, "granted": 0, "refused": 0, "stale": 0}
@@ -121,8 +125,9 @@ class SharingCore:
 
     def _progress(self) -> Send:
         self.seq += 1
+        spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own if ln >= SPOT_BASE)
         p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
-                     self.pos[1], self.carrying, self.busy_s)
+                     self.pos[1], self.carrying, self.busy_s, spots)
         self.views[self.me] = p
         return Send(p)
 
@@ -144,6 +149,26 @@ class SharingCore:
         if spot in self.spots:
             self.spots.remove(spot)
 
+    def hand_over(self, xy: Xy, now: float) -> list[Effect]:
+        """A disc this drone saw and leaves for later: a spot lane at the end of its own list,
+        which an idle peer may claim first.  If nobody does, this drone collects it itself when
+        its lanes are done."""
+        self.spot_seq += 1
+        sid = self.me * SPOT_BASE + self.spot_seq
+        self.lane_ends[sid] = (xy, xy)
+        first_spot = next((i for i, ln in enumerate(self.own) if ln >= SPOT_BASE), len(self.own))
+        self.own.insert(max(first_spot, min(1, len(self.own))), sid)  # newest first: nearest
+        self.version += 1
+        return [self._progress(), Work(tuple(self.own), tuple(self.spots))]
+
+    def idle_peers(self) -> int:
+        """Live peers with nothing to do, less the spots already waiting for one: a disc seen now
+        is worth handing over when this is positive."""
+        idle = sum(1 for u in self.live if u != self.me and not self.views[u].lanes
+                   and not self.views[u].carrying and self.views[u].busy_s == 0.0)
+        waiting = sum(len(self.views[u].spots) for u in self.live)
+        return idle - waiting
+
     def more_work_expected(self) -> bool:
         """True while some other live drone still has lanes (so work may still come to me)."""
         return any(self.views[u].lanes for u in self.live if u != self.me) or self.pending is not None
@@ -161,9 +186,19 @@ class SharingCore:
         return [Send(claim)]
 
     def _finish_s(self, v: Progress) -> float:
-        return v.busy_s + self.length_m(v.lanes) / self.speed_m_s
+        return v.busy_s + self.length_m(v.lanes) / self.speed_m_s + self.spot_cost_s * len(v.spots)
 
     def _choose_claim(self) -> Claim | None:
+        spot = None
+        for u in sorted(self.live - {self.me}):
+            v = self.views[u]
+            for sid, x, y in v.spots:
+                if sid in v.lanes[1:]:
+                    d = math.dist(self.pos, (x, y))
+                    if spot is None or d < spot[0] - 1e-9:
+                        spot = (d, v, sid)
+        if spot is not None:
+            return Claim(self.me, self.epoch, spot[1].uav, spot[1].version, (spot[2],))
         best = None
         for u in sorted(self.live - {self.me}):
             v = self.views[u]
@@ -219,18 +254,20 @@ class SharingCore:
             del self.lost[p.uav]  # restarted with a new epoch: live again, its old work stays adopted
             self.live.add(p.uav)
         self.views[p.uav] = p
+        for sid, x, y in p.spots:
+            self.lane_ends[sid] = ((x, y), (x, y))
         return self.tick(now)
 
     def _on_claim(self, c: Claim, now: float) -> list[Effect]:
         if c.victim != self.me:
             return []
-        tail = self.own[1:]
+        rest = set(self.own[1:])
         ok = (c.victim_version == self.version and c.claimer in self.live
-              and tuple(tail[len(tail) - len(c.lanes):]) == c.lanes and len(c.lanes) > 0)
+              and len(c.lanes) > 0 and all(ln in rest for ln in c.lanes))
         if not ok:
             self.stats["refused"] += 1
             return [Send(ClaimReply(self.me, self.version, c.claimer, c.lanes, False))]
-        self.own = self.own[:len(self.own) - len(c.lanes)]
+        self.own = [ln for ln in self.own if ln not in c.lanes]
         self.version += 1
         self.stats["granted"] += 1
         self.grants[self.me].add((self.version, c.lanes))

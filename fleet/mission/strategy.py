@@ -20,13 +20,13 @@ import random
 from dataclasses import dataclass, field
 
 from fleet.mission import fsm, simkin
-from fleet.mission.commands import (Delivered, GotoEnu, Inputs, Land, LaneDone, Picked, Release,
+from fleet.mission.commands import (Delivered, GotoEnu, HandOver, Inputs, Land, LaneDone, Picked, Release,
                                     ReleaseLease, RenewLease, RequestLease, Sighting, WorkUpdate)
 from fleet.mission.coverage import Lane
 from fleet.mission.errors import MissionError
 from fleet.mission.lease import FcfsMutex
 from fleet.mission.plan import Plan, mission_config
-from fleet.mission.sharing import Send, SharingCore, Work
+from fleet.mission.sharing import SPOT_BASE, Send, SharingCore, Work
 
 STRATEGIES = ("riscuer", "scan-first", "shared")
 FINE = {"picking", "drop", "waiting", "hold"}
@@ -60,6 +60,10 @@ class Result:
         return self.delivered == self.discs
 
 
+def _nudge(xy: tuple[float, float]) -> tuple[float, float]:
+    return (xy[0] + 1e-3, xy[1])
+
+
 def busy_s(state: fsm.MissionState, pos: tuple[float, float], cfg: fsm.MissionConfig) -> float:
     """How long a drone expects to be off its lanes: a disc to pick and deliver, then back."""
     if state.mode in ("picking", "go_to_drop", "waiting", "drop", "return"):
@@ -73,7 +77,7 @@ class Sim:
     def __init__(self, plan: Plan, strategy: str, seed: int, n_discs: int = 6,
                  lose_at_s: float | None = None, lose_uav: int | None = None,
                  params: simkin.SimParams = simkin.SimParams(), max_time_s: float = 2400.0,
-                 bus_delay_s: float = 0.05, lost_after_s: float = 3.0) -> None:
+                 bus_delay_s: float = 0.05, lost_after_s: float = 3.0, hand_over: bool = True) -> None:
         if strategy not in STRATEGIES:
             raise MissionError(f"unknown strategy {strategy!r}; expected one of {', '.join(STRATEGIES)}")
         self.plan, self.strategy, self.p = plan, strategy, params
@@ -86,6 +90,7 @@ class Sim:
         self.lose_at_s, self.lose_uav = lose_at_s, lose_uav
         self.bus: list[tuple[float, int, object]] = []
         self.bus_delay_s, self.lost_after_s = bus_delay_s, lost_after_s
+        self.hand_over = hand_over
         self.sightings: list[list[float]] = []  # x, y, count (scan-first)
         self.assigned = False
         self.now = 0.0
@@ -153,17 +158,20 @@ class Sim:
                     if b is not a and b.drone.alive:
                         self.bus.append((self.now + self.bus_delay_s, b.uav, e.msg))
             elif isinstance(e, Work):
-                lanes = [self.plan.lane(i) for i in e.lanes]
+                lanes = [self.plan.lane(i) if i < SPOT_BASE else
+                         Lane(i, a.core.lane_ends[i][0], _nudge(a.core.lane_ends[i][0]), dwell_s=3.0)
+                         for i in e.lanes]
                 a.spots = {-1000 - k: s for k, s in enumerate(e.spots)}
-                lanes += [Lane(i, s, (s[0] + 1e-3, s[1]), dwell_s=3.0) for i, s in a.spots.items()]
+                lanes += [Lane(i, s, _nudge(s), dwell_s=3.0) for i, s in a.spots.items()]
                 a.work = WorkUpdate(tuple(lanes))
 
     def _inputs(self, a: Agent) -> Inputs:
         d = a.drone
         obj = simkin.detect(d, self.discs, self.p, self.rng)
-        more = False
+        more = delegate = False
         if a.core is not None:
             more = a.core.more_work_expected()
+            delegate = self.hand_over
         elif self.strategy == "scan-first":
             more = not self.assigned
         w, a.work = a.work, None
@@ -171,7 +179,8 @@ class Sim:
         return Inputs((d.pos[0], d.pos[1], d.pos[2]), (d.vel[0], d.vel[1], d.vel[2]),
                       landed=d.landed, battery_frac=battery, seen=obj is not None, object_xy=obj,
                       gripper_picked=d.holding is not None,
-                      lease=self.mutex.status(a.uav, self.now), work=w, more_work_expected=more)
+                      lease=self.mutex.status(a.uav, self.now), work=w, more_work_expected=more,
+                      delegate=delegate)
 
     def _step(self, a: Agent) -> None:
         self.steps += 1
@@ -210,6 +219,8 @@ class Sim:
                 a.core.spot_done(a.spots.pop(c.lane_id))
             else:
                 self._effects(a, a.core.lane_done(c.lane_id, self.now))
+        elif isinstance(c, HandOver) and a.core is not None:
+            self._effects(a, a.core.hand_over((c.x_m, c.y_m), self.now))
         elif isinstance(c, Sighting) and self.strategy == "scan-first" and not self.assigned:
             self._sighted(c.x_m, c.y_m)
         elif isinstance(c, (Picked, Delivered)):
@@ -252,6 +263,6 @@ class Sim:
             pos[u] = drop
             spots[u].append(xy)
         for a in live:
-            lanes = tuple(Lane(-1000 - k, s, (s[0] + 1e-3, s[1]), dwell_s=3.0)
+            lanes = tuple(Lane(-1000 - k, s, _nudge(s), dwell_s=3.0)
                           for k, s in enumerate(spots[a.uav]))
             a.work = WorkUpdate(lanes, pick_on_sight=True)
