@@ -44,8 +44,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gps-warmup-s", type=float, default=1.0)
     p.add_argument("--grip-success", type=float, default=0.97,
                    help="chance that a centred descent grabs the disc")
-    p.add_argument("--disc", action="append", default=[], metavar="E,N[,COLOR]",
-                   help="a disc on the ground at E,N metres from vehicle 0's home")
+    p.add_argument("--disc", action="append", default=[], metavar="E,N[,COLOR[,U]]",
+                   help="a disc at E,N metres from vehicle 0's home, its top U m above the "
+                        "ground (0: lying flat; the paper's tests used 0.3 m stands)")
+    p.add_argument("--gripper-pty-dir", default=None, metavar="DIR",
+                   help="serve each vehicle's gripper Arduino on a pty, linked as "
+                        "DIR/gripper-<instance>")
     p.add_argument("--duration-s", type=float, default=None, help="stop after this long")
 
 
@@ -55,9 +59,10 @@ def _world(args) -> World:
         parts = text.split(",")
         try:
             e, n = float(parts[0]), float(parts[1])
+            u = float(parts[3]) if len(parts) > 3 else 0.0
         except (ValueError, IndexError):
-            raise ConfigError(f"--disc[{i}]", f"expected E,N[,COLOR], got {text!r}") from None
-        world.discs.append(Disc(i, parts[2] if len(parts) > 2 else "red", e, n))
+            raise ConfigError(f"--disc[{i}]", f"expected E,N[,COLOR[,U]], got {text!r}") from None
+        world.discs.append(Disc(i, parts[2] if len(parts) > 2 else "red", e, n, u))
     return world
 
 
@@ -89,8 +94,13 @@ def main_vehicles(args) -> int:
                                                  args.lon, args.alt)
             cfg = VehicleConfig(inst, lat, lon, args.alt, args.base_port_in,
                                 args.base_port_out, args.seed, args.gps_warmup_s, weather,
-                                magnet.MagnetSpec(success_rate=args.grip_success))
+                                magnet.MagnetSpec(success_rate=args.grip_success),
+                                args.gripper_pty_dir)
             vehicles.append(SimVehicle(cfg, now, world))
+        for v in vehicles:
+            if v.gripper_path:
+                _log.info("vehicle instance %d: gripper on %s", v.cfg.instance, v.gripper_path,
+                          extra={"uav": v.sysid})
     except OSError as exc:
         for v in vehicles:
             v.close()

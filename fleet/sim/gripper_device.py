@@ -1,36 +1,43 @@
 """The gripper Arduino's side of the line protocol (:mod:`fleet.gripper.protocol`), served by
 the simulator on a file descriptor (a pty master) with the magnet physics behind it.
 
-Non-blocking: ``on_readable(now)`` when the fd has data, ``tick(now)`` to stream the button
-at 10 Hz and apply the physics; the same object runs inside the vehicle runner's loop or in a
-small thread of its own (``serve``).  The button line is what the magnet really holds.
+Non-blocking: ``on_readable(now)`` when the fd has data, ``tick(now)`` to apply the physics
+and stream the button at 10 Hz (and at once on a change); the same object runs inside the
+vehicle runner's loop or in a small thread of its own (``serve``).  The button line is what
+the magnet really holds.
 """
 
 from __future__ import annotations
 
 import os
-import random
+import select
 import threading
-from collections.abc import Callable
+import tty
 
 from fleet.gripper import protocol
-from fleet.sim import magnet
-from fleet.sim.world import World
+from fleet.sim.magnet import Magnet
 
 
 class GripperDevice:
-    def __init__(self, fd: int, world: World, uav: int,
-                 pose_enu: Callable[[], tuple[float, float, float]],
-                 spec: magnet.MagnetSpec = magnet.MagnetSpec(), seed: int = 0) -> None:
+    def __init__(self, fd: int, magnet: Magnet) -> None:
         self.fd = fd
         os.set_blocking(fd, False)
-        self.world, self.uav, self.pose_enu, self.spec = world, uav, pose_enu, spec
-        self.rng = random.Random(seed)
-        self.state = magnet.MagnetState()
+        self.magnet = magnet
         self._buf = b""
         self._next_button = 0.0
         self._last_button: int | None = None
         self.commands: list[str] = []
+
+    @classmethod
+    def on_new_pty(cls, magnet: Magnet) -> tuple["GripperDevice", int]:
+        """A device on a fresh pty pair; returns it and the slave fd (open it by its name)."""
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        return cls(master, magnet), slave
+
+    @property
+    def state(self):
+        return self.magnet.state
 
     def fileno(self) -> int:
         return self.fd
@@ -38,13 +45,13 @@ class GripperDevice:
     def _write(self, data: bytes) -> None:
         try:
             os.write(self.fd, data)
-        except (BlockingIOError, OSError):
+        except OSError:
             pass  # nobody has the port open, or its buffer is full: a real UART drops too
 
     def on_readable(self, now: float) -> None:
         try:
             data = os.read(self.fd, 256)
-        except (BlockingIOError, OSError):
+        except OSError:
             return
         self._buf += data
         while b"\n" in self._buf:
@@ -55,11 +62,10 @@ class GripperDevice:
 
     def _command(self, cmd: str, now: float) -> None:
         self.commands.append(cmd)
-        e, n, _ = self.pose_enu()
         if cmd == "G":
-            self.state = magnet.grab(self.state)
+            self.magnet.grab()
         elif cmd == "R":
-            self.state = magnet.release(self.state, self.world, self.uav, e, n)
+            self.magnet.release()
         elif cmd == "P":
             self._write(f"OK P {protocol.FIRMWARE}\n".encode())
             return
@@ -70,9 +76,8 @@ class GripperDevice:
         self.tick(now, force=True)
 
     def tick(self, now: float, force: bool = False) -> None:
-        e, n, u = self.pose_enu()
-        self.state = magnet.update(self.state, self.world, self.uav, e, n, u, self.rng, self.spec)
-        b = self.state.button
+        self.magnet.update()
+        b = self.magnet.button
         if force or b != self._last_button or now >= self._next_button:
             self._last_button = b
             self._next_button = now + 1.0 / protocol.BUTTON_HZ
@@ -81,8 +86,6 @@ class GripperDevice:
 
 def serve(device: GripperDevice, stop: threading.Event, clock) -> None:
     """Run a device on its own: poll the fd and tick at 50 Hz until ``stop``."""
-    import select
-
     while not stop.is_set():
         r, _, _ = select.select([device.fd], [], [], 0.02)
         now = clock()

@@ -93,3 +93,32 @@ def _find(world: World, disc_id: int) -> Disc | None:
         if disc.id == disc_id:
             return disc
     return None
+
+
+class Magnet:
+    """The mutable shell around the pure functions above, for one drone: the state, the world
+    it acts on, where the pad is (``pose_enu`` returns the drone's feet, ENU metres) and its
+    own seeded RNG.  Shared by the vehicle (MAV_CMD_DO_GRIPPER), the simulated serial device
+    and the in-process backend, so they all see one truth."""
+
+    def __init__(self, world: World, uav: int, pose_enu, spec: MagnetSpec = MagnetSpec(),
+                 seed: int = 0) -> None:
+        self.world, self.uav, self.pose_enu, self.spec = world, uav, pose_enu, spec
+        self.rng = random.Random(seed)
+        self.state = MagnetState()
+
+    def update(self) -> None:
+        e, n, u = self.pose_enu()
+        self.state = update(self.state, self.world, self.uav, e, n, u, self.rng, self.spec)
+
+    def grab(self) -> None:
+        self.state = grab(self.state)
+        self.update()
+
+    def release(self) -> None:
+        e, n, _ = self.pose_enu()
+        self.state = release(self.state, self.world, self.uav, e, n)
+
+    @property
+    def button(self) -> int:
+        return self.state.button

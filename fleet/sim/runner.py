@@ -39,6 +39,8 @@ class Runner:
         self._sel = selectors.DefaultSelector()
         for v in vehicles:
             self._sel.register(v.sock, selectors.EVENT_READ, v)
+            if v.gripper is not None:
+                self._sel.register(v.gripper.fd, selectors.EVENT_READ, v.gripper)
 
     def statistics(self) -> RunnerStats:
         return self.stats

@@ -10,6 +10,7 @@ logged once per message type and counted, never fatal.
 from __future__ import annotations
 
 import math
+import os
 import random
 import socket
 import time
@@ -21,6 +22,7 @@ from fleet import log
 from fleet.px4 import frames, modes
 from fleet.sim import magnet, physics, streams
 from fleet.sim.autopilot import ACCEPTED, DENIED, UNSUPPORTED, Autopilot, Setpoint
+from fleet.sim.gripper_device import GripperDevice
 from fleet.sim.params import Params
 from fleet.sim.sensors import EstimatorSpec, Error3, GpsSpec, LidarSpec, lidar_range_m
 from fleet.sim.world import World
@@ -46,6 +48,7 @@ class VehicleConfig:
     gps_warmup_s: float = 1.0
     weather: physics.Weather = field(default_factory=physics.Weather)
     magnet: magnet.MagnetSpec = field(default_factory=magnet.MagnetSpec)
+    gripper_pty_dir: str | None = None  # serve the gripper Arduino protocol on a pty here
 
 
 class SimVehicle:
@@ -69,7 +72,12 @@ class SimVehicle:
         self.lidar_m = 0.1
         self._next_gps = now
         self._next_lidar = now
-        self.grip = magnet.MagnetState()
+        self.magnet = magnet.Magnet(self.world, self.sysid,
+                                    lambda: (self.s.e_m, self.s.n_m, self.s.u_m), cfg.magnet,
+                                    cfg.seed * 7919 + cfg.instance + 1)
+        self.gripper: GripperDevice | None = None
+        self.gripper_path: str | None = None
+        self._slave_fd: int | None = None
         self._acc = (0.0, 0.0)
         self.schedule = streams.Schedule(now)
         self.counts = {"rx": 0, "tx": 0, "unknown": 0, "bad": 0, "send_errors": 0}
@@ -82,9 +90,25 @@ class SimVehicle:
         self.sock.bind(("127.0.0.1", cfg.base_port_in + cfg.instance if cfg.base_port_in else 0))
         self.sock.setblocking(False)
         self.dest = ("127.0.0.1", cfg.base_port_out + cfg.instance)
+        if cfg.gripper_pty_dir:
+            self._open_gripper_pty(cfg.gripper_pty_dir)
+
+    def _open_gripper_pty(self, directory: str) -> None:
+        """The simulated gripper Arduino on a pty; DIR/gripper-<instance> links to it."""
+        self.gripper, self._slave_fd = GripperDevice.on_new_pty(self.magnet)
+        os.makedirs(directory, exist_ok=True)
+        self.gripper_path = os.path.join(directory, f"gripper-{self.cfg.instance}")
+        if os.path.lexists(self.gripper_path):
+            os.unlink(self.gripper_path)
+        os.symlink(os.ttyname(self._slave_fd), self.gripper_path)
 
     def close(self) -> None:
         self.sock.close()
+        if self.gripper is not None:
+            os.close(self.gripper.fd)
+            os.close(self._slave_fd)
+            if self.gripper_path and os.path.islink(self.gripper_path):
+                os.unlink(self.gripper_path)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -204,9 +228,9 @@ class SimVehicle:
 
     def _cmd_gripper(self, p, now):
         if int(p[1]) == mav.GRIPPER_ACTION_GRAB:
-            self.grip = magnet.grab(self.grip)
+            self.magnet.grab()
         else:
-            self.grip = magnet.release(self.grip, self.world, self.sysid, self.s.e_m, self.s.n_m)
+            self.magnet.release()
         return ACCEPTED
 
     # ------------------------------------------------------------------ physics tick
@@ -228,8 +252,10 @@ class SimVehicle:
         if now >= self._next_lidar:
             self._next_lidar = now + 1.0 / self.lidar_spec.rate_hz
             self.lidar_m = lidar_range_m(self.s, self.rng, self.lidar_spec)
-        self.grip = magnet.update(self.grip, self.world, self.sysid, self.s.e_m, self.s.n_m,
-                                  self.s.u_m, self.rng, self.cfg.magnet)
+        if self.gripper is not None:
+            self.gripper.tick(now)  # applies the magnet physics and streams the button
+        else:
+            self.magnet.update()
 
     def tilt(self) -> tuple[float, float]:
         """Roll and pitch (NED, radians) a multirotor needs for its present acceleration."""

@@ -6,26 +6,26 @@ from __future__ import annotations
 import os
 import threading
 import time
-import tty
 
 import pytest
 
-from fleet.gripper.base import GripperError
-from fleet.gripper.serial_backend import SerialGripper
-from fleet.sim import magnet
-from fleet.sim.gripper_device import GripperDevice, serve
-from fleet.sim.world import Disc, World
-from tests.conftest import wait_for
+pytest.importorskip("serial")  # pyserial: pinned in pyproject.toml
+
+from fleet.gripper.base import GripperError  # noqa: E402
+from fleet.gripper.serial_backend import SerialGripper  # noqa: E402
+from fleet.sim import magnet  # noqa: E402
+from fleet.sim.gripper_device import GripperDevice, serve  # noqa: E402
+from fleet.sim.world import Disc, World  # noqa: E402
+from tests.conftest import wait_for  # noqa: E402
 
 
 @pytest.fixture
 def rig():
-    master, slave = os.openpty()
-    tty.setraw(slave)
     world = World([Disc(1, "green", 0.0, 0.0, u_m=0.3), Disc(2, "red", 3.0, 0.0, u_m=0.3)])
     pose = [0.0, 0.0, 2.0]
-    device = GripperDevice(master, world, 4, lambda: tuple(pose),
-                           magnet.MagnetSpec(success_rate=1.0))
+    device, slave = GripperDevice.on_new_pty(
+        magnet.Magnet(world, 4, lambda: tuple(pose), magnet.MagnetSpec(success_rate=1.0)))
+    master = device.fd
     stop = threading.Event()
     thread = threading.Thread(target=serve, args=(device, stop, time.monotonic), daemon=True)
     thread.start()
