@@ -3,7 +3,8 @@
 Pure apart from the logger: :meth:`Intake.accept` takes a key, the payload bytes and the wall
 time, and returns a decoded message or None.  A drop is counted under ``<family>/<kind>`` (for
 example ``state/bad_signature``, ``telemetry/wrong_schema``, ``event/id_mismatch``) and logged
-once per kind and sender, where the sender is the uav part of the key.
+once per kind and sender, where the sender is the uav part of the key.  A sample from another
+session on this drone's own keys is counted as ``<family>/spoofed``.
 """
 
 from __future__ import annotations
@@ -59,6 +60,10 @@ class Intake:
         uav = parse_uav(part)
         if uav is None or uav not in self.roster:
             self.drop(family, "unknown_uav", part, "uav id not in the roster")
+            return None
+        if uav == self.me:
+            # Only this daemon writes under its own key: anything else there is an impostor.
+            self.drop(family, "spoofed", part, "a remote sample on this drone's own key")
             return None
         try:
             if family == "state":

@@ -1,0 +1,115 @@
+"""Several daemons in one process on loopback; the worker's local interface; nothing local
+leaks onto the fleet network."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+import zenoh
+
+from fleet import messages as m
+from fleet.keys import Keys
+from fleet.peer import zconf
+from fleet.peer.daemon import Daemon
+from fleet.peer.local import LocalClient
+from tests.conftest import wait_for
+from tests.fleetfile import make
+
+
+@pytest.fixture
+def fleet3(tmp_path):
+    cfg, _ = make(tmp_path, 3)
+    daemons = [Daemon(cfg, u) for u in cfg.roster]
+    threads = []
+    for d in daemons:
+        d.open()
+        t = threading.Thread(target=d.run, daemon=True)
+        t.start()
+        threads.append(t)
+    yield cfg, daemons
+    for d in daemons:
+        d.stop()
+    for t in threads:
+        t.join(5)
+    for d in daemons:
+        d.close()
+
+
+def status(d: Daemon, uav: int) -> str:
+    return d.view.status(uav, time.monotonic())
+
+
+def test_daemons_see_each_other_alive(fleet3):
+    cfg, ds = fleet3
+    for d in ds:
+        for other in cfg.roster:
+            if other != d.uav:
+                wait_for(lambda: status(d, other) == "alive", 5, f"{d.uav} to see {other}")
+    assert ds[0].view.members[2].state.state == m.MissionState.NO_WORKER
+    assert ds[0].view.members[2].state.lat_deg is None
+
+
+def test_worker_reports_reach_the_fleet_and_local_keys_never_do(fleet3):
+    cfg, ds = fleet3
+    seen: list[str] = []
+    spy = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [cfg.uav[0].listen[0]]))
+    spy_sub = spy.declare_subscriber("**", lambda s: seen.append(str(s.key_expr)))
+    keys = Keys(cfg.fleet)
+    worker_tokens: list[str] = []
+    spy_live = spy.liveliness().declare_subscriber(
+        keys.alive_all(), lambda s: worker_tokens.append(f"{s.kind}:{s.key_expr}"), history=True)
+    try:
+        with LocalClient(cfg.local_endpoint(1)) as w:
+            wait_for(lambda: ds[0].worker_alive, 5, "daemon 1 to see its worker")
+            report = m.WorkerReport(stamp_s=time.time(), state=m.MissionState.SEARCH,
+                                    lat_deg=24.5, lon_deg=54.4, alt_m=3.0, battery_pct=87.0)
+
+            def reported():
+                w.put_report(report)
+                st = ds[1].view.members[1].state
+                return st is not None and st.state == m.MissionState.SEARCH
+
+            wait_for(reported, 5, "daemon 2 to see drone 1 searching")
+            st = ds[1].view.members[1].state
+            assert st.lat_deg == pytest.approx(24.5) and st.alt_m == pytest.approx(3.0)
+            wait_for(lambda: ds[2].view.members[1].worker_token, 5, "worker token mirrored")
+            view = w.wait_view(3)
+            assert {mv.uav: mv.status for mv in view.members} == {1: "alive", 2: "alive",
+                                                                  3: "alive"}
+            w.put_event("detection", "red disc", {"e_m": 1.0})
+            wait_for(lambda: any(k.endswith("/uav/1/event") for k in seen), 5, "event published")
+        wait_for(lambda: not ds[0].worker_alive, 5, "daemon 1 to notice its worker left")
+        wait_for(lambda: any(t.startswith("SampleKind.DELETE") and t.endswith("1/worker")
+                             for t in worker_tokens), 5, "worker token withdrawn")
+        wait_for(lambda: ds[1].view.members[1].state.state == m.MissionState.NO_WORKER, 5,
+                 "drone 1 back to no worker")
+        assert status(ds[1], 1) == "alive"  # the daemon keeps running without its worker
+    finally:
+        spy_live.undeclare()
+        spy_sub.undeclare()
+        spy.close()
+    assert seen, "the spy saw nothing at all: the test would prove nothing"
+    assert not [k for k in seen if "local" in k.split("/")[:1]], seen
+    assert all(k.startswith(f"fleet/{cfg.fleet}/") for k in seen)
+
+
+def test_operator_command_reaches_only_the_addressed_worker(fleet3):
+    cfg, ds = fleet3
+    keys = Keys(cfg.fleet)
+    gcs = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [u.listen[0] for u in cfg.uav]))
+    try:
+        with LocalClient(cfg.local_endpoint(2)) as w2, LocalClient(cfg.local_endpoint(3)) as w3:
+            wait_for(lambda: ds[1].worker_alive and ds[2].worker_alive, 5, "workers attached")
+
+            def sent():
+                gcs.put(keys.command("hold"), m.encode(m.Command(verb="hold", stamp_s=1, uav=2)))
+                return w2.commands
+
+            wait_for(sent, 5, "worker 2 to get the hold")
+            assert w2.commands[0].verb == "hold"
+            time.sleep(0.2)  # a wrongly routed command would have arrived by now
+            assert not w3.commands
+    finally:
+        gcs.close()

@@ -1,0 +1,50 @@
+"""Real `fleet peer` processes: alive within 5 s, lost within 1 s of kill -9, stale or lost
+within 3 s of kill -STOP and alive again after kill -CONT; clean exit on SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+
+from fleet.gcs.observer import Observer
+from tests.fleetfile import make
+from tests.procs import Fleet, snapshot, statuses, wait_until
+
+pytestmark = pytest.mark.system
+
+
+def test_alive_kill_stop_cont(tmp_path, fleet):
+    cfg, path = make(tmp_path, 3)
+    t0 = time.monotonic()
+    procs = {u: fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
+             for u in cfg.roster}
+    first = wait_until(lambda: (s := snapshot(path)) and
+                       set(statuses(s).values()) == {"alive"} and s, 10, "all alive")
+    assert time.monotonic() - t0 < 5.0, fleet.dump_logs()
+    assert [d["state"] for d in first["drones"]] == ["no_worker"] * 3
+    assert all(d["lat_deg"] is None for d in first["drones"])
+
+    with Observer(cfg) as obs:
+        wait_until(lambda: all(d["status"] == "alive" for d in obs.snapshot()["drones"]), 5,
+                   "observer sees all alive")
+        procs[3].signal(signal.SIGKILL)
+        t_kill = time.monotonic()
+        wait_until(lambda: obs.snapshot()["drones"][2]["status"] == "lost", 1.0,
+                   "drone 3 lost within 1 s of kill -9")
+        lost_after = time.monotonic() - t_kill
+        assert statuses(snapshot(path))[3] == "lost"  # a fresh ground station knows it too
+
+        procs[2].signal(signal.SIGSTOP)
+        t_stop = time.monotonic()
+        wait_until(lambda: obs.snapshot()["drones"][1]["status"] in ("stale", "lost"), 3.0,
+                   "drone 2 stale or lost within 3 s of kill -STOP")
+        assert time.monotonic() - t_stop <= 3.0
+        procs[2].signal(signal.SIGCONT)
+        wait_until(lambda: obs.snapshot()["drones"][1]["status"] == "alive", 8,
+                   "drone 2 alive again after kill -CONT")
+    print(f"lost after kill -9: {lost_after:.3f} s")
+    assert statuses(snapshot(path)) == {1: "alive", 2: "alive", 3: "lost"}
+    assert procs[1].stop() == 0 and procs[2].stop() == 0
+    assert "peer daemon down" in procs[1].log()
