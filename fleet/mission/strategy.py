@@ -7,8 +7,10 @@ takes well under a second.  Strategies:
 * ``riscuer``: the paper - static partitions, pick at once, return and resume, home when done;
 * ``scan-first``: everyone scans its partition without picking, then the sighted discs (merged
   across drones) are shared out greedily by estimated cost and collected by spot searches;
-* ``shared``: ``riscuer`` plus :mod:`fleet.mission.sharing` over an in-process bus (finished
-  drones take over half of the busiest drone's remaining lanes; a lost drone's lanes are adopted).
+* ``shared``: :mod:`fleet.mission.sharing` over an in-process bus.  A disc seen further than
+  ``pick_now_within_m`` from the drop zone becomes a spot lane at the end of the finder's list
+  (closer ones are picked at once); drones with nothing left claim spots first, then the tail of
+  the lanes of the drone expected to finish last; a lost drone's lanes are adopted.
 
 The lease is the in-process first-come-first-served :class:`~fleet.mission.lease.FcfsMutex`.
 """
@@ -52,6 +54,7 @@ class Result:
     discs: int
     completed: bool
     zone_overlap_s: float
+    ungranted_s: float
     lease_grants: int
     steps: int
 
@@ -77,7 +80,8 @@ class Sim:
     def __init__(self, plan: Plan, strategy: str, seed: int, n_discs: int = 6,
                  lose_at_s: float | None = None, lose_uav: int | None = None,
                  params: simkin.SimParams = simkin.SimParams(), max_time_s: float = 2400.0,
-                 bus_delay_s: float = 0.05, lost_after_s: float = 3.0, hand_over: bool = True) -> None:
+                 bus_delay_s: float = 0.05, lost_after_s: float = 3.0, hand_over: bool = True,
+                 pick_now_within_m: float = 20.0) -> None:
         if strategy not in STRATEGIES:
             raise MissionError(f"unknown strategy {strategy!r}; expected one of {', '.join(STRATEGIES)}")
         self.plan, self.strategy, self.p = plan, strategy, params
@@ -90,12 +94,14 @@ class Sim:
         self.lose_at_s, self.lose_uav = lose_at_s, lose_uav
         self.bus: list[tuple[float, int, object]] = []
         self.bus_delay_s, self.lost_after_s = bus_delay_s, lost_after_s
-        self.hand_over = hand_over
+        self.hand_over = hand_over  # shared: leave discs seen as spot lanes (claimable) ...
+        self.pick_now_within_m = pick_now_within_m  # ... unless this close to the drop zone
         self.sightings: list[list[float]] = []  # x, y, count (scan-first)
         self.assigned = False
         self.now = 0.0
         self.steps = 0
         self.overlap_s = 0.0
+        self.ungranted_s = 0.0
         lanes_of = {u.uav: tuple(ln.id for ln in u.lanes) for u in plan.uavs}
         ends = {ln.id: (ln.start, ln.end) for u in plan.uavs for ln in u.lanes}
         self.agents: list[Agent] = []
@@ -126,7 +132,7 @@ class Sim:
         done = all(a.state.mode == "done" or not a.drone.alive for a in self.agents)
         delivered = sum(d.delivered for d in self.discs)
         return Result(min(self.now, self.max_time_s), delivered, len(self.discs), done,
-                      self.overlap_s, self.mutex.grants, self.steps)
+                      self.overlap_s, self.ungranted_s, self.mutex.grants, self.steps)
 
     def _lose(self, uav: int | None) -> None:
         for a in self.agents:
@@ -171,7 +177,8 @@ class Sim:
         more = delegate = False
         if a.core is not None:
             more = a.core.more_work_expected()
-            delegate = self.hand_over
+            far = math.dist((d.pos[0], d.pos[1]), self.plan.drop_xy) > self.pick_now_within_m
+            delegate = self.hand_over and far
         elif self.strategy == "scan-first":
             more = not self.assigned
         w, a.work = a.work, None
@@ -231,10 +238,12 @@ class Sim:
         return x0 <= d.pos[0] <= x1 and y0 <= d.pos[1] <= y1
 
     def _count_overlap(self, dt: float) -> None:
-        inside = sum(1 for b in self.agents if b.drone.alive and b.drone.pos[2] > 0.05
-                     and self._in_zone(b.drone))
-        if inside > 1:
+        inside = [b for b in self.agents if b.drone.alive and b.drone.pos[2] > 0.05
+                  and self._in_zone(b.drone)]
+        if len(inside) > 1:
             self.overlap_s += dt
+        if any(b.uav != self.mutex.holder for b in inside):
+            self.ungranted_s += dt  # in the zone without holding the lease
 
     # ---- scan-first ---------------------------------------------------------------------
     def _sighted(self, x: float, y: float) -> None:
