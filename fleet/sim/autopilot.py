@@ -153,6 +153,14 @@ class Autopilot:
             return UNSUPPORTED
         return self.set_mode(modes.from_main_sub(int(p[1]), int(p[2])), now)
 
+    def reposition(self, e_m: float, n_m: float, u_m: float, now: float) -> int:
+        """MAV_CMD_DO_REPOSITION (MAVSDK's goto_location): hold at a new point."""
+        if not self.armed or self.landed_state == mav.MAV_LANDED_STATE_ON_GROUND:
+            return TEMP_REJECTED
+        self._enter(modes.HOLD, now)
+        self._target = (e_m, n_m, u_m)
+        return ACCEPTED
+
     def _cmd_land(self, p, now):
         return self.set_mode(modes.LAND, now)
 

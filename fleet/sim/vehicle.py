@@ -174,9 +174,11 @@ class SimVehicle:
     def _on_command(self, msg, now: float) -> None:
         if not self._for_me(msg):
             return
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        if msg.get_type() == "COMMAND_INT":
-            p = p[:4] + (msg.x / 1e7, msg.y / 1e7, msg.z)
+        p = (msg.param1, msg.param2, msg.param3, msg.param4)
+        if msg.get_type() == "COMMAND_INT":  # x, y are degE7 in global frames; z is metres
+            p += (msg.x / 1e7, msg.y / 1e7, msg.z)
+        else:
+            p += (msg.param5, msg.param6, msg.param7)
         local = _LOCAL_COMMANDS.get(msg.command)
         result = local(self, p, now) if local else self.ap.command(msg.command, p, now)
         self.send(mav.MAVLink_command_ack_message(msg.command, result, 0, 0,
@@ -225,6 +227,16 @@ class SimVehicle:
 
     def _cmd_home(self, p, now):
         return self._cmd_request_message((mav.MAVLINK_MSG_ID_HOME_POSITION,), now)
+
+    def _cmd_reposition(self, p, now):
+        s = self.s
+        lat, lon, alt = p[4], p[5], p[6]
+        here = frames.enu_to_geodetic(s.e_m, s.n_m, s.u_m, self.lat0, self.lon0, self.alt0)
+        target = frames.geodetic_to_enu(lat if math.isfinite(lat) else here[0],
+                                        lon if math.isfinite(lon) else here[1],
+                                        alt if math.isfinite(alt) else here[2],
+                                        self.lat0, self.lon0, self.alt0)
+        return self.ap.reposition(*target, now)
 
     def _cmd_gripper(self, p, now):
         if int(p[1]) == mav.GRIPPER_ACTION_GRAB:
@@ -282,4 +294,5 @@ _LOCAL_COMMANDS = {
     mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: SimVehicle._cmd_capabilities,
     mav.MAV_CMD_GET_HOME_POSITION: SimVehicle._cmd_home,
     mav.MAV_CMD_DO_GRIPPER: SimVehicle._cmd_gripper,
+    mav.MAV_CMD_DO_REPOSITION: SimVehicle._cmd_reposition,
 }

@@ -1,7 +1,8 @@
 """Conformance: MAVSDK (the C++ library PX4's own tests use, through its `mavsdk` Python
 binding, which this project did not write) drives `fleet sim vehicle` as a PX4 SITL user would
 first do: connect, wait until healthy (global position, home), set the takeoff altitude
-(parameter protocol), arm, take off, start offboard, fly to a position, land.
+(parameter protocol), arm, take off, start offboard, fly to a position, go to a GPS position
+(goto_location), land.
 
 The client runs in its own process (``python -m tests.system.test_mavsdk_conformance PORT``)
 so that the native library cannot hang or crash pytest; it prints one JSON line per step.
@@ -79,6 +80,16 @@ def client(port: int) -> int:
         _step("arrived", north_m=q.north_m, east_m=q.east_m, down_m=q.down_m,
               heading_deg=tel.heading().heading_deg)
         offboard.stop()
+        home = tel.home()
+        goal = (home.latitude_deg + 4.0 / 111_195.0, home.longitude_deg)  # 4 m north of home
+        action.goto_location(*goal, home.absolute_altitude_m + 4.0, 0.0)
+
+        def at_goal():
+            q = tel.position_velocity_ned().position
+            return math.hypot(q.north_m - 4.0, q.east_m) < 0.5 and q
+
+        q = _poll(at_goal, 20, "goto_location")
+        _step("goto", north_m=q.north_m, east_m=q.east_m)
         action.land()
         _poll(lambda: not tel.in_air(), 20, "landed")
         _poll(lambda: not tel.armed(), 10, "auto-disarm")
@@ -112,6 +123,7 @@ def test_mavsdk_flies_the_simulated_vehicle():
     assert steps["airborne"]["rel_alt_m"] == pytest.approx(4.0, abs=0.4), detail
     assert steps["offboard"]["mode"] == "OFFBOARD", detail
     assert steps["arrived"]["heading_deg"] == pytest.approx(90.0, abs=15.0), detail
+    assert abs(steps["goto"]["north_m"] - 4.0) < 0.5, detail
     assert steps["landed"]["mode"] == "LAND", detail
 
 

@@ -263,3 +263,19 @@ def test_same_seed_same_flight_and_other_instances_differ():
         return v.s
     assert flight(0) == flight(0)
     assert flight(0) != flight(1)
+
+
+def test_reposition_by_command_int_goes_to_the_gps_point():
+    from fleet.px4 import frames
+
+    v = Recorded()
+    _airborne(v)
+    lat, lon, alt = frames.enu_to_geodetic(-6.0, 3.0, 5.0, v.lat0, v.lon0, v.alt0)
+    v.out.clear()
+    v.deliver(mav.MAVLink_command_int_message(1, 1, mav.MAV_FRAME_GLOBAL_INT,
+                                              mav.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0,
+                                              float("nan"), int(lat * 1e7), int(lon * 1e7), alt))
+    [ack] = [m for m in v.out if m.get_type() == "COMMAND_ACK"]
+    assert ack.result == A and v.ap.mode == modes.HOLD
+    v.run(10.0)
+    assert math.dist((v.s.e_m, v.s.n_m, v.s.u_m), (-6.0, 3.0, 5.0)) < 0.2
