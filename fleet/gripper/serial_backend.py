@@ -103,6 +103,10 @@ class SerialGripper:
         except (pyserial.SerialException, OSError) as exc:
             raise GripperError(f"gripper port {self.port}: write failed: {exc}") from None
 
+    def statistics(self) -> dict[str, int]:
+        with self._cv:
+            return dict(self.stats)
+
     def ping(self) -> None:
         self._command(protocol.PING, "P " + protocol.FIRMWARE)
 

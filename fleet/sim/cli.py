@@ -17,6 +17,7 @@ _log = log.get("fleet.sim")
 
 def register(subparsers) -> None:
     sim = subparsers.add_parser("sim", help="simulated PX4 vehicles and world")
+    sim.set_defaults(func=lambda args: sim.print_help() or 2)
     sub = sim.add_subparsers(dest="sim_command", metavar="SIM_COMMAND")
     one = sub.add_parser("vehicle", help="one simulated PX4 multirotor")
     one.add_argument("--instance", "-i", type=int, default=0, help="PX4 SITL instance (0..)")

@@ -113,6 +113,10 @@ class SimVehicle:
     def fileno(self) -> int:
         return self.sock.fileno()
 
+    def statistics(self) -> dict[str, int]:
+        """Datagrams' messages received, sent, of unknown type, bad; failed sends."""
+        return dict(self.counts)
+
     # ------------------------------------------------------------------ outbound
     def send(self, msg) -> None:
         try:
