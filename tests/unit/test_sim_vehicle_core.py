@@ -279,3 +279,14 @@ def test_reposition_by_command_int_goes_to_the_gps_point():
     assert ack.result == A and v.ap.mode == modes.HOLD
     v.run(10.0)
     assert math.dist((v.s.e_m, v.s.n_m, v.s.u_m), (-6.0, 3.0, 5.0)) < 0.2
+
+
+def test_offboard_velocity_setpoints_are_flown_in_enu():
+    v = Recorded()
+    _airborne(v)
+    vel = packets.velocity_target_enu(1, 0, 1.0, -0.5, 0.2, yaw_rate_rad_s=None)
+    v.deliver(vel)
+    assert v.command(SET_MODE, *packets.set_mode_params(modes.OFFBOARD)) == A
+    v.run(4.0, every=lambda x: round(x.now * 100) % 5 or x.deliver(vel))
+    assert (v.s.ve_m_s, v.s.vn_m_s, v.s.vu_m_s) == pytest.approx((1.0, -0.5, 0.2), abs=0.05)
+    assert v.s.e_m > 3.0 and v.s.n_m < -1.5 and v.s.u_m > 3.6
