@@ -104,8 +104,9 @@ def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
 
     world = [(back(p), back(q)) for p, q in segs]
     if start_near is not None and world:
-        if math.dist(world[-1][1], start_near) < math.dist(world[0][0], start_near):
-            world = [(q, p) for p, q in reversed(world)]
+        options = [world, [(q, p) for p, q in reversed(world)], [(q, p) for p, q in world],
+                   list(reversed(world))]  # the last two fly every pass the other way
+        world = min(options, key=lambda w: math.dist(w[0][0], start_near))
     if avoid is not None:
         world = [part for p, q in world for part in _outside(p, q, avoid)]
         world = _patch(world, piece.difference(avoid), footprint_m, (c, s), avoid)

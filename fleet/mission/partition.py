@@ -106,3 +106,36 @@ def _points(geom) -> list[tuple[float, float]]:
     if hasattr(geom, "geoms"):
         return [pt for g in geom.geoms for pt in _points(g)]
     return list(geom.coords)
+
+
+def spots_around(area: Polygon, zone: Polygon, mids_rad: list[float], offset_m: float,
+                 min_gap_m: float) -> list[tuple[float, float]]:
+    """One spot per sector, ``offset_m`` outside the zone on the ray through the sector's middle;
+    when two come closer than ``min_gap_m`` (narrow sectors), all are spread evenly, in the same
+    order, along the part of the ring ``offset_m`` around the zone that lies in the field."""
+    spots = [spot_on_ray(area, zone, a, offset_m) for a in mids_rad]
+    n = len(spots)
+    if all(math.dist(spots[i], spots[j]) >= min_gap_m for i in range(n) for j in range(i + 1, n)):
+        return spots
+    ring = zone.buffer(offset_m, join_style="mitre").exterior
+    part = ring.intersection(area.buffer(-0.5))
+    pieces = [g for g in getattr(part, "geoms", [part]) if g.length > 0]
+    if not pieces:
+        raise GeometryError("drop_zone", f"no room for waiting spots {offset_m} m around the drop zone")
+    line = max(pieces, key=lambda g: g.length)
+    closed = line.is_ring
+    pos = [line.project(Point(s)) for s in spots]
+    order = sorted(range(n), key=lambda i: pos[i])
+    if closed:
+        step = line.length / n
+        at = {i: (pos[order[0]] + k * step) % line.length for k, i in enumerate(order)}
+    else:
+        step = line.length / n
+        at = {i: (k + 0.5) * step for k, i in enumerate(order)}
+    if step < min_gap_m:
+        raise GeometryError("drop_zone", f"{n} waiting spots do not fit {min_gap_m} m apart around it")
+    out = []
+    for i in range(n):
+        p = line.interpolate(at[i])
+        out.append((p.x, p.y))
+    return out

@@ -18,6 +18,9 @@ from fleet.mission.errors import GeometryError
 from fleet.mission.field import Field, footprint_m
 
 
+MIN_GAP_M = 2.5  # waiting spots and homes at least this far apart
+
+
 class UavPlan(msgspec.Struct, frozen=True):
     uav: int
     partition: Polygon
@@ -57,11 +60,13 @@ def build_plan(field: Field, n_uavs: int) -> Plan:
     avoid = field.drop_zone.buffer(0.5, join_style="mitre")
     uavs = []
     next_id = 0
+    mids = [(cuts[i] + cuts[i + 1]) / 2 for i in range(n_uavs)]
+    waits = partition.spots_around(field.area, field.drop_zone, mids, m.wait_offset_m, MIN_GAP_M)
+    homes = (list(field.homes_enu) if field.homes_enu else
+             partition.spots_around(field.area, field.drop_zone, mids, m.wait_offset_m + m.home_offset_m,
+                                    MIN_GAP_M))
     for i, piece in enumerate(pieces):
-        mid = (cuts[i] + cuts[i + 1]) / 2
-        wait = partition.spot_on_ray(field.area, field.drop_zone, mid, m.wait_offset_m)
-        home = (field.homes_enu[i] if field.homes_enu else
-                partition.spot_on_ray(field.area, field.drop_zone, mid, m.wait_offset_m + m.home_offset_m))
+        wait, home = waits[i], homes[i]
         lanes = coverage.lanes(piece, fp, m.overlap, first_id=next_id, start_near=wait,
                                max_lane_m=m.max_lane_m, avoid=avoid)
         next_id += len(lanes)
