@@ -101,7 +101,7 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
 
 
 def _reached(s: PickState, f: Frame, cfg: PickConfig) -> bool:
-    return abs(f.pos[2] - s.target_z_m) <= max(cfg.reach_tol_m, 0.1 * s.target_z_m)
+    return abs(f.pos[2] - s.target_z_m) <= max(cfg.reach_tol_m, 0.04 * s.target_z_m)
 
 
 def _track(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:

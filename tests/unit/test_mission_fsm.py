@@ -1,0 +1,278 @@
+"""The mission state machine: every transition, the failure ones, and lease use."""
+
+from __future__ import annotations
+
+import msgspec
+import pytest
+
+from fleet.mission import fsm, picking
+from fleet.mission.commands import (Delivered, GotoEnu, Grip, HandOver, Inputs, Land, LaneDone, LeaseStatus,
+                                    Picked, Release, ReleaseLease, RenewLease, RequestLease, StateChanged,
+                                    WorkUpdate)
+from fleet.mission.coverage import Lane
+
+CFG = fsm.MissionConfig(wait_xy=(6.0, 0.0), drop_xy=(0.0, 0.0), home_xy=(10.0, 5.0),
+                        keep_out=(-2.0, -2.0, 2.0, 2.0), fence=(-50.0, -50.0, 50.0, 50.0))
+LANES = (Lane(0, (10.0, 10.0), (30.0, 10.0)), Lane(1, (30.0, 14.0), (10.0, 14.0)))
+GRANTED = LeaseStatus("granted", 30.0)
+
+
+def inp(x, y, z, **kw) -> Inputs:
+    return Inputs((x, y, z), **kw)
+
+
+def state(mode: str, **kw) -> fsm.MissionState:
+    return msgspec.structs.replace(fsm.initial(LANES), mode=mode, anchor=(10.0, 5.0, 3.0), **kw)
+
+
+def changes(cmds) -> list[tuple[str, str]]:
+    return [(c.old, c.new) for c in cmds if isinstance(c, StateChanged)]
+
+
+def setpoint(cmds) -> GotoEnu:
+    gs = [c for c in cmds if isinstance(c, GotoEnu)]
+    assert gs, f"no set-point in {cmds}"
+    return gs[-1]
+
+
+def test_takeoff_climbs_in_place_then_goes_to_the_start():
+    s = fsm.initial(LANES)
+    s, cmds = fsm.step(s, inp(10, 5, 0.0), 0.0, CFG)
+    assert s.mode == "takeoff" and setpoint(cmds) == GotoEnu(10, 5, 3.0, 2.0)
+    s, cmds = fsm.step(s, inp(10, 5, 2.8), 3.0, CFG)
+    assert changes(cmds) == [("takeoff", "go_to_start")] and any(isinstance(c, Grip) for c in cmds)
+    s, cmds = fsm.step(s, inp(10, 5, 3.0), 3.1, CFG)
+    assert setpoint(cmds) == GotoEnu(10, 10, 3.0, 2.0)
+    s, cmds = fsm.step(s, inp(10.2, 10, 3.0), 9.0, CFG)
+    assert ("go_to_start", "search") in changes(cmds) and s.mode == "search"
+
+
+def test_search_flies_the_lanes_in_order_and_reports_each_done():
+    s = state("search", lane_phase=1)
+    s, cmds = fsm.step(s, inp(20, 10, 3), 0.0, CFG)
+    assert setpoint(cmds) == GotoEnu(30, 10, 3.0, 2.0)
+    s, cmds = fsm.step(s, inp(30, 10, 3), 1.0, CFG)
+    assert LaneDone(0) in cmds and [ln.id for ln in s.lanes] == [1] and setpoint(cmds).y_m == 14.0
+    s, cmds = fsm.step(s, inp(30, 14, 3), 2.0, CFG)
+    s, cmds = fsm.step(s, inp(10, 14, 3), 3.0, CFG)
+    assert LaneDone(1) in cmds and changes(cmds) == [("search", "go_home")]
+
+
+def test_area_done_with_more_work_expected_waits_above_home_then_takes_new_work():
+    s = state("search", lanes=(), lane_phase=0)
+    s, cmds = fsm.step(s, inp(20, 10, 3, more_work_expected=True), 0.0, CFG)
+    assert changes(cmds) == [("search", "await_work")]
+    s, cmds = fsm.step(s, inp(20, 10, 3, more_work_expected=True), 1.0, CFG)
+    assert setpoint(cmds) == GotoEnu(10, 5, 3.0, 2.0)
+    s2, cmds = fsm.step(s, inp(20, 10, 3, more_work_expected=True, work=WorkUpdate(LANES[1:])), 2.0, CFG)
+    assert changes(cmds) == [("await_work", "go_to_start")] and s2.lanes == LANES[1:]
+    s3, cmds = fsm.step(s, inp(20, 10, 3, more_work_expected=False), 2.0, CFG)
+    assert changes(cmds) == [("await_work", "go_home")]
+
+
+def test_work_update_keeps_the_current_lane_when_it_is_still_first():
+    s = state("search", lane_phase=1)
+    s, _ = fsm.step(s, inp(20, 10, 3, work=WorkUpdate(LANES[:1])), 0.0, CFG)
+    assert s.lanes == LANES[:1] and s.lane_phase == 1
+    s, _ = fsm.step(s, inp(20, 10, 3, work=WorkUpdate(LANES[1:])), 0.1, CFG)
+    assert s.lanes == LANES[1:] and s.lane_phase == 0
+
+
+def test_an_object_seen_starts_picking_and_a_pick_goes_to_drop():
+    s = state("search", lane_phase=1)
+    s, cmds = fsm.step(s, inp(20, 10, 3, seen=True, object_xy=(20.5, 10.2)), 0.0, CFG)
+    assert changes(cmds) == [("search", "picking")] and s.resume_xy == (20, 10)
+    assert setpoint(cmds).x_m == 20.5
+    done = msgspec.structs.replace(s.pick, phase="press", pressed=True, since_s=0.0,
+                                   target_z_m=0.25)
+    s = msgspec.structs.replace(s, pick=done)
+    s, cmds = fsm.step(s, inp(20.5, 10.2, 0.3, gripper_picked=True), 0.6, CFG)
+    assert ("picking", "go_to_drop") in changes(cmds) and s.carrying
+    assert any(isinstance(c, Picked) for c in cmds)
+
+
+def test_a_failed_pick_returns_where_it_was_found_skips_that_object_and_resumes():
+    s = state("picking", resume_xy=(20.0, 10.0),
+              pick=msgspec.structs.replace(picking.start((22.0, 10.0), (20, 10, 3)), phase="fallback",
+                                           attempts=CFG.pick.max_attempts - 1, confidence=0.0,
+                                           good=(22.0, 10.0, 3.0)))
+    s, cmds = fsm.step(s, inp(22.0, 10.0, 3.0), 0.0, CFG)
+    assert changes(cmds) == [("picking", "return")] and s.skip == ((22.0, 10.0),)
+    assert setpoint(cmds) == GotoEnu(20.0, 10.0, 3.0, 2.0)
+    s, cmds = fsm.step(s, inp(20.0, 10.0, 3.0, seen=True, object_xy=(22.1, 10.0)), 1.0, CFG)
+    assert changes(cmds) == [("return", "search")]
+    s, cmds = fsm.step(s, inp(20.0, 10.0, 3.0, seen=True, object_xy=(22.1, 10.0)), 1.1, CFG)
+    assert s.mode == "search", "a given-up object is not picked again"
+
+
+def to_waiting():
+    s = state("go_to_drop", carrying=True, resume_xy=(20.0, 10.0))
+    s, cmds = fsm.step(s, inp(15, 0, 3), 0.0, CFG)
+    assert setpoint(cmds) == GotoEnu(6, 0, 3, 2.0) and s.mode == "go_to_drop"
+    s, cmds = fsm.step(s, inp(6, 0, 3), 10.0, CFG)
+    assert changes(cmds) == [("go_to_drop", "waiting")] and RequestLease() in cmds
+    return s
+
+
+def test_no_entry_without_a_grant_and_requests_are_repeated():
+    s = to_waiting()
+    for t, lease in [(10.5, LeaseStatus("pending")), (11.0, LeaseStatus("none")), (12.5, LeaseStatus("denied"))]:
+        s, cmds = fsm.step(s, inp(6, 0, 3, lease=lease), t, CFG)
+        assert s.mode == "waiting" and setpoint(cmds) == GotoEnu(6, 0, 3, 2.0), f"entered at t={t} on {lease}"
+    assert RequestLease() in cmds, "asks again after lease_retry_s"
+
+
+def test_a_grant_with_too_little_left_is_renewed_not_used():
+    s = to_waiting()
+    s, cmds = fsm.step(s, inp(6, 0, 3, lease=LeaseStatus("granted", CFG.enter_margin_s - 1)), 13.0, CFG)
+    assert s.mode == "waiting" and RenewLease() in cmds
+
+
+def enter_drop():
+    s = to_waiting()
+    s, cmds = fsm.step(s, inp(6, 0, 3, lease=GRANTED), 11.0, CFG)
+    assert changes(cmds) == [("waiting", "drop")] and s.has_lease
+    assert setpoint(cmds) == GotoEnu(0, 0, CFG.release_alt_m, 2.0)
+    return s
+
+
+def test_drop_releases_confirms_leaves_then_releases_the_lease_and_returns():
+    s = enter_drop()
+    s, cmds = fsm.step(s, inp(0, 0, 2.0, lease=GRANTED, gripper_picked=True), 14.0, CFG)
+    assert Release() in cmds and s.drop_phase == "release"
+    s, cmds = fsm.step(s, inp(0, 0, 2.0, lease=GRANTED, gripper_picked=False), 14.6, CFG)
+    assert Delivered() in cmds and s.delivered == 1 and not s.carrying
+    assert setpoint(cmds) == GotoEnu(6, 0, 3, 2.0)
+    s, cmds = fsm.step(s, inp(3, 0, 2.5, lease=GRANTED), 16.0, CFG)
+    assert ReleaseLease() not in cmds, "the lease is kept until the drone is out of the zone"
+    s, cmds = fsm.step(s, inp(6, 0, 3, lease=GRANTED), 18.0, CFG)
+    assert ReleaseLease() in cmds and changes(cmds) == [("drop", "return")] and not s.has_lease
+    s, cmds = fsm.step(s, inp(6, 0, 3), 18.1, CFG)
+    assert setpoint(cmds) == GotoEnu(20.0, 10.0, 3.0, 2.0), "back to where the object was found"
+    s, cmds = fsm.step(s, inp(20, 10, 3), 30.0, CFG)
+    assert changes(cmds) == [("return", "search")]
+
+
+def test_the_lease_is_renewed_inside_and_the_zone_left_before_it_runs_out():
+    s = enter_drop()
+    s, cmds = fsm.step(s, inp(1, 0, 2.5, lease=LeaseStatus("granted", CFG.renew_below_s - 1)), 14.0, CFG)
+    assert RenewLease() in cmds and s.drop_phase == "enter"
+    s, cmds = fsm.step(s, inp(1, 0, 2.5, lease=LeaseStatus("granted", CFG.exit_margin_s - 0.5)), 15.0, CFG)
+    assert s.drop_phase == "exit" and setpoint(cmds) == GotoEnu(6, 0, 3, 2.0)
+    assert Release() not in cmds
+    s, cmds = fsm.step(s, inp(6, 0, 3, lease=LeaseStatus("none")), 17.0, CFG)
+    assert changes(cmds) == [("drop", "waiting")] and ReleaseLease() in cmds and RequestLease() in cmds
+    assert s.carrying, "still carrying: try again"
+
+
+def test_losing_the_lease_inside_leaves_at_once():
+    s = enter_drop()
+    s, cmds = fsm.step(s, inp(1, 0, 2.5, lease=LeaseStatus("none")), 14.0, CFG)
+    assert s.drop_phase == "exit" and setpoint(cmds) == GotoEnu(6, 0, 3, 2.0)
+
+
+def test_a_gripper_that_never_lets_go_is_retried_then_sends_the_drone_home():
+    s = enter_drop()
+    s, cmds = fsm.step(s, inp(0, 0, 2, lease=GRANTED, gripper_picked=True), 14.0, CFG)
+    s, cmds = fsm.step(s, inp(0, 0, 2, lease=GRANTED, gripper_picked=True), 14.0 + CFG.release_retry_s, CFG)
+    assert Release() in cmds, "release again"
+    s, cmds = fsm.step(s, inp(0, 0, 2, lease=GRANTED, gripper_picked=True), 14.0 + CFG.release_timeout_s, CFG)
+    assert s.drop_phase == "exit" and s.drop_result == "gripper"
+    s, cmds = fsm.step(s, inp(6, 0, 3, lease=GRANTED), 25.0, CFG)
+    assert changes(cmds) == [("drop", "go_home")] and ReleaseLease() in cmds
+
+
+def test_go_home_then_land_then_done():
+    s = state("go_home")
+    s, cmds = fsm.step(s, inp(5, 5, 3), 0.0, CFG)
+    assert setpoint(cmds) == GotoEnu(10, 5, 3, 2.0)
+    s, cmds = fsm.step(s, inp(10, 5, 3), 5.0, CFG)
+    assert changes(cmds) == [("go_home", "land")] and Land() in cmds
+    s, cmds = fsm.step(s, inp(10, 5, 1, landed=False), 6.0, CFG)
+    assert cmds == [Land()]
+    s, cmds = fsm.step(s, inp(10, 5, 0, landed=True), 9.0, CFG)
+    assert changes(cmds) == [("land", "done")]
+    s, cmds = fsm.step(s, inp(10, 5, 0, landed=True), 10.0, CFG)
+    assert cmds == []
+
+
+@pytest.mark.parametrize("mode", ["go_to_start", "search", "picking", "go_to_drop", "waiting", "drop",
+                                  "return", "await_work", "go_home", "takeoff"])
+def test_operator_hold_and_resume_from_every_airborne_state(mode):
+    pk = picking.start((20.0, 10.0), (20, 10, 3)) if mode == "picking" else None
+    s = state(mode, pick=pk, resume_xy=(20.0, 10.0))
+    s, cmds = fsm.step(s, inp(20, 10, 3, operator="hold"), 0.0, CFG)
+    assert changes(cmds) == [(mode, "hold")] and setpoint(cmds) == GotoEnu(20, 10, 3, 2.0)
+    s, cmds = fsm.step(s, inp(20, 10, 3), 5.0, CFG)
+    assert s.mode == "hold" and setpoint(cmds) == GotoEnu(20, 10, 3, 2.0)
+    s, cmds = fsm.step(s, inp(20, 10, 3, operator="resume"), 6.0, CFG)
+    assert changes(cmds)[0] == ("hold", mode)
+
+
+def test_offboard_loss_holds_without_set_points_and_resume_needs_offboard_back():
+    s = state("search", lane_phase=1)
+    s, cmds = fsm.step(s, inp(20, 10, 3, offboard=False), 0.0, CFG)
+    assert changes(cmds) == [("search", "hold")] and s.reason == "offboard lost"
+    assert not any(isinstance(c, GotoEnu) for c in cmds), "PX4 has control: no set-points"
+    s, cmds = fsm.step(s, inp(20, 10, 3, offboard=False, operator="resume"), 1.0, CFG)
+    assert s.mode == "hold", "cannot resume without OFFBOARD"
+    s, cmds = fsm.step(s, inp(20, 10, 3, offboard=True), 2.0, CFG)
+    assert s.mode == "hold" and setpoint(cmds) == GotoEnu(20, 10, 3, 2.0)
+    s, cmds = fsm.step(s, inp(20, 10, 3, operator="resume"), 3.0, CFG)
+    assert changes(cmds)[0] == ("hold", "search")
+
+
+def test_hold_inside_the_zone_keeps_renewing_the_lease():
+    s = enter_drop()
+    s, cmds = fsm.step(s, inp(1, 0, 2.5, lease=GRANTED, operator="hold"), 14.0, CFG)
+    assert s.mode == "hold" and s.has_lease
+    s, cmds = fsm.step(s, inp(1, 0, 2.5, lease=LeaseStatus("granted", 5.0)), 20.0, CFG)
+    assert RenewLease() in cmds
+
+
+def test_low_battery_goes_home_but_finishes_a_drop_first():
+    s = state("search", lane_phase=1)
+    s, cmds = fsm.step(s, inp(20, 10, 3, battery_frac=0.1), 0.0, CFG)
+    assert changes(cmds) == [("search", "go_home")] and s.reason == "battery low"
+    s = to_waiting()
+    s, cmds = fsm.step(s, inp(6, 0, 3, battery_frac=0.1), 11.0, CFG)
+    assert changes(cmds) == [("waiting", "go_home")] and ReleaseLease() in cmds, "withdraws its request"
+    s = enter_drop()
+    s, cmds = fsm.step(s, inp(0, 0, 2, lease=GRANTED, battery_frac=0.1, gripper_picked=True), 14.0, CFG)
+    assert s.mode == "drop" and s.home_after
+    s, cmds = fsm.step(s, inp(0, 0, 2, lease=GRANTED, battery_frac=0.1), 14.6, CFG)
+    s, cmds = fsm.step(s, inp(6, 0, 3, lease=GRANTED, battery_frac=0.1), 18.0, CFG)
+    assert changes(cmds) == [("drop", "go_home")] and ReleaseLease() in cmds
+
+
+def test_operator_go_home():
+    s = state("search", lane_phase=1)
+    s, cmds = fsm.step(s, inp(20, 10, 3, operator="go_home"), 0.0, CFG)
+    assert changes(cmds) == [("search", "go_home")]
+
+
+def test_abort_lands_where_it_is_and_gives_the_lease_back():
+    s = enter_drop()
+    s, cmds = fsm.step(s, inp(1, 0, 2.5, lease=GRANTED, operator="abort"), 14.0, CFG)
+    assert changes(cmds) == [("drop", "aborted")] and ReleaseLease() in cmds and Land() in cmds
+    s, cmds = fsm.step(s, inp(1, 0, 1.0, operator="resume"), 15.0, CFG)
+    assert s.mode == "aborted" and cmds == [Land()]
+
+
+def test_a_peer_idle_hands_objects_over_instead_of_picking():
+    s = state("search", lane_phase=1)
+    s, cmds = fsm.step(s, inp(20, 10, 3, seen=True, object_xy=(21.0, 10.0), delegate=True), 0.0, CFG)
+    assert HandOver(21.0, 10.0) in cmds and s.mode == "search"
+    s, cmds = fsm.step(s, inp(20, 10, 3, seen=True, object_xy=(21.1, 10.0), delegate=False), 0.1, CFG)
+    assert s.mode == "search", "an object handed over is left for its spot search"
+    spot = Lane(7, (21.0, 10.0), (21.001, 10.0), dwell_s=3.0)
+    s = msgspec.structs.replace(s, lanes=(spot,), lane_phase=2, since_s=0.0)
+    s, cmds = fsm.step(s, inp(21, 10, 3, seen=True, object_xy=(21.1, 10.0), delegate=True), 0.5, CFG)
+    assert s.mode == "picking", "a spot search picks what it came for"
+
+
+def test_transit_goes_around_the_drop_zone():
+    s = state("go_home")
+    s, cmds = fsm.step(s, inp(-10, 0, 3), 0.0, CFG)
+    sp = setpoint(cmds)
+    assert (sp.x_m, sp.y_m) != (10.0, 5.0) and abs(sp.y_m) > 2.0, f"flew straight over the zone: {sp}"

@@ -1,0 +1,162 @@
+"""The picking state machine (the paper's descending cone): every transition, failures included."""
+
+from __future__ import annotations
+
+import pytest
+
+from fleet.mission import picking
+from fleet.mission.picking import Frame, PickConfig, PickState
+
+CFG = PickConfig()
+OBJ = (10.0, 20.0)
+
+
+def frame(t, pos, seen=True, vel=(0.0, 0.0, 0.0), obj=OBJ, button=False):
+    return Frame(t, pos, vel, seen, obj if seen else None, button)
+
+
+def over(z):
+    return (OBJ[0], OBJ[1], z)
+
+
+def test_confidence_follows_the_papers_filter_and_resets_per_attempt():
+    s = picking.start(OBJ, over(3.0))
+    assert s.confidence == CFG.c_reset and s.attempts == 0 and s.phase == "track"
+    s1, _ = picking.step(s, frame(0.0, (30.0, 30.0, 3.0)), CFG)  # seen, far outside the cone
+    assert s1.confidence == pytest.approx(0.95 * 0.5 + 0.05)
+    s2, _ = picking.step(s1, frame(0.05, (30.0, 30.0, 3.0), seen=False), CFG)
+    assert s2.confidence == pytest.approx(0.95 * s1.confidence)
+
+
+def test_cone_shrinks_linearly_from_top_to_bottom():
+    assert picking.cone_radius(3.0, 0.30, 0.05, CFG) == pytest.approx(0.30)
+    assert picking.cone_radius(CFG.bottom_alt_m, 0.30, 0.05, CFG) == pytest.approx(0.05)
+    mid = (3.0 + CFG.bottom_alt_m) / 2
+    assert picking.cone_radius(mid, 0.30, 0.05, CFG) == pytest.approx(0.175)
+    assert picking.cone_radius(mid, 0.5, 0.15, CFG) == pytest.approx(0.325)
+    assert picking.in_cone((OBJ[0] + 0.25, OBJ[1], 3.0), (0, 0, 0), OBJ, CFG)
+    assert not picking.in_cone((OBJ[0] + 0.25, OBJ[1], 1.0), (0, 0, 0), OBJ, CFG)
+    assert not picking.in_cone(over(3.0), (0.6, 0.0, 0.0), OBJ, CFG), "too fast to descend"
+
+
+def test_tracks_laterally_without_descending_outside_the_cone():
+    s = picking.start(OBJ, (11.0, 20.0, 3.0))
+    s, cmd = picking.step(s, frame(0.0, (11.0, 20.0, 3.0)), CFG)
+    assert (cmd.x_m, cmd.y_m) == OBJ and cmd.z_m == 3.0 and s.target_z_m == 3.0
+    s, cmd = picking.step(s, frame(0.05, over(3.0), vel=(0.7, 0.0, 0.0)), CFG)
+    assert s.target_z_m == 3.0, "moving faster than the velocity cone: no descent"
+
+
+def test_descends_ten_percent_per_step_then_seven_below_one_metre():
+    s = picking.start(OBJ, over(3.0))
+    s, cmd = picking.step(s, frame(0.0, over(3.0)), CFG)
+    assert s.target_z_m == pytest.approx(2.7) and cmd.z_m == pytest.approx(2.7)
+    s, _ = picking.step(s, frame(0.05, over(2.9)), CFG)  # not at 2.7 yet: hold the target
+    assert s.target_z_m == pytest.approx(2.7)
+    s, _ = picking.step(s, frame(0.1, over(2.7)), CFG)
+    assert s.target_z_m == pytest.approx(2.43)
+    low = msgspec_replace(s, target_z_m=0.9)
+    low, _ = picking.step(low, frame(0.15, over(0.9)), CFG)
+    assert low.target_z_m == pytest.approx(0.9 * 0.93)
+
+
+def msgspec_replace(s: PickState, **kw) -> PickState:
+    import msgspec
+
+    return msgspec.structs.replace(s, **kw)
+
+
+def descend_to_press(t=0.0):
+    s = picking.start(OBJ, over(3.0))
+    z = 3.0
+    for _ in range(200):
+        s, cmd = picking.step(s, frame(t, over(z)), CFG)
+        t += 0.05
+        z = cmd.z_m
+        if s.phase == "press":
+            return s, t
+    raise AssertionError(f"never reached the bottom: {s}")
+
+
+def test_reaches_the_bottom_and_presses_below_the_object_top():
+    s, _t = descend_to_press()
+    assert s.target_z_m == pytest.approx(CFG.bottom_alt_m - CFG.press_m)
+
+
+def test_button_held_half_a_second_confirms_the_pick_and_a_flicker_restarts_the_timer():
+    s, t = descend_to_press()
+    z = s.target_z_m
+    s, _ = picking.step(s, frame(t, over(z), button=True), CFG)
+    s, _ = picking.step(s, frame(t + 0.3, over(z), button=True), CFG)
+    assert s.phase == "press"
+    s, _ = picking.step(s, frame(t + 0.35, over(z), button=False), CFG)  # flicker
+    s, _ = picking.step(s, frame(t + 0.4, over(z), button=True), CFG)
+    s, _ = picking.step(s, frame(t + 0.85, over(z), button=True), CFG)
+    assert s.phase == "press", "the 0.5 s start again after a flicker"
+    s, _ = picking.step(s, frame(t + 0.9, over(z), button=True), CFG)
+    assert s.phase == "picked"
+
+
+def test_low_confidence_falls_back_to_the_last_good_position_and_climbs():
+    s = picking.start(OBJ, over(3.0))
+    z, t = 3.0, 0.0
+    for _ in range(12):  # descend a few steps
+        s, cmd = picking.step(s, frame(t, over(z)), CFG)
+        z, t = cmd.z_m, t + 0.05
+    good = s.good
+    assert good[2] < 3.0
+    drifted = (OBJ[0] + 1.0, OBJ[1], z)
+    for _ in range(30):
+        s, cmd = picking.step(s, frame(t, drifted, seen=False), CFG)
+        t += 0.05
+        if s.phase == "fallback":
+            break
+    assert s.phase == "fallback" and s.confidence < CFG.threshold
+    assert (cmd.x_m, cmd.y_m) == (good[0], good[1]), "back to where it last was inside the cone"
+    # at the good position, still not seeing: climb step by step
+    z0 = s.target_z_m
+    s, cmd = picking.step(s, frame(t, (good[0], good[1], z0), seen=False), CFG)
+    assert s.target_z_m == pytest.approx(min(3.0, z0 / 0.9))
+    # seeing it again: track and descend again
+    for _ in range(3):
+        s, _ = picking.step(s, frame(t, (good[0], good[1], s.target_z_m), seen=True), CFG)
+    assert s.phase == "track"
+
+
+def climb_to_failure(s: PickState, t: float) -> tuple[PickState, float]:
+    z = s.target_z_m
+    for _ in range(400):
+        s, cmd = picking.step(s, frame(t, (s.good[0], s.good[1], z), seen=False), CFG)
+        t += 0.05
+        z = cmd.z_m
+        if s.phase != "fallback":
+            return s, t
+    raise AssertionError("never climbed back to the top")
+
+
+def test_reaching_three_metres_again_is_a_failed_attempt_that_resets_confidence():
+    s = msgspec_replace(picking.start(OBJ, over(1.5)), phase="fallback", confidence=0.1,
+                        good=(OBJ[0], OBJ[1], 1.5), target_z_m=1.5)
+    s, t = climb_to_failure(s, 0.0)
+    assert s.phase == "track" and s.attempts == 1
+    assert s.confidence == CFG.c_reset and s.target_z_m == CFG.top_alt_m
+
+
+def test_retry_limit_ends_in_failed():
+    s = msgspec_replace(picking.start(OBJ, over(3.0)), attempts=CFG.max_attempts - 1, phase="fallback",
+                        confidence=0.1, good=(OBJ[0], OBJ[1], 2.0), target_z_m=2.0)
+    s, _ = climb_to_failure(s, 0.0)
+    assert s.phase == "failed" and s.attempts == CFG.max_attempts
+    s2, cmd = picking.step(s, frame(99.0, over(3.0)), CFG)
+    assert s2.phase == "failed", "failed is final"
+
+
+def test_a_press_that_holds_nothing_climbs_back_and_counts_a_failure():
+    s, t = descend_to_press()
+    z = s.target_z_m
+    s, _ = picking.step(s, frame(t + CFG.press_timeout_s + 0.1, over(z)), CFG)
+    assert s.phase == "retreat"
+    s, cmd = picking.step(s, frame(t + 3.0, over(1.0)), CFG)
+    assert s.phase == "retreat" and cmd.z_m == CFG.top_alt_m
+    s, _ = picking.step(s, frame(t + 5.0, over(3.0)), CFG)
+    assert s.phase == "track" and s.attempts == 1 and s.confidence == CFG.c_reset
