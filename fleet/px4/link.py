@@ -175,14 +175,13 @@ class Px4Link:
             return out
 
     def wait_event(self, kind: str, timeout_s: float, requested: bool | None = None) -> Event:
-        """Block until an event of ``kind`` is queued (taking it and those before it)."""
+        """Block until an event of ``kind`` is queued and take it (the others stay queued)."""
         deadline = time.monotonic() + timeout_s
         with self._lock:
             while True:
-                for i, ev in enumerate(self._events):
+                for ev in self._events:
                     if ev.kind == kind and (requested is None or ev.requested == requested):
-                        for _ in range(i + 1):
-                            self._events.popleft()
+                        self._events.remove(ev)
                         return ev
                 left = deadline - time.monotonic()
                 if left <= 0:
