@@ -1,0 +1,215 @@
+"""The work-sharing protocol core: claims, races, lost drones, spots; seeded random schedules."""
+
+from __future__ import annotations
+
+import heapq
+import random
+
+import pytest
+
+from fleet.mission.sharing import (SPOT_BASE, Adopt, Claim, ClaimReply, Progress, Send, SharingCore,
+                                   Work, split_by_length)
+
+LANES = {1: tuple(range(0, 10)), 2: tuple(range(10, 20)), 3: tuple(range(20, 30))}
+ENDS = {ln: ((float(ln), 0.0), (float(ln), 20.0)) for u in LANES for ln in LANES[u]}
+
+
+def cores(n: int = 3) -> dict[int, SharingCore]:
+    lanes = {u: LANES[u] for u in range(1, n + 1)}
+    return {u: SharingCore(u, lanes, ENDS) for u in lanes}
+
+
+def sends(effects) -> list:
+    return [e.msg for e in effects if isinstance(e, Send)]
+
+
+def works(effects) -> list[Work]:
+    return [e for e in effects if isinstance(e, Work)]
+
+
+def finish_all(c: SharingCore, now: float = 0.0) -> list:
+    out = []
+    for ln in list(c.own):
+        out += c.lane_done(ln, now)
+    return out
+
+
+def test_a_finished_drone_claims_the_tail_of_the_busiest_and_the_victim_grants_it():
+    cs = cores()
+    for m in sends(cs[2].report((12.0, 0.0), False, 0.0, busy_s=50.0)):
+        cs[1].receive(m, 0.0)
+    effects = finish_all(cs[1], 1.0)
+    claims = [m for m in sends(effects) if isinstance(m, Claim)]
+    assert len(claims) == 1 and claims[0].victim == 2, "the drone expected to finish last"
+    claim = claims[0]
+    assert claim.lanes == LANES[2][-len(claim.lanes):] and 10 not in claim.lanes, "tail only, never current"
+    reply_effects = cs[2].receive(claim, 1.1)
+    reply = next(m for m in sends(reply_effects) if isinstance(m, ClaimReply))
+    assert reply.accepted and reply.version == cs[2].version
+    assert works(reply_effects)[0].lanes == tuple(ln for ln in LANES[2] if ln not in claim.lanes)
+    got = cs[1].receive(reply, 1.2)
+    assert set(works(got)[0].lanes) == set(claim.lanes)
+    assert not set(cs[1].own) & set(cs[2].own)
+
+
+def test_two_drones_claiming_at_the_same_moment_get_disjoint_work():
+    cs = cores()
+    busy = sends(cs[2].report((12.0, 0.0), False, 0.0, busy_s=80.0))[0]
+    cs[1].receive(busy, 0.1)
+    cs[3].receive(busy, 0.1)
+    c1 = [m for m in sends(finish_all(cs[1], 1.0)) if isinstance(m, Claim)]
+    c2 = []
+    for m in sends(finish_all(cs[3], 1.0)):
+        if isinstance(m, Claim):
+            c2.append(m)
+    assert c1 and c2 and c1[0].victim == c2[0].victim == 2 and c1[0].victim_version == c2[0].victim_version
+    r1 = next(m for m in sends(cs[2].receive(c1[0], 1.1)) if isinstance(m, ClaimReply))
+    r2 = next(m for m in sends(cs[2].receive(c2[0], 1.1)) if isinstance(m, ClaimReply))
+    assert r1.accepted and not r2.accepted, "the second claim names a version that is gone"
+    assert cs[2].stats["refused"] == 1
+    cs[1].receive(r1, 1.2)
+    cs[3].receive(r2, 1.2)
+    assert cs[3].pending is None and not cs[3].own
+    owned = cs[1].own + cs[2].own + cs[3].own
+    assert len(owned) == len(set(owned)) and set(owned) == set(LANES[2])
+
+
+def test_stale_and_duplicate_progress_is_ignored():
+    cs = cores()
+    p_old = sends(cs[2].report((0, 0), False, 0.0))[0]
+    cs[2].lane_done(10, 1.0)
+    p_new = sends(cs[2].report((0, 0), False, 2.0))[0]
+    cs[1].receive(p_new, 2.0)
+    cs[1].receive(p_old, 2.1)
+    cs[1].receive(p_new, 2.2)
+    assert cs[1].views[2] == p_new and cs[1].stats["stale"] == 2
+
+
+def test_a_lost_drones_lanes_are_split_the_same_way_by_every_survivor():
+    cs = cores()
+    cs[3].lane_done(20, 0.0)
+    last = sends(cs[3].report((21.0, 5.0), True, 0.5))[0]
+    for u in (1, 2):
+        cs[u].receive(last, 0.6)
+    e1 = cs[1].peer_lost(3, 5.0)
+    e2 = cs[2].peer_lost(3, 5.0)
+    a1 = next(m for m in sends(e1) if isinstance(m, Adopt))
+    s1 = set(cs[1].own) - set(LANES[1])
+    s2 = set(cs[2].own) - set(LANES[2])
+    assert s1 and s2 and not s1 & s2 and s1 | s2 == set(range(21, 30))
+    assert a1.base_version == last.version and a1.spot == (21.0, 5.0)
+    assert cs[1].spots == [(21.0, 5.0)] and cs[2].spots == [], "the lowest survivor searches for the lost disc"
+    assert split_by_length(list(range(21, 30)), [1, 2], cs[1].length_m) == {1: tuple(sorted(s1)), 2: tuple(sorted(s2))}
+
+
+def test_survivors_with_different_last_views_converge_through_adopt():
+    cs = cores()
+    early = sends(cs[3].report((0, 0), False, 0.0))[0]
+    cs[3].lane_done(20, 1.0)
+    cs[3].lane_done(21, 2.0)
+    late = sends(cs[3].report((0, 0), False, 3.0))[0]
+    cs[1].receive(early, 0.1)
+    cs[2].receive(late, 3.1)  # uav 1 missed the later report
+    a1 = next(m for m in sends(cs[1].peer_lost(3, 6.0)) if isinstance(m, Adopt))
+    a2 = next(m for m in sends(cs[2].peer_lost(3, 6.0)) if isinstance(m, Adopt))
+    cs[1].receive(a2, 6.1)
+    cs[2].receive(a1, 6.1)
+    s1 = set(cs[1].own) - set(LANES[1])
+    s2 = set(cs[2].own) - set(LANES[2])
+    assert not s1 & s2 and s1 | s2 == set(range(22, 30)), (s1, s2)
+
+
+def test_lanes_granted_away_just_before_a_loss_are_not_shared_out_again():
+    cs = cores()
+    claim = next(m for m in sends(finish_all(cs[1], 1.0)) if isinstance(m, Claim) and m.victim == 2)
+    reply_effects = cs[2].receive(claim, 1.1)
+    reply = next(m for m in sends(reply_effects) if isinstance(m, ClaimReply))
+    cs[1].receive(reply, 1.2)
+    cs[3].receive(reply, 1.2)  # the grant was seen, the victim's next progress was not
+    cs[1].peer_lost(2, 5.0)
+    cs[3].peer_lost(2, 5.0)
+    owned = cs[1].own + cs[3].own
+    assert len(owned) == len(set(owned)), f"a lane owned twice: {owned}"
+    assert set(LANES[2]) <= set(owned)
+
+
+def test_a_disc_handed_over_becomes_a_spot_that_an_idle_peer_claims():
+    lanes = {1: (0,), 2: (10,)}
+    cs = {u: SharingCore(u, lanes, ENDS) for u in lanes}
+    assert not [m for m in sends(finish_all(cs[2], 0.0)) if isinstance(m, Claim)], "nothing worth claiming"
+    for m in sends(cs[2].report((0, 0), False, 0.0)):
+        cs[1].receive(m, 0.0)
+    assert cs[1].idle_peers() == 1
+    effects = cs[1].hand_over((3.0, 4.0), 1.0)
+    sid = next(ln for ln in cs[1].own if ln >= SPOT_BASE)
+    assert works(effects)[-1].lanes[-1] == sid
+    prog = next(m for m in sends(effects) if isinstance(m, Progress))
+    assert prog.spots == ((sid, 3.0, 4.0),)
+    assert cs[1].idle_peers() == 0, "one spot already waits for the one idle peer"
+    claim = next(m for m in sends(cs[2].receive(prog, 1.1) + cs[2].tick(1.2)) if isinstance(m, Claim))
+    assert claim.lanes == (sid,)
+    reply = next(m for m in sends(cs[1].receive(claim, 1.3)) if isinstance(m, ClaimReply))
+    cs[2].receive(reply, 1.4)
+    assert cs[2].own == [sid] and sid not in cs[1].own
+    assert cs[2].lane_ends[sid] == ((3.0, 4.0), (3.0, 4.0))
+
+
+class Bus:
+    """Seeded delays, reordering and duplicates; every message is delivered at least once."""
+
+    def __init__(self, rng: random.Random, cs: dict[int, SharingCore]) -> None:
+        self.rng, self.cs, self.q, self.n = rng, cs, [], 0
+        self.alive = set(cs)
+
+    def post(self, src: int, effects, now: float) -> None:
+        for e in effects:
+            if isinstance(e, Send):
+                for dst in self.cs:
+                    if dst != src:
+                        for _ in range(2 if self.rng.random() < 0.1 else 1):
+                            self.n += 1
+                            heapq.heappush(self.q, (now + self.rng.uniform(0.01, 0.8), self.n, dst, e.msg))
+
+    def deliver(self, now: float) -> None:
+        while self.q and self.q[0][0] <= now:
+            _t, _n, dst, msg = heapq.heappop(self.q)
+            if dst in self.alive:
+                self.post(dst, self.cs[dst].receive(msg, now), now)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_random_schedules_cover_every_lane_and_no_live_drone_flies_one_twice(seed):
+    rng = random.Random(seed)
+    n = rng.choice([2, 3])
+    cs = cores(n)
+    bus = Bus(rng, cs)
+    all_lanes = {ln for u in cs for ln in LANES[u]}
+    speed = {u: rng.uniform(0.5, 2.0) for u in cs}  # lanes per 10 s: some drones are much busier
+    lose = rng.choice([None] + list(cs)) if n == 3 else None
+    lose_at = rng.uniform(5.0, 60.0)
+    done_by: dict[int, list[int]] = {}
+    progress = {u: 0.0 for u in cs}
+    t = 0.0
+    while t < 2000.0 and not all_lanes <= set(done_by):
+        t += 0.1
+        bus.deliver(t)
+        if lose is not None and lose in bus.alive and t >= lose_at:
+            bus.alive.discard(lose)
+            for u in bus.alive:
+                bus.post(u, cs[u].peer_lost(lose, t + 2.0), t + 2.0)
+        for u in sorted(bus.alive):
+            c = cs[u]
+            if c.own:
+                progress[u] += speed[u] * 0.01
+                if progress[u] >= 1.0:
+                    progress[u] = 0.0
+                    ln = c.own[0]
+                    done_by.setdefault(ln, []).append(u)
+                    bus.post(u, c.lane_done(ln, t), t)
+            if round(t * 10) % 10 == u:
+                bus.post(u, c.report((0.0, 0.0), False, t), t)
+        flying = [cs[u].own[0] for u in bus.alive if cs[u].own]
+        assert len(flying) == len(set(flying)), f"seed {seed}: two drones on one lane at t={t:.1f}"
+    assert all_lanes <= set(done_by), f"seed {seed}: lanes never flown {sorted(all_lanes - set(done_by))}"
+    twice = {ln: us for ln, us in done_by.items() if len([u for u in us if u != lose]) > 1}
+    assert not twice, f"seed {seed}: lanes flown twice by live drones {twice}"
