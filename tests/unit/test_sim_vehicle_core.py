@@ -290,3 +290,27 @@ def test_offboard_velocity_setpoints_are_flown_in_enu():
     v.run(4.0, every=lambda x: round(x.now * 100) % 5 or x.deliver(vel))
     assert (v.s.ve_m_s, v.s.vn_m_s, v.s.vu_m_s) == pytest.approx((1.0, -0.5, 0.2), abs=0.05)
     assert v.s.e_m > 3.0 and v.s.n_m < -1.5 and v.s.u_m > 3.6
+
+
+def test_garbage_datagrams_are_counted_and_the_vehicle_still_answers():
+    import socket
+
+    v = Recorded()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        port = v.sock.getsockname()[1]
+        tx.sendto(b"\xfd\x09garbage that is not MAVLink", ("127.0.0.1", port))
+        tx.sendto(b"\x00" * 300, ("127.0.0.1", port))
+        tx.sendto(packets.command_long(1, mav.MAV_CMD_REQUEST_MESSAGE,
+                                       (mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,)).pack(GCS),
+                  ("127.0.0.1", port))
+        acks = []
+        for _ in range(200):  # bounded: the datagrams are on loopback already
+            v.on_readable(v.now)
+            acks = [m for m in v.out if m.get_type() == "COMMAND_ACK"]
+            if acks:
+                break
+        assert acks and acks[0].result == A
+        assert v.statistics()["rx"] == 1 and v.statistics()["bad"] >= 1
+    finally:
+        tx.close()
