@@ -1,0 +1,93 @@
+"""The fast strategy simulator, its lease mutex and the `fleet mission` CLI."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from fleet.cli import main as fleet_main
+from fleet.mission.field import field_from_enu, load, rectangle
+from fleet.mission.lease import FcfsMutex
+from fleet.mission.plan import build_plan
+from fleet.mission.strategy import STRATEGIES, Sim
+from tests.conftest import ROOT
+
+SMALL = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)], rectangle(15, 2.5, 4, 4)), 3)
+
+
+def test_mutex_is_first_come_first_served_and_expires_a_silent_holder():
+    m = FcfsMutex(duration_s=10.0)
+    m.request(2, 0.0)
+    m.request(1, 0.1)
+    m.request(3, 0.2)
+    assert m.status(2, 0.3).state == "granted" and m.status(2, 0.3).remaining_s == pytest.approx(9.7)
+    assert m.status(1, 0.3).state == "pending" and m.status(3, 0.3).state == "pending"
+    m.renew(2, 5.0)
+    assert m.status(2, 6.0).remaining_s == pytest.approx(9.0)
+    m.release(2, 7.0)
+    assert m.status(1, 7.0).state == "granted", "next in request order"
+    assert m.status(2, 7.0).state == "none"
+    assert m.status(3, 17.5).state == "granted", "a holder that never renews loses it at expiry"
+    m.release(3, 18.0)
+    m.release(3, 18.0)
+    assert m.holder is None and m.grants == 3
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("seed", [1, 2])
+def test_every_strategy_delivers_all_discs_and_never_enters_without_the_lease(strategy, seed):
+    r = Sim(SMALL, strategy, seed, n_discs=4).run()
+    assert r.completed and r.all_delivered, f"seed {seed} {strategy}: {r}"
+    assert r.ungranted_s == 0.0, f"seed {seed} {strategy}: in the zone without the lease for {r.ungranted_s} s"
+    assert r.zone_overlap_s == 0.0, f"seed {seed} {strategy}: two drones in the zone for {r.zone_overlap_s} s"
+    assert r.lease_grants >= 4
+
+
+def test_runs_are_deterministic_per_seed():
+    a = Sim(SMALL, "shared", 7, n_discs=4).run()
+    b = Sim(SMALL, "shared", 7, n_discs=4).run()
+    c = Sim(SMALL, "shared", 8, n_discs=4).run()
+    assert a == b and a != c
+
+
+def test_shared_survives_a_lost_drone_while_riscuer_leaves_its_area():
+    lost = []
+    for seed in range(4):
+        s = Sim(SMALL, "shared", seed, n_discs=4, lose_at_s=30.0, lose_uav=2).run()
+        assert s.completed and s.all_delivered, f"seed {seed}: shared lost discs with uav 2: {s}"
+        lost.append(Sim(SMALL, "riscuer", seed, n_discs=4, lose_at_s=30.0, lose_uav=2).run().delivered < 4)
+    assert any(lost), "riscuer should miss discs in the lost drone's area on some layouts"
+
+
+def test_the_simulator_runs_far_faster_than_real_time():
+    t0 = time.perf_counter()
+    r = Sim(SMALL, "riscuer", 3, n_discs=4).run()
+    wall = time.perf_counter() - t0
+    assert r.time_s / wall > 300, f"only {r.time_s / wall:.0f}x real time ({r.time_s:.0f} s in {wall:.2f} s)"
+
+
+def test_unknown_strategy_is_refused():
+    with pytest.raises(Exception, match="unknown strategy 'greedy'"):
+        Sim(SMALL, "greedy", 1)
+
+
+def test_cli_plan_draws_a_png_and_prints_a_summary(tmp_path, capsys):
+    out = tmp_path / "plan.png"
+    rc = fleet_main(["mission", "plan", "--field", str(ROOT / "deploy/field-paper.toml"), "--uavs", "3",
+                     "--out", str(out)])
+    assert rc == 0 and out.stat().st_size > 10_000 and out.read_bytes()[:4] == b"\x89PNG"
+    printed = capsys.readouterr().out
+    assert '"uavs": [{"uav": 1' in printed
+
+
+def test_cli_reports_a_bad_field_file_with_exit_code_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\ncorners = []\n')
+    rc = fleet_main(["mission", "plan", "--field", str(bad), "--out", str(tmp_path / "p.png")])
+    assert rc == 2 and "drop_zone" in capsys.readouterr().err
+
+
+def test_paper_field_plan_matches_the_deploy_file():
+    plan = build_plan(load(ROOT / "deploy/field-paper.toml"), 3)
+    assert [round(u.partition.area) for u in plan.uavs] == [round(plan.uavs[0].partition.area)] * 3
