@@ -194,6 +194,23 @@ class Px4Link:
                                f"{self.port} within {timeout_s:g} s")
         self._check()
 
+    def wait_ready(self, timeout_s: float = 20.0) -> Telemetry:
+        """Block until the autopilot is there with a 3D fix and a home position (asking for
+        HOME_POSITION once if it has not come by itself); returns the telemetry."""
+        deadline = time.monotonic() + timeout_s
+        self.wait_heartbeat(timeout_s)
+        if self.telemetry().home is None:
+            try:
+                self.command(mav.MAV_CMD_REQUEST_MESSAGE,
+                             (float(mav.MAVLINK_MSG_ID_HOME_POSITION),), "asking for home")
+            except Px4Error as exc:  # no fix yet: PX4 denies it; the stream brings it later
+                _log.info("uav %d: %s", self.target_system, exc,
+                          extra={"uav": self.target_system})
+        left = max(0.1, deadline - time.monotonic())
+        return self.wait_until(lambda t: t.home is not None and t.gps is not None
+                               and t.gps[0] >= mav.GPS_FIX_TYPE_3D_FIX, left,
+                               "a 3D GPS fix and a home position")
+
     def wait_until(self, cond, timeout_s: float, what: str):
         """Poll ``cond(telemetry)`` until truthy; raise naming ``what`` at the deadline."""
         value = wait_until(lambda: self._failure or cond(self.telemetry()), timeout_s)

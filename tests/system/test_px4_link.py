@@ -47,8 +47,7 @@ def sim():
 
 def _connect(sim: SimProcess, instance: int) -> Px4Link:
     link = Px4Link(instance, base_port=sim.port_out)
-    link.wait_heartbeat(10)
-    link.wait_until(lambda t: t.home is not None and t.gps and t.gps[0] >= 3, 10, "home and fix")
+    link.wait_ready(15)
     return link
 
 

@@ -34,8 +34,7 @@ def test_descents_grab_only_when_centred_and_button_tells_the_truth(tmp_path):
         link = Px4Link(0, base_port=sim.port_out)
         grip = None
         try:
-            link.wait_heartbeat(10)
-            link.wait_until(lambda t: t.home is not None, 10, "home")
+            link.wait_ready(15)
             grip = SerialGripper(str(tmp_path / "gripper-0"))
             grip.ping()
             assert grip.wait_held(False, 2.0)
