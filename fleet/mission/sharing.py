@@ -1,94 +1,47 @@
-"""Sharing the remaining area (beyond the paper): a pure, deterministic protocol core.
+"""Sharing the work (beyond the paper): a pure, deterministic protocol core.
 
-Work is counted in lanes of the common plan (``build_plan`` gives every drone the same lane ids).
-Each drone owns an ordered list of remaining lanes; only its owner hands a lane to someone else,
-so a lane has one owner at a time and no lane is flown twice on purpose:
+Work is counted in lanes of the common plan (``build_plan`` gives every drone the same lane ids)
+plus *spot lanes* (ids from ``uav * SPOT_BASE``): a disc seen and left for later, or handed to an
+idle peer.  Each drone owns an ordered list of remaining lanes; only the owner hands a lane to
+someone else, so a lane has one owner at a time and no lane is flown twice on purpose:
 
 * **Progress** - every drone broadcasts its remaining lanes (first = the one being flown), its
-  position and whether it carries a disc, with ``(epoch, version)``; ``version`` grows with every
-  change of the list.  Receivers keep the highest ``(epoch, version)`` per drone.
-* **Claim / ClaimReply** - a drone with nothing left picks the live drone expected to finish last
-  (its lanes' length over the speed plus its ``busy_s``; ties: lower uav id) and claims the tail of
-  its list (never its current lane), as many lanes as keep the claimer's finish (travel included)
-  no later than the victim's, naming the version it saw.  The victim accepts a claim only if that version is still its own and
-  the lanes are still its own tail, then bumps its version; two finishers claiming at the same
-  moment are thus ordered by the victim, the loser is refused and claims again from fresher views.
+  spots, position, whether it carries a disc and how long it expects to be busy off its lanes,
+  with ``(epoch, version, seq)``; ``version`` grows with every change of the list, ``seq`` with
+  every message.  Receivers keep the highest ``(epoch, seq)`` per drone.
+* **Claim / ClaimReply** - a drone with nothing left claims the nearest spot of any peer; if there
+  is none, it picks the live drone expected to finish last (lane length over speed, ``busy_s``,
+  40 s per spot; ties: lower uav id) and claims the tail of its list (never its current lane):
+  as many lanes as keep the claimer's finish, travel included, no later than the victim's.  A
+  claim names the victim's version.  The victim accepts only if that version is still its own
+  (and the lanes are still its, past the current one), then bumps its version; two drones
+  claiming at the same moment are thus ordered by the victim: the first wins, the second is
+  refused and claims again from fresher views.
 * **Lost drones** - when the transport reports a drone lost, every survivor splits that drone's
-  last reported lanes, minus lanes it is known to have granted away since, into contiguous chunks
-  of equal length over the sorted survivor ids, and takes its own chunk; a disc the lost drone was
-  carrying becomes a spot search at its last position for the lowest survivor.  **Adopt** carries
-  each survivor's knowledge (the base version and the grants) so that all survivors converge on
-  the highest version and the union of the grants, and recompute the same split.
+  last reported lanes, minus lanes it is known to have granted away since (accepted replies are
+  broadcast), into contiguous chunks of equal length over the sorted survivor ids and takes its
+  own chunk; a disc the lost drone was carrying becomes a spot search at its last position for
+  the lowest survivor.  **Adopt** carries each survivor's knowledge (base version, grants) so that
+  all converge on the highest version and the union of the grants, and recompute the same split.
 
-What the transport must do: broadcast every ``Send`` to all peers (the fleet's sharing key),
-deliver messages at least once (duplicates and stale ``seq`` are ignored here), report
-``peer_lost(uav)`` from liveliness, feed ``lane_done`` for every ``LaneDone`` of the FSM and
-``report(pos, carrying)`` about once a second, and call ``tick(now)`` on its own tick.  ``Work`` effects go to the mission FSM as a ``WorkUpdate``.
+What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send``
+to all peers, deliver messages at least once (duplicates, delays, reordering are fine), report
+``peer_lost(uav)`` from liveliness, feed ``lane_done`` for every ``LaneDone`` of the FSM,
+``hand_over`` for every ``HandOver``, ``report(pos, carrying, busy_s)`` about once a second, and
+call ``tick(now)``.  ``Work`` effects go to the mission FSM as a ``WorkUpdate``.
 """
 
 from __future__ import annotations
 
 import math
 
-import msgspec
+from fleet.mission.sharing_messages import (SPOT_BASE, Adopt, Claim, ClaimReply, Effect, Message,
+                                            Progress, Send, Work)
+
+__all__ = ["SPOT_BASE", "Adopt", "Claim", "ClaimReply", "Effect", "Message", "Progress", "Send",
+           "SharingCore", "Work", "split_by_length"]
 
 Xy = tuple[float, float]
-
-
-class Progress(msgspec.Struct, frozen=True, tag=True):
-    uav: int
-    epoch: int
-    version: int  # grows when ``lanes`` changes; claims name it
-    seq: int  # grows with every Progress sent; receivers keep the highest (epoch, seq)
-    lanes: tuple[int, ...]
-    x_m: float = 0.0
-    y_m: float = 0.0
-    carrying: bool = False
-    busy_s: float = 0.0  # time it expects to spend off its lanes first (a disc to deliver)
-    spots: tuple[tuple[int, float, float], ...] = ()  # (id, x_m, y_m) of spot lanes in ``lanes``
-
-
-class Claim(msgspec.Struct, frozen=True, tag=True):
-    claimer: int
-    epoch: int
-    victim: int
-    victim_version: int
-    lanes: tuple[int, ...]
-
-
-class ClaimReply(msgspec.Struct, frozen=True, tag=True):
-    victim: int
-    version: int  # the victim's version after handling the claim
-    claimer: int
-    lanes: tuple[int, ...]
-    accepted: bool
-
-
-class Adopt(msgspec.Struct, frozen=True, tag=True):
-    uav: int
-    lost: int
-    base_version: int
-    base: tuple[int, ...]
-    grants: tuple[tuple[int, tuple[int, ...]], ...] = ()  # (victim version after, lanes)
-    spot: Xy | None = None
-
-
-Message = Progress | Claim | ClaimReply | Adopt
-SPOT_BASE = 1_000_000  # lane ids from uav * SPOT_BASE up are spot searches of handed-over discs
-
-
-class Send(msgspec.Struct, frozen=True):
-    msg: Message
-
-
-class Work(msgspec.Struct, frozen=True):
-    """My remaining lanes are now ``lanes`` (in order), then the ``spots`` (spot searches)."""
-
-    lanes: tuple[int, ...]
-    spots: tuple[Xy, ...] = ()
-
-
-Effect = Send | Work
 
 
 class SharingCore:

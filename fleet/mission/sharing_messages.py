@@ -1,0 +1,83 @@
+"""The messages of the work-sharing protocol (:mod:`fleet.mission.sharing`), for its transport.
+
+One tagged union, ``Message``, with the encoder and decoder built once.  The transport (through
+the peer daemon) must publish every message a core ``Send``s to all peers on the fleet's sharing
+key and hand every message it receives to that drone's core; it may duplicate, delay and reorder
+(the core ignores stale ``seq`` and versions), but must not drop a message for good while both
+drones are up.  ``Send`` and ``Work`` are the core's effects, never sent.
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+Xy = tuple[float, float]
+
+
+class Progress(msgspec.Struct, frozen=True, tag=True):
+    uav: int
+    epoch: int
+    version: int  # grows when ``lanes`` changes; claims name it
+    seq: int  # grows with every Progress sent; receivers keep the highest (epoch, seq)
+    lanes: tuple[int, ...]
+    x_m: float = 0.0
+    y_m: float = 0.0
+    carrying: bool = False
+    busy_s: float = 0.0  # time it expects to spend off its lanes first (a disc to deliver)
+    spots: tuple[tuple[int, float, float], ...] = ()  # (id, x_m, y_m) of spot lanes in ``lanes``
+
+
+class Claim(msgspec.Struct, frozen=True, tag=True):
+    claimer: int
+    epoch: int
+    victim: int
+    victim_version: int
+    lanes: tuple[int, ...]
+
+
+class ClaimReply(msgspec.Struct, frozen=True, tag=True):
+    victim: int
+    version: int  # the victim's version after handling the claim
+    claimer: int
+    lanes: tuple[int, ...]
+    accepted: bool
+
+
+class Adopt(msgspec.Struct, frozen=True, tag=True):
+    uav: int
+    lost: int
+    base_version: int
+    base: tuple[int, ...]
+    grants: tuple[tuple[int, tuple[int, ...]], ...] = ()  # (victim version after, lanes)
+    spot: Xy | None = None
+
+
+Message = Progress | Claim | ClaimReply | Adopt
+SPOT_BASE = 1_000_000  # lane ids from uav * SPOT_BASE up are spot searches of handed-over discs
+
+
+class Send(msgspec.Struct, frozen=True):
+    msg: Message
+
+
+class Work(msgspec.Struct, frozen=True):
+    """My remaining lanes are now ``lanes`` (in order), then the ``spots`` (spot searches)."""
+
+    lanes: tuple[int, ...]
+    spots: tuple[Xy, ...] = ()
+
+
+Effect = Send | Work
+
+
+def encode(msg: Message) -> bytes:
+    return ENCODER.encode(msg)
+
+
+def decode(payload: bytes) -> Message:
+    """Raises ``msgspec.DecodeError``/``ValidationError`` on a bad payload (count it, drop it)."""
+    return DECODER.decode(payload)
+
+
+ENCODER = msgspec.msgpack.Encoder()
+DECODER = msgspec.msgpack.Decoder(Message)
