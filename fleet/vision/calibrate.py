@@ -1,7 +1,9 @@
 """Semi-automatic colour calibration, as the paper's tool did it (without its HLS swap).
 
 The user points at an object in a saved frame and gives a tolerance ``t``; the thresholds are
-centred on that pixel: LAB L +-10t, a and b +-t; HLS H +-t (wrapping through 0), L and S +-10t;
+centred on the colour there (the per-channel median of a small window around the pixel, so that
+sensor noise or a glint under the cursor does not shift them; ``window_px=1`` is the paper's
+single pixel): LAB L +-10t, a and b +-t; HLS H +-t (wrapping through 0), L and S +-10t;
 RGB +-30.  The paper's tool put the L tolerance on S and the other way round; here L is L.
 Pure: takes a frame and a point, returns a :class:`ColorThresholds`.
 """
@@ -15,6 +17,7 @@ from fleet.vision.errors import CalibrationError
 from fleet.vision.thresholds import ColorThresholds
 
 RGB_TOLERANCE = 30
+WINDOW_PX = 5  # side of the square window whose median colour is the centre
 HUE_STEPS = 180  # OpenCV's 8-bit hue is degrees / 2
 
 
@@ -47,13 +50,26 @@ def thresholds_for(bgr: tuple[int, int, int], tolerance: float,
         rgb_lo=tuple(v[0] for v in rgb), rgb_hi=tuple(v[1] for v in rgb))
 
 
+def colour_at(image: np.ndarray, x_px: int, y_px: int, window_px: int = WINDOW_PX
+              ) -> tuple[int, int, int]:
+    """Per-channel median BGR of the ``window_px`` square around (x, y), clipped to the image."""
+    h, w = image.shape[:2]
+    half = window_px // 2
+    patch = image[max(0, y_px - half):min(h, y_px + half + 1),
+                  max(0, x_px - half):min(w, x_px + half + 1)].reshape(-1, 3)
+    b, g, r = (int(round(float(v))) for v in np.median(patch, axis=0))
+    return b, g, r
+
+
 def calibrate_at(image: np.ndarray, x_px: int, y_px: int, tolerance: float,
-                 rgb_tolerance: int = RGB_TOLERANCE) -> ColorThresholds:
-    """Thresholds centred on the pixel at (``x_px``, ``y_px``) of a BGR frame."""
+                 rgb_tolerance: int = RGB_TOLERANCE, window_px: int = WINDOW_PX
+                 ) -> ColorThresholds:
+    """Thresholds centred on the colour at (``x_px``, ``y_px``) of a BGR frame."""
     h, w = image.shape[:2]
     if not (0 <= x_px < w and 0 <= y_px < h):
         raise CalibrationError(f"point ({x_px}, {y_px})", f"outside the {w}x{h} image")
     if tolerance <= 0:
         raise CalibrationError("tolerance", f"must be > 0, got {tolerance}")
-    b, g, r = (int(v) for v in image[y_px, x_px])
-    return thresholds_for((b, g, r), tolerance, rgb_tolerance)
+    if window_px < 1 or window_px % 2 == 0:
+        raise CalibrationError("window", f"must be an odd number of pixels >= 1, got {window_px}")
+    return thresholds_for(colour_at(image, x_px, y_px, window_px), tolerance, rgb_tolerance)

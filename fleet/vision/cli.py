@@ -1,6 +1,6 @@
 """``fleet vision``: field tools around the vision core (the only place here that opens files).
 
-* ``calibrate IMAGE --color NAME --at X,Y [--tolerance T] --out FILE.toml``
+* ``calibrate IMAGE --color NAME --at X,Y [--tolerance T] [--window PX] --out FILE.toml``
 * ``detect IMAGE... [--thresholds FILE.toml] --json``: one JSON object per image and line
 * ``fit-camera TABLE.csv [--alt M]``: fitted coefficients and the fit error, as JSON
 * ``render --out DIR [--frames N] [--seed S] [--alt LO,HI]``: simulated frames plus ground truth
@@ -52,7 +52,7 @@ def _load_thresholds(path: str | None) -> thresholds.Thresholds:
 def cmd_calibrate(args) -> int:
     image = _read_image(args.image)
     x, y = _pair(args.at, "--at")
-    t = calibrate.calibrate_at(image, x, y, args.tolerance)
+    t = calibrate.calibrate_at(image, x, y, args.tolerance, window_px=args.window)
     out = Path(args.out)
     base = _load_thresholds(str(out)) if out.exists() else thresholds.DEFAULT
     out.write_text(thresholds.dumps(thresholds.with_color(base, args.color, t)))
@@ -119,11 +119,13 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("vision", help="find discs and the drop zone; calibrate; render")
     sub = p.add_subparsers(dest="vision_command", metavar="COMMAND", required=True)
 
-    c = sub.add_parser("calibrate", help="centre a colour's thresholds on one pixel")
+    c = sub.add_parser("calibrate", help="centre a colour's thresholds on a pointed-at pixel")
     c.add_argument("image")
     c.add_argument("--color", required=True, help="red, green, blue, yellow, orange or drop_zone")
     c.add_argument("--at", required=True, metavar="X,Y")
     c.add_argument("--tolerance", type=float, default=12.0)
+    c.add_argument("--window", type=int, default=calibrate.WINDOW_PX, metavar="PX",
+                   help="median of this odd-sided square around the point (1: the pixel alone)")
     c.add_argument("--out", required=True, metavar="FILE.toml")
     c.set_defaults(func=cmd_calibrate)
 

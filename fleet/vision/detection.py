@@ -2,7 +2,11 @@
 
 ``Detection`` is one disc: its colour, pixel centre and radius from the paper's circle fit
 (``cv2.minEnclosingCircle`` of an outer contour) and a score, the contour's area over the circle's
-(1 for a clean disc, low for a smear).  ``ZoneDetection`` is the drop zone's rotated rectangle.
+(1 for a clean disc seen from above, about a third for one foreshortened at the edge of the wide
+lens).  A blob is a disc when it is large enough, solid (area over convex hull: grass clumps that
+closing joins are ragged), filled by its colour's raw mask before morphology (closing also joins
+scattered grass pixels into blobs they barely fill), and filled by no other colour's mask more
+(red and orange overlap: each blob goes to the colour whose mask fills it best).  ``ZoneDetection`` is the drop zone's rotated rectangle.
 Detections come sorted by distance to the image centre, so the paper's choice, the closest disc,
 is the first of its colour (:func:`closest`).  Pure functions of masks; no I/O.
 """
@@ -10,6 +14,7 @@ is the first of its colour (:func:`closest`).  Pure functions of masks; no I/O.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import cv2
 import msgspec
@@ -45,16 +50,36 @@ def kernel(size_px: int) -> np.ndarray:
     return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size_px, size_px))
 
 
-def circles(contours, color: str, params: DetectParams) -> list[Detection]:
-    """One detection per outer contour whose enclosing circle is at least the minimum size and
-    which fills enough of it (the circle fit's check)."""
+def inside(contour) -> tuple[int, int, np.ndarray]:
+    """(x0, y0, boolean box) of the pixels an outer contour encloses, its boundary included."""
+    x, y, w, h = cv2.boundingRect(contour)
+    box = np.zeros((h, w), np.uint8)
+    cv2.drawContours(box, [contour], -1, 1, cv2.FILLED, offset=(-x, -y))
+    return x, y, box.view(bool)
+
+
+Fills = Callable[[np.ndarray], dict[str, float]]  # contour -> fraction of it each colour's mask fills
+
+
+def circles(contours, color: str, params: DetectParams, fills: Fills) -> list[Detection]:
+    """One detection per outer contour that passes the disc tests (module docstring); the cheap
+    tests first, the mask fills (``fills(contour)``, every colour's raw mask) last."""
     out = []
     for c in contours:
         (x, y), r = cv2.minEnclosingCircle(c)
         if r < params.min_radius_px:
             continue
-        score = min(1.0, cv2.contourArea(c) / (math.pi * r * r))
+        area = cv2.contourArea(c)
+        if area < params.min_area_px:
+            continue
+        score = min(1.0, area / (math.pi * r * r))
         if score < params.min_score:
+            continue
+        if area < params.min_solidity * cv2.contourArea(cv2.convexHull(c)):
+            continue
+        f = fills(c)
+        own = f[color]
+        if own < params.min_fill or any(v > own for v in f.values()):
             continue
         out.append(Detection(color, float(x), float(y), float(r), round(float(score), 4)))
     return out

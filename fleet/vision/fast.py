@@ -5,12 +5,15 @@ conversions, range tests and the grey merge), so we evaluate the reference's own
 :func:`~fleet.vision.reference.color_mask` once on all 2^24 BGR values and keep a 16 MiB uint8
 table with one bit per colour (the drop zone included).  Per frame:
 
-1. one ``cvtColor`` to BGRA, viewed as uint32 and masked to 24 bits: the table index;
-2. one table gather: every colour's mask bit for every pixel;
-3. a 256-bin histogram of the codes tells which colours are present at all;
-4. for each present colour, its mask, the bounding box of its pixels, and open/close/contours on
-   that box only, padded so that morphology near the box edge sees the same zeros as the full
-   frame would (then ``findContours`` with the box offset gives identical coordinates).
+1. one ``cvtColor`` to BGRA, viewed as uint32, masked to 24 bits and widened to the index type
+   in one pass: the table index;
+2. one table gather: every colour's mask bit for every pixel (the codes);
+3. the OR of the codes along rows and along columns (as uint64 words, eight pixels at a time)
+   gives each present colour's bounding box, without a full-frame pass per colour;
+4. for each present colour, its mask, open/close and contours on that box only, padded so that
+   morphology near the box edge sees the same zeros as the full frame would (then
+   ``findContours`` with the box offset gives identical coordinates); the disc tests read the
+   colours' raw-mask fills from the codes.
 
 Building the table costs about a second; :class:`FastDetector` keeps it per thresholds value.
 Pure: takes frames, returns data.
@@ -60,17 +63,21 @@ class FastDetector:
         self._close = detection.kernel(p.close_px)
         # each of open and close moves a boundary by at most its kernel radius, twice
         self._pad = p.open_px + p.close_px + 2
+        self._colors = [n for n in self.names if n != "drop_zone"]
+        self._bgra: np.ndarray | None = None  # per-frame buffers, kept between frames
         self._idx: np.ndarray | None = None
 
     def codes(self, image: np.ndarray) -> np.ndarray:
         """H x W uint8: bit k set where the pixel passes colour ``names[k]``."""
         h, w = image.shape[:2]
-        bgra = cv2.cvtColor(image, cv2.COLOR_BGR2BGRA)
-        packed = bgra.view(np.uint32).reshape(h, w)
-        if self._idx is None or self._idx.shape != (h, w):
-            self._idx = np.empty((h, w), np.uint32)
-        np.bitwise_and(packed, np.uint32(0xFFFFFF), out=self._idx)
-        return np.take(self.table, self._idx)
+        if self._bgra is None or self._bgra.shape[:2] != (h, w):
+            self._bgra = np.empty((h, w, 4), np.uint8)
+            self._idx = np.empty((h, w), np.intp)
+        cv2.cvtColor(image, cv2.COLOR_BGR2BGRA, dst=self._bgra)
+        # drop alpha and widen in one pass: take() would otherwise copy uint32 indices to intp
+        np.bitwise_and(self._bgra.view(np.uint32).reshape(h, w), np.uint32(0xFFFFFF),
+                       out=self._idx, casting="unsafe")
+        return np.take(self.table, self._idx, out=np.empty((h, w), np.uint8), mode="clip")
 
     def masks(self, image: np.ndarray) -> dict[str, np.ndarray]:
         """Full-frame merged masks (0/255), as :func:`reference.masks` gives them."""
@@ -79,54 +86,82 @@ class FastDetector:
 
     @staticmethod
     def _bit_mask(codes: np.ndarray, bit: int) -> np.ndarray:
-        m = cv2.bitwise_and(codes, 1 << bit)
-        return cv2.threshold(m, 0, 255, cv2.THRESH_BINARY)[1]
+        return cv2.compare(cv2.bitwise_and(codes, 1 << bit), 0, cv2.CMP_GT)
 
-    def _clean_roi(self, mask: np.ndarray):
-        """(cleaned box, (x0, y0)) of the mask's non-zero pixels, or None if there are none."""
-        x, y, w, h = cv2.boundingRect(mask)
-        if w == 0:
-            return None
+    @staticmethod
+    def _spans(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(per-row, per-column) OR of the codes: which colours each row and column holds.
+        Eight pixels per uint64 word, so the reductions touch an eighth of the elements."""
+        h, w = codes.shape
+        if w % 8:
+            return np.bitwise_or.reduce(codes, axis=1), np.bitwise_or.reduce(codes, axis=0)
+        words = codes.view(np.uint64)
+        cols = np.bitwise_or.reduce(words, axis=0).view(np.uint8)
+        rows = np.bitwise_or.reduce(words, axis=1)
+        rows |= rows >> np.uint64(32)
+        rows |= rows >> np.uint64(16)
+        rows |= rows >> np.uint64(8)
+        return (rows & np.uint64(0xFF)).astype(np.uint8), cols
+
+    def _boxes(self, codes: np.ndarray) -> dict[int, tuple[int, int, int, int]]:
+        """bit -> padded box (x0, y0, x1, y1) around every pixel with that bit, present bits only."""
+        rows, cols = self._spans(codes)
+        present = int(np.bitwise_or.reduce(rows))
+        h, w = codes.shape
         p = self._pad
-        x0, y0 = max(0, x - p), max(0, y - p)
-        x1, y1 = min(mask.shape[1], x + w + p), min(mask.shape[0], y + h + p)
-        roi = mask[y0:y1, x0:x1]
+        out = {}
+        for bit in range(len(self.names)):
+            b = 1 << bit
+            if not present & b:
+                continue
+            ys = np.flatnonzero(rows & b)
+            xs = np.flatnonzero(cols & b)
+            out[bit] = (max(0, int(xs[0]) - p), max(0, int(ys[0]) - p),
+                        min(w, int(xs[-1]) + 1 + p), min(h, int(ys[-1]) + 1 + p))
+        return out
+
+    def _clean(self, roi: np.ndarray) -> np.ndarray:
         opened = cv2.morphologyEx(roi, cv2.MORPH_OPEN, self._open)
-        return cv2.morphologyEx(opened, cv2.MORPH_CLOSE, self._close), (x0, y0)
+        return cv2.morphologyEx(opened, cv2.MORPH_CLOSE, self._close)
 
     def cleaned_masks(self, image: np.ndarray) -> dict[str, np.ndarray]:
         """Full-frame cleaned masks, pasted from the boxes (for comparison with the reference)."""
+        codes = self.codes(image)
+        boxes = self._boxes(codes)
         out = {}
-        for name, m in self.masks(image).items():
-            full = np.zeros_like(m)
-            got = self._clean_roi(m)
-            if got is not None:
-                box, (x0, y0) = got
-                full[y0:y0 + box.shape[0], x0:x0 + box.shape[1]] = box
+        for bit, name in enumerate(self.names):
+            full = np.zeros(codes.shape, np.uint8)
+            if bit in boxes:
+                x0, y0, x1, y1 = boxes[bit]
+                full[y0:y1, x0:x1] = self._clean(self._bit_mask(codes[y0:y1, x0:x1], bit))
             out[name] = full
         return out
+
+    def _fills(self, codes: np.ndarray) -> detection.Fills:
+        colors = [(name, 1 << self.names.index(name)) for name in self._colors]
+
+        def fills(contour) -> dict[str, float]:
+            x, y, box = detection.inside(contour)
+            h, w = box.shape
+            values = codes[y:y + h, x:x + w][box]
+            n = values.size
+            return {name: np.count_nonzero(values & b) / n for name, b in colors}
+        return fills
 
     def detect(self, image: np.ndarray) -> Result:
         h, w = image.shape[:2]
         codes = self.codes(image)
-        hist = cv2.calcHist([codes], [0], None, [256], [0, 256]).ravel()
-        present = 0
-        for value in np.nonzero(hist[1:])[0] + 1:
-            present |= int(value)
+        fills = self._fills(codes)
         dets: list[detection.Detection] = []
         zone = None
         p = self.thresholds.detect
-        for bit, name in enumerate(self.names):
-            if not present & (1 << bit):
-                continue
-            got = self._clean_roi(self._bit_mask(codes, bit))
-            if got is None:
-                continue
-            box, offset = got
+        for bit, (x0, y0, x1, y1) in self._boxes(codes).items():
+            name = self.names[bit]
+            box = self._clean(self._bit_mask(codes[y0:y1, x0:x1], bit))
             contours, _ = cv2.findContours(box, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE,
-                                           offset=offset)
+                                           offset=(x0, y0))
             if name == "drop_zone":
                 zone = detection.zone(contours, p)
             else:
-                dets += detection.circles(contours, name, p)
+                dets += detection.circles(contours, name, p, fills)
         return Result(detection.by_distance(dets, w, h), zone)

@@ -4,8 +4,9 @@ For each colour: threshold the frame in LAB, HLS and RGB; stack the three masks 
 channels of one image (B = RGB mask, G = LAB mask, R = HLS mask); convert to grey with the
 standard weights 0.114 B + 0.587 G + 0.299 R and threshold at 100, which keeps a pixel when LAB
 alone says yes (150) or HLS and RGB together do (105); open, close, find outer contours, fit
-circles, drop the small ones; sort by distance to the image centre.  The drop zone is found the
-same way, as the largest blob, fitted with a rotated rectangle.
+circles, keep the blobs that pass the disc tests of :mod:`fleet.vision.detection` (size,
+solidity, raw-mask fill, best colour); sort by distance to the image centre.  The drop zone is
+found the same way, as the largest blob, fitted with a rotated rectangle.
 
 This is the oracle for :mod:`fleet.vision.fast`, which must give the same masks and detections.
 Pure: takes a BGR frame and thresholds, returns data.
@@ -64,15 +65,28 @@ def cleaned_masks(image: np.ndarray, th: Thresholds) -> dict[str, np.ndarray]:
     return {name: clean(m, th) for name, m in masks(image, th).items()}
 
 
+def fills_of(raw: dict[str, np.ndarray]) -> detection.Fills:
+    """contour -> the fraction of its pixels each colour's raw mask (drop zone aside) sets."""
+    def fills(contour) -> dict[str, float]:
+        x, y, box = detection.inside(contour)
+        h, w = box.shape
+        n = np.count_nonzero(box)
+        return {name: np.count_nonzero(m[y:y + h, x:x + w][box]) / n
+                for name, m in raw.items() if name != "drop_zone"}
+    return fills
+
+
 def detect(image: np.ndarray, th: Thresholds) -> Result:
     """Every disc of every colour, closest to the centre first, and the drop zone (or None)."""
     h, w = image.shape[:2]
     dets: list[detection.Detection] = []
     zone = None
-    for name, m in cleaned_masks(image, th).items():
-        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    raw = masks(image, th)
+    fills = fills_of(raw)
+    for name, m in raw.items():
+        contours, _ = cv2.findContours(clean(m, th), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         if name == "drop_zone":
             zone = detection.zone(contours, th.detect)
         else:
-            dets += detection.circles(contours, name, th.detect)
+            dets += detection.circles(contours, name, th.detect, fills)
     return Result(detection.by_distance(dets, w, h), zone)

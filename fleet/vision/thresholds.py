@@ -40,8 +40,13 @@ class DetectParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     min_radius_px: float = 3.0  # smaller circles are noise
     open_px: int = 2  # opening kernel (removes specks; 3 would erase far, foreshortened discs)
     close_px: int = 5  # elliptical closing kernel (fills glints)
-    min_score: float = 0.35  # contour area over circle area; grass clumps are ragged
+    # contour area over circle area; low because the wide lens foreshortens discs at the image
+    # edge to about a third of their enclosing circle (raggedness is min_solidity's job)
+    min_score: float = 0.1
     zone_min_area_px: float = 400.0  # smallest drop zone blob
+    min_area_px: float = 20.0  # contour area; a disc 2.5 px in radius (counted ones are >= 5 px)
+    min_solidity: float = 0.4  # contour area over its convex hull's; grass clumps are ragged
+    min_fill: float = 0.65  # fraction of the blob its colour's raw (pre-morphology) mask fills
 
 
 class Thresholds(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
