@@ -3,8 +3,9 @@
 Each run puts N vehicles (one runner thread, PX4 onboard default streams, gusts on) in the air
 by real MAVLink commands and into OFFBOARD, fed 20 Hz position setpoints and a 1 Hz heartbeat
 each by a separate sender process (as the workers would), lets them settle, then measures the
-runner thread's CPU time and its late and dropped ticks over a window.  N grows until a run no longer keeps real time.  The
-baseline is a single vehicle measured in the same run.  Prints JSON only, on stdout.
+runner thread's CPU time and its late and dropped ticks over a window.  N grows until a run no
+longer keeps real time.  The baseline is a single vehicle measured in the same run.  Prints
+JSON only, on stdout (each run's line also goes to stderr as it finishes).
 
     .venv/bin/python bench/sim_vehicles.py [--window-s 4] [--max 256]
 """

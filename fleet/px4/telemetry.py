@@ -109,8 +109,9 @@ class Tracker:
         armed = bool(msg.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
         t.system_status = msg.system_status
         if t.mode and mode != t.mode:
-            ours = mode == self.expected_mode or (
-                t.mode == modes.TAKEOFF and mode == modes.HOLD and self.expected_mode == modes.TAKEOFF)
+            takeoff_done = t.mode == modes.TAKEOFF and mode == modes.HOLD
+            ours = mode == self.expected_mode or (takeoff_done
+                                                  and self.expected_mode == modes.TAKEOFF)
             why = "" if ours else ("failsafe" if msg.system_status == mav.MAV_STATE_CRITICAL
                                    else "changed by someone else")
             out.append(Event("mode_changed", now, t.mode, mode, ours, why))

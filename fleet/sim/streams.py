@@ -206,7 +206,7 @@ def autopilot_version(v, now):
             | mav.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
             | mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
             | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
-    # flight_sw_version 1.14.0 release (major, minor, patch, type 255 = FIRMWARE_VERSION_TYPE_OFFICIAL)
+    # flight_sw_version 1.14.0: major, minor, patch bytes, then 255 = FIRMWARE_VERSION_TYPE_OFFICIAL
     return mav.MAVLink_autopilot_version_message(caps, (1 << 24) | (14 << 16) | 255, 0, 0, 0,
                                                  [0] * 8, [0] * 8, [0] * 8, 0x26ac, 0x0011,
                                                  v.sysid)

@@ -11,7 +11,6 @@ from pymavlink import mavutil
 
 from fleet.px4 import Px4Link
 from fleet.sim.process import free_udp_block
-from tests.conftest import wait_for
 
 pytestmark = pytest.mark.system
 
