@@ -213,6 +213,16 @@ class SimVehicle:
         for out in self.params.handle(msg):
             self.send(out)
 
+    def _on_mission_list(self, msg, now: float) -> None:
+        """No mission on board: PX4 answers a mission download with a count of 0."""
+        if self._for_me(msg):
+            self.send(mav.MAVLink_mission_count_message(
+                msg.get_srcSystem(), msg.get_srcComponent(), 0, msg.mission_type))
+
+    def _on_timesync(self, msg, now: float) -> None:
+        if msg.tc1 == 0:  # a request: answer with our time, echoing theirs
+            self.send(mav.MAVLink_timesync_message(int((now - self.boot_s) * 1e9), msg.ts1))
+
     # ------------------------------------------------------------------ local commands
     def _cmd_message_interval(self, p, now):
         name = streams.BY_ID.get(int(p[0]))
@@ -290,6 +300,8 @@ _HANDLERS = {
     "PARAM_REQUEST_LIST": SimVehicle._on_param,
     "PARAM_REQUEST_READ": SimVehicle._on_param,
     "PARAM_SET": SimVehicle._on_param,
+    "MISSION_REQUEST_LIST": SimVehicle._on_mission_list,
+    "TIMESYNC": SimVehicle._on_timesync,
     "HEARTBEAT": lambda self, msg, now: None,
 }
 _LOCAL_COMMANDS = {

@@ -314,3 +314,15 @@ def test_garbage_datagrams_are_counted_and_the_vehicle_still_answers():
         assert v.statistics()["rx"] == 1 and v.statistics()["bad"] >= 1
     finally:
         tx.close()
+
+
+def test_mission_download_is_empty_and_timesync_is_answered():
+    v = Recorded()
+    v.out.clear()
+    v.deliver(mav.MAVLink_mission_request_list_message(1, 1, mav.MAV_MISSION_TYPE_MISSION))
+    [count] = v.out
+    assert (count.get_type(), count.count, count.target_system) == ("MISSION_COUNT", 0, 255)
+    v.out.clear()
+    v.deliver(mav.MAVLink_timesync_message(0, 123456789))
+    [ts] = v.out
+    assert ts.ts1 == 123456789 and ts.tc1 >= 0
