@@ -1,1 +1,10 @@
-"""fleet.mission"""
+"""fleet.mission: the pure mission logic (data and ``now`` in, commands out).
+
+- ``field``: field files (TOML) to local ENU; ``plan.build_plan(field, n)``: partitions, lanes,
+  waiting spots, drop spot, homes; ``plan.mission_config(plan, uav)`` for the FSM.
+- ``fsm.step(state, inputs, now, cfg)``: the mission state machine; ``picking``: the descending cone;
+  ``commands``: its inputs and commands.
+- ``sharing``: the work-sharing protocol core; ``sharing_messages``: what its transport carries.
+- ``strategy.Sim``: the fast strategy simulator (with ``simkin`` physics and the ``lease`` mutex);
+  ``plot.draw``: a plan as a PNG; ``cli``: ``fleet mission plan|sim``.
+"""

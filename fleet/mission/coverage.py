@@ -35,21 +35,20 @@ class Lane(msgspec.Struct, frozen=True):
         return math.dist(self.start, self.end)
 
 
-def sweep_angle_rad(piece: Polygon, footprint_m: float, spacing_m: float) -> float:
+def sweep_angles_rad(piece: Polygon, spacing_m: float) -> list[tuple[int, float]]:
+    """(line count, angle) along every edge of the partition's hull, fewest lines first."""
     hull = piece.convex_hull
     coords = list(hull.exterior.coords)
-    best: tuple[float, float, float] | None = None
+    out: list[tuple[int, float, float]] = []
     for (x0, y0), (x1, y1) in zip(coords, coords[1:]):
         if math.hypot(x1 - x0, y1 - y0) < 1e-6:
             continue
         a = math.atan2(y1 - y0, x1 - x0)
         rot = affinity.rotate(hull, -a, origin=(0, 0), use_radians=True)
         _, miny, _, maxy = rot.bounds
-        n = _line_count(maxy - miny, spacing_m, spacing_m)
-        key = (n, maxy - miny, a)
-        if best is None or key[:2] < best[:2]:
-            best = key
-    return 0.0 if best is None else best[2]
+        out.append((_line_count(maxy - miny, spacing_m, spacing_m), maxy - miny, a))
+    out.sort()
+    return [(n, a) for n, _h, a in out] or [(1, 0.0)]
 
 
 def _line_count(height_m: float, footprint_m: float, spacing_m: float) -> int:
@@ -60,15 +59,36 @@ def _line_count(height_m: float, footprint_m: float, spacing_m: float) -> int:
 
 def lanes(piece: Polygon, footprint_m: float, overlap: float, first_id: int = 0,
           start_near: Xy | None = None, max_lane_m: float | None = None,
-          avoid: Polygon | None = None) -> list[Lane]:
+          avoid: Polygon | None = None, fence: Polygon | None = None) -> list[Lane]:
     """Lanes covering ``piece`` in flying order, starting at the end nearest ``start_near``.
 
     ``max_lane_m`` cuts long passes into equal collinear pieces: the unit of work that the
     sharing protocol hands over (the drone flies straight through the joins).  Lanes are cut
     where they would cross ``avoid`` (the drop zone plus a margin: the FSM flies around it); the
-    footprints from the cut ends still reach over the strip beside it."""
+    footprints from the cut ends still reach over the strip beside it.  With a ``fence`` (the
+    field), the sweep direction is the one with the fewest lines plus the fewest metres flown
+    outside the fence (one line's worth of penalty per spacing outside)."""
     spacing = footprint_m * (1.0 - overlap)
-    a = sweep_angle_rad(piece, footprint_m, spacing)
+    best: tuple[float, list[Lane]] | None = None
+    for n, a in sweep_angles_rad(piece, spacing):
+        if best is not None and n >= best[0]:
+            break
+        got = _lanes_at(a, piece, footprint_m, overlap, first_id, start_near, max_lane_m, avoid)
+        score = float(n)
+        if fence is not None:
+            out = sum(LineString([ln.start, ln.end]).difference(fence).length for ln in got)
+            score += out / spacing
+        if best is None or score < best[0]:
+            best = (score, got)
+        if fence is None:
+            break
+    assert best is not None
+    return best[1]
+
+
+def _lanes_at(a: float, piece: Polygon, footprint_m: float, overlap: float, first_id: int,
+              start_near: Xy | None, max_lane_m: float | None, avoid: Polygon | None) -> list[Lane]:
+    spacing = footprint_m * (1.0 - overlap)
     rot = affinity.rotate(piece, -a, origin=(0, 0), use_radians=True)
     minx, miny, maxx, maxy = rot.bounds
     h = maxy - miny

@@ -7,8 +7,11 @@ that shrink linearly from 0.30 m / 0.5 m/s at 3 m to 0.05 m / 0.15 m/s at the bo
 waits until the drone has reached the previous target.  When the confidence drops below the
 threshold it goes back to the last position where it was inside the cone and climbs; getting
 back up to 3 m counts as a failed attempt.  At the bottom it presses down until the gripper's
-push-button has read "picked" for 0.5 s.  Each attempt starts with the confidence reset to
-``c_reset``; after ``max_attempts`` failed attempts the pick has failed.
+push-button has read "picked" for 0.5 s; a press that holds nothing for ``press_timeout_s``
+climbs straight back to the top (``retreat``), also a failed attempt.  Each attempt starts with
+the confidence reset to ``c_reset`` (0.5, so about 18 frames unseen, 0.9 s at 20 Hz, fall below
+the threshold); after ``max_attempts`` failed attempts the pick has failed.  A descent step is
+taken when the drone is within 4 % (at least 5 cm) of the current target altitude.
 
 Pure: ``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one camera frame's worth of
 input, ``now`` comes in with it.

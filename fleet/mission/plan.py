@@ -68,7 +68,7 @@ def build_plan(field: Field, n_uavs: int) -> Plan:
     for i, piece in enumerate(pieces):
         wait, home = waits[i], homes[i]
         lanes = coverage.lanes(piece, fp, m.overlap, first_id=next_id, start_near=wait,
-                               max_lane_m=m.max_lane_m, avoid=avoid)
+                               max_lane_m=m.max_lane_m, avoid=avoid, fence=field.area)
         next_id += len(lanes)
         start = lanes[0].start if lanes else wait
         uavs.append(UavPlan(i + 1, piece, tuple(lanes), wait, home, start))
