@@ -1,7 +1,7 @@
 """The MAVLink 2 link from a companion computer to PX4 (a Pixhawk, PX4 SITL or `fleet sim`).
 
 ``Px4Link`` binds 127.0.0.1:(14540 + instance) as PX4 SITL's onboard link expects and answers
-the address the autopilot sends from.  Two threads: the reader decodes and dispatches every
+the address the autopilot sends from; ``Px4Link.over_serial`` talks to a Pixhawk's TELEM port.  Two threads: the reader decodes and dispatches every
 inbound message (telemetry tracker, command acks) and never blocks on anything else; the
 ticker sends the companion heartbeat at 1 Hz and, while a setpoint stream is wanted, the
 latest setpoint at 20 Hz.  Blocking calls are the commands (``arm``, ``takeoff``,
@@ -14,7 +14,6 @@ ENU in, ENU out: NED never leaves this package.
 from __future__ import annotations
 
 import collections
-import socket
 import threading
 import time
 
@@ -25,6 +24,7 @@ from fleet.px4 import modes, packets
 from fleet.px4.commands import CommandTable, wait_until
 from fleet.px4.errors import NotConnected, Px4Error, StateError
 from fleet.px4.telemetry import Event, Telemetry, Tracker
+from fleet.px4.transport import SerialTransport, UdpTransport
 
 _log = log.get("fleet.px4")
 SETPOINT_HZ = 20.0
@@ -33,17 +33,13 @@ SETPOINT_HZ = 20.0
 class Px4Link:
     def __init__(self, instance: int = 0, base_port: int = 14540, host: str = "127.0.0.1",
                  sysid: int | None = None, ack_timeout_s: float = 0.5, attempts: int = 3,
-                 max_events: int = 1000) -> None:
-        self.port = base_port + instance
+                 max_events: int = 1000, transport=None) -> None:
         self.target_system = instance + 1
+        self._transport = transport or UdpTransport(host, base_port + instance)
         self._mav = mav.MAVLink(None, srcSystem=sysid or self.target_system,
                                 srcComponent=packets.COMPANION_COMPID)
         self._parser = mav.MAVLink(None)
         self._parser.robust_parsing = True
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.bind((host, self.port))
-        self._sock.settimeout(0.1)
-        self._remote: tuple[str, int] | None = None
         self._lock = threading.Lock()
         self._tracker = Tracker(self.target_system)
         self._cmds = CommandTable()
@@ -63,12 +59,18 @@ class Px4Link:
         for t in self._threads:
             t.start()
 
+    @classmethod
+    def over_serial(cls, device: str, baudrate: int = 921600, target_system: int = 1,
+                    **kw) -> "Px4Link":
+        """A link over a serial port (companion computer wired to the Pixhawk's TELEM2)."""
+        return cls(target_system - 1, transport=SerialTransport(device, baudrate), **kw)
+
     # ------------------------------------------------------------------ lifecycle
     def close(self) -> None:
         self._stop.set()
         for t in self._threads:
             t.join(timeout=2.0)
-        self._sock.close()
+        self._transport.close()
 
     def __enter__(self) -> "Px4Link":
         return self
@@ -92,13 +94,14 @@ class Px4Link:
     def _read_loop(self) -> None:
         while not self._stop.is_set():
             try:
-                data, addr = self._sock.recvfrom(4096)
-            except (socket.timeout, BlockingIOError):
-                continue
+                got = self._transport.recv()
             except OSError:
                 if self._stop.is_set():
                     return
                 raise
+            if got is None:
+                continue
+            data, addr = got
             try:
                 msgs = self._parser.parse_buffer(data) or []
             except mav.MAVError:
@@ -109,8 +112,8 @@ class Px4Link:
                 if msg.get_type() == "BAD_DATA" or msg.get_srcSystem() != self.target_system:
                     continue
                 self.stats["rx"] += 1
-                if self._remote is None and msg.get_type() == "HEARTBEAT":
-                    self._remote = addr
+                if msg.get_type() == "HEARTBEAT" and msg.autopilot != mav.MAV_AUTOPILOT_INVALID:
+                    self._transport.learn(addr)
                 if msg.get_type() == "COMMAND_ACK":
                     self._cmds.on_ack(msg)
                 with self._lock:
@@ -128,7 +131,7 @@ class Px4Link:
                 self._stop.wait(delay)
             else:
                 next_t = time.monotonic()
-            if self._remote is None:
+            if not self._transport.ready:
                 continue
             if beat % int(SETPOINT_HZ) == 0:
                 self._send(packets.heartbeat_companion())
@@ -154,9 +157,9 @@ class Px4Link:
             self._event_cv.notify_all()
 
     def _send(self, msg) -> None:
-        if self._remote is None:
+        if not self._transport.ready:
             raise NotConnected(f"uav {self.target_system}: no autopilot heartbeat yet")
-        self._sock.sendto(msg.pack(self._mav), self._remote)
+        self._transport.send(msg.pack(self._mav))
 
     def _boot_ms(self) -> int:
         return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
@@ -189,9 +192,10 @@ class Px4Link:
                 self._event_cv.wait(left)
 
     def wait_heartbeat(self, timeout_s: float = 10.0) -> None:
-        if not wait_until(lambda: self._remote is not None or self._failure, timeout_s):
-            raise NotConnected(f"uav {self.target_system}: no autopilot heartbeat on UDP "
-                               f"{self.port} within {timeout_s:g} s")
+        if not wait_until(lambda: "HEARTBEAT" in self._tracker.tel.stamps or self._failure,
+                          timeout_s):
+            raise NotConnected(f"uav {self.target_system}: no autopilot heartbeat on "
+                               f"{self._transport.where} within {timeout_s:g} s")
         self._check()
 
     def wait_ready(self, timeout_s: float = 20.0) -> Telemetry:

@@ -81,11 +81,14 @@ class Tracker:
     def update(self, msg, now: float) -> list[Event]:
         if self.target_system is not None and msg.get_srcSystem() != self.target_system:
             return []
-        handler = _HANDLERS.get(msg.get_type())
+        kind = msg.get_type()
+        if kind == "HEARTBEAT" and msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
+            return []  # another component of the system (a camera, a companion), not PX4
+        handler = _HANDLERS.get(kind)
         if handler is None:
             self.unknown += 1
             return []
-        self.tel.stamps[msg.get_type()] = now
+        self.tel.stamps[kind] = now
         return handler(self, msg, now) or []
 
     def check(self, now: float) -> list[Event]:
@@ -98,8 +101,6 @@ class Tracker:
 
     # ------------------------------------------------------------------ handlers
     def _heartbeat(self, msg, now):
-        if msg.autopilot == mav.MAV_AUTOPILOT_INVALID:
-            return None
         out: list[Event] = []
         if self.lost:
             self.lost = False
