@@ -5,7 +5,8 @@ layouts for every strategy): completion time median/p90 (all live drones landed)
 delivered (mean), the share of runs that delivered every disc, and the speed-up of ``shared`` over
 ``riscuer`` (ratio of medians; the baseline is measured in the same run).
 Cases: (a) 3 uavs, 6 discs, 90 x 60 m; (b) 3 uavs, 6 discs, the paper's ~40 x 35 m field;
-(c) case (a) with one uav lost at a random time.
+(c) case (a) with one uav lost at a random time (uniform 20-300 s, a random uav).
+``zone_overlap_s`` (two drones in the zone) and ``in_zone_without_lease_s`` must be 0.
 
     .venv/bin/python bench/mission.py [--layouts 100] [--workers 2]
 """
@@ -43,7 +44,7 @@ def _plan(case: str):
     return _plans[case]
 
 
-def run_one(job: tuple[str, str, int]) -> tuple[str, str, int, float, int, bool, float, float]:
+def run_one(job: tuple[str, str, int]) -> tuple:
     case, strategy, seed = job
     c = CASES[case]
     lose_at = lose_uav = None
@@ -51,10 +52,11 @@ def run_one(job: tuple[str, str, int]) -> tuple[str, str, int, float, int, bool,
         r = random.Random(seed * 31 + 7)
         lose_at, lose_uav = r.uniform(20.0, 300.0), r.randint(1, c["uavs"])
     t0 = time.perf_counter()
-    res = Sim(_plan(case), strategy, seed, n_discs=c["discs"], lose_at_s=lose_at, lose_uav=lose_uav).run()
+    res = Sim(_plan(case), strategy, seed, n_discs=c["discs"], lose_at_s=lose_at,
+              lose_uav=lose_uav).run()
     wall = time.perf_counter() - t0
     return (case, strategy, seed, res.time_s, res.delivered, res.all_delivered and res.completed,
-            res.zone_overlap_s, wall)
+            res.zone_overlap_s, wall, res.ungranted_s)
 
 
 def pct(xs: list[float], q: float) -> float:
@@ -87,9 +89,11 @@ def main() -> int:
             block[s] = {"median_s": round(statistics.median(ts), 1), "p90_s": round(pct(ts, 0.9), 1),
                         "delivered_mean": round(statistics.mean(r[4] for r in rs), 3),
                         "all_delivered_rate": round(sum(r[5] for r in rs) / len(rs), 3),
-                        "zone_overlap_s": round(sum(r[6] for r in rs), 2), "runs": len(rs)}
-        block["speedup_shared_vs_riscuer"] = round(block["riscuer"]["median_s"] / block["shared"]["median_s"], 3)
-        block["faster_pct_shared_vs_riscuer"] = round(100 * (1 - block["shared"]["median_s"] / block["riscuer"]["median_s"]), 1)
+                        "zone_overlap_s": round(sum(r[6] for r in rs), 2),
+                        "in_zone_without_lease_s": round(sum(r[8] for r in rs), 2), "runs": len(rs)}
+        base, ours = block["riscuer"]["median_s"], block["shared"]["median_s"]
+        block["speedup_shared_vs_riscuer"] = round(base / ours, 3)
+        block["faster_pct_shared_vs_riscuer"] = round(100 * (1 - ours / base), 1)
         block["setup"] = CASES[case]
         out[case] = block
     out["targets"] = {"a_shared_faster_by_15pct": out["a"]["faster_pct_shared_vs_riscuer"] >= 15.0,
