@@ -46,7 +46,7 @@ class DetectParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     zone_min_area_px: float = 400.0  # smallest drop zone blob
     min_area_px: float = 20.0  # contour area; a disc 2.5 px in radius (counted ones are >= 5 px)
     min_solidity: float = 0.4  # contour area over its convex hull's; grass clumps are ragged
-    min_fill: float = 0.65  # fraction of the blob its colour's raw (pre-morphology) mask fills
+    min_fill: float = 0.67  # fraction of the blob its colour's raw (pre-morphology) mask fills
 
 
 class Thresholds(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
