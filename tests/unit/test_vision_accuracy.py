@@ -1,15 +1,19 @@
 """Detection recall and precision >= 98 % after per-light calibration, and localisation error,
-on a seeded set of rendered frames (the 500-frame figure comes from bench/vision_accuracy.py)."""
+on seeded sets of rendered frames (the 500-frame figure comes from bench/vision_accuracy.py).
+Two seeds, so that the thresholds are not fitted to one draw; each measured about 0.99 or more."""
 
 from __future__ import annotations
+
+import pytest
 
 from fleet.vision import evaluate
 
 
-def test_recall_precision_and_localisation_on_seeded_frames():
-    report = evaluate.run(lights=6, frames_per_light=20, seed=1)
+@pytest.mark.parametrize("seed", [1, 2])
+def test_recall_precision_and_localisation_on_seeded_frames(seed):
+    report = evaluate.run(lights=6, frames_per_light=20, seed=seed)
     s = report.summary()
-    msg = f"seed 1: {s}"
+    msg = f"seed {seed}: {s}"
     assert s["frames"] == 120 and s["discs"] >= 400, msg
     assert s["recall"] >= 0.98, msg
     assert s["precision"] >= 0.98, msg
