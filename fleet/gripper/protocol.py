@@ -12,7 +12,8 @@ Device to host:
 
 =========  =========================================================================
 ``B0/B1``  the push-button under the magnet: 1 = a disc is pressed against it.  Sent at
-           10 Hz and at once on every change, so the host always has a fresh value
+           10 Hz, at once on every change, and after each command before its ``OK``, so
+           the host has a fresh value as soon as a command returns
 ``OK ..``  a command was carried out
 ``ERR ..`` a command was not understood or could not be carried out (a reason follows)
 =========  =========================================================================

@@ -72,8 +72,8 @@ class GripperDevice:
         else:
             self._write(f"ERR unknown command {cmd!r}\n".encode())
             return
+        self.tick(now, force=True)  # the button line after a command comes before its OK
         self._write(f"OK {cmd}\n".encode())
-        self.tick(now, force=True)
 
     def tick(self, now: float, force: bool = False) -> None:
         self.magnet.update()
