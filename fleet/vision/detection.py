@@ -6,9 +6,10 @@
 lens).  A blob is a disc when it is large enough, solid (area over convex hull: grass clumps that
 closing joins are ragged), filled by its colour's raw mask before morphology (closing also joins
 scattered grass pixels into blobs they barely fill), and filled by no other colour's mask more
-(red and orange overlap: each blob goes to the colour whose mask fills it best).  ``ZoneDetection`` is the drop zone's rotated rectangle.
-Detections come sorted by distance to the image centre, so the paper's choice, the closest disc,
-is the first of its colour (:func:`closest`).  Pure functions of masks; no I/O.
+(red and orange overlap: each blob goes to the colour whose mask fills it best).
+``ZoneDetection`` is the drop zone's rotated rectangle.  Detections come sorted by distance to the
+image centre, so the paper's choice, the closest disc, is the first of its colour
+(:func:`closest`).  Pure functions of masks; no I/O.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def inside(contour) -> tuple[int, int, np.ndarray]:
     return x, y, box.view(bool)
 
 
-Fills = Callable[[np.ndarray], dict[str, float]]  # contour -> fraction of it each colour's mask fills
+# contour -> the fraction of its pixels each colour's raw mask sets
+Fills = Callable[[np.ndarray], dict[str, float]]
 
 
 def circles(contours, color: str, params: DetectParams, fills: Fills) -> list[Detection]:

@@ -2,11 +2,12 @@
 
 For each lighting condition: render one calibration frame in that light, calibrate every colour
 (and the drop zone) with :func:`fleet.vision.calibrate.calibrate_at` at the true centre of its
-disc, as a user of ``fleet vision calibrate`` would, trying tolerances from loose to tight until
-that frame shows just the pointed-at disc; then render frames in that light (small
-per-frame changes: brightness, glints, blur) from random poses and count true positives, false
-positives and misses against the renderer's ground truth, and the localisation error of every
-matched disc.  Used by the accuracy test and by ``bench/vision_accuracy.py``.  Pure and seeded.
+disc (the median colour of its 5x5 window), as a user of ``fleet vision calibrate`` would,
+trying tolerances from loose to tight until that frame shows just the pointed-at disc; then
+render frames in that light (small per-frame changes: brightness, glints, blur) from random
+poses and count true positives, false positives and misses against the renderer's ground truth,
+and the localisation error of every matched disc.  Used by the accuracy test and by
+``bench/vision_accuracy.py``.  Pure and seeded.
 """
 
 from __future__ import annotations

@@ -104,7 +104,7 @@ class FastDetector:
         return (rows & np.uint64(0xFF)).astype(np.uint8), cols
 
     def _boxes(self, codes: np.ndarray) -> dict[int, tuple[int, int, int, int]]:
-        """bit -> padded box (x0, y0, x1, y1) around every pixel with that bit, present bits only."""
+        """bit -> padded box (x0, y0, x1, y1) around the pixels with that bit (present bits)."""
         rows, cols = self._spans(codes)
         present = int(np.bitwise_or.reduce(rows))
         h, w = codes.shape
