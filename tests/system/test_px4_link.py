@@ -144,4 +144,4 @@ def test_two_flights_at_once(sim):
             ("faults", _flight_foreign_disarm_failsafe_foreign_mode))}
     errors = {name: f.exception() for name, f in futures.items() if f.exception()}
     for name, exc in errors.items():
-        raise AssertionError(f"flight {name!r} failed: {exc!r}") from exc
+        raise AssertionError(f"flight {name!r} failed: {exc!r}\nsim log:\n{sim.log()}") from exc

@@ -59,6 +59,8 @@ def test_descents_grab_only_when_centred_and_button_tells_the_truth(tmp_path):
             assert grip.wait_held(False, 2.0)
             link.land()
             link.wait_until(lambda t: t.landed, 15, "touchdown")
+        except Exception as exc:
+            raise AssertionError(f"{exc!r}\nsim log:\n{sim.log()}") from exc
         finally:
             if grip is not None:
                 grip.close()
