@@ -180,7 +180,7 @@ class Daemon:
         now = self.clock.monotonic()
         handler = _HANDLERS.get(item.tag)
         if handler is not None:
-            handler(self, item, now)
+            getattr(self, handler)(item, now)
             return
         for svc in self.services:
             if item.tag in svc.tags:
@@ -302,15 +302,14 @@ class Daemon:
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped)
 
 
+# inbox tag -> handler method (looked up by name, so subclasses and tests can wrap one)
 _HANDLERS = {
-    "uav": Daemon._on_uav,
-    "command": Daemon._on_command,
-    "alive": Daemon._on_alive,
-    "view_query": Daemon._on_view_query,
-    "local_view_query": Daemon._on_local_view_query,
-    "report": Daemon._on_report,
-    "worker_event": Daemon._on_worker_event,
-    "worker_alive": Daemon._on_worker_alive,
+    "uav": "_on_uav",
+    "command": "_on_command",
+    "alive": "_on_alive",
+    "view_query": "_on_view_query",
+    "local_view_query": "_on_local_view_query",
+    "report": "_on_report",
+    "worker_event": "_on_worker_event",
+    "worker_alive": "_on_worker_alive",
 }
-
-

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import queue
 import time
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class Item:
+class Item(NamedTuple):
+    """One inbox entry: the callback's tag, the sample's key and payload, and when it came."""
+
     tag: str
     key: str
     payload: Any
@@ -21,26 +21,26 @@ class Item:
 
 
 class Inbox:
+    """``queue.SimpleQueue`` (C, about half the wake-up latency of ``queue.Queue``) with the
+    bound kept here: an offer that finds ``maxsize`` items waiting is dropped and counted."""
+
     def __init__(self, maxsize: int = 65536) -> None:
-        self._q: queue.Queue[Item | None] = queue.Queue(maxsize)
+        self._q: queue.SimpleQueue[Item | None] = queue.SimpleQueue()
+        self.maxsize = maxsize
         self.received = 0
         self.dropped = 0
 
     def offer(self, tag: str, key: str, payload: Any) -> bool:
         """Enqueue without waiting; False (and one more drop) when full."""
-        try:
-            self._q.put_nowait(Item(tag, key, payload, time.monotonic()))
-        except queue.Full:
+        if self._q.qsize() >= self.maxsize:
             self.dropped += 1
             return False
+        self._q.put_nowait(Item(tag, key, payload, time.monotonic()))
         self.received += 1
         return True
 
     def offer_stop(self) -> None:
-        try:
-            self._q.put_nowait(None)
-        except queue.Full:
-            pass  # the owner checks its stop flag on every wake-up anyway
+        self._q.put_nowait(None)
 
     def wait_get(self, timeout_s: float) -> Item | None:
         """The next item, or None on timeout or stop marker."""

@@ -40,6 +40,7 @@ class Intake:
         self.counts: Counter[str] = Counter()
         self._state = StateDecoder(key)
         self._once = OnceLogger(logger)
+        self._parsed: dict[str, tuple[str, ...]] = {}
 
     def drop(self, family: str, kind: str, sender: str, detail: str) -> None:
         self.counts[f"{family}/{kind}"] += 1
@@ -47,7 +48,11 @@ class Intake:
                              family, sender, kind, detail[:200], uav=self.me)
 
     def accept(self, key: str, payload: bytes, wall_s: float) -> Accepted | None:
-        parts = self.keys.parse(key)
+        parts = self._parsed.get(key)
+        if parts is None:
+            parts = self.keys.parse(key)
+            if len(self._parsed) < 4096:  # the fleet uses few keys; junk keys are not kept
+                self._parsed[key] = parts
         if len(parts) == 3 and parts[0] == "uav":
             return self._uav_message(parts[2], parts[1], payload, wall_s)
         if len(parts) >= 3 and parts[:2] == ("gcs", "command"):

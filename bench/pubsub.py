@@ -1,0 +1,296 @@
+"""Latency of the compact state message between two processes, ours against bare zenoh and a
+bare UDP socket, plus a daemon's CPU and memory in a 3-drone fleet at 10 Hz.
+
+Prints one JSON object:
+{"ours": {"p50_us", "p99_us", "n"}, "zenoh": {...}, "udp": {...}, "ratio_vs_zenoh": ...,
+ "daemon": {"cpu_pct", "rss_mb", "state_hz"}}
+
+One-way latency uses CLOCK_MONOTONIC, which every process on a Linux machine shares.  "ours" is
+the full path: StateEncoder + the daemon's publisher in the sender, and zenoh callback -> inbox
+-> owner thread -> signature check and decode -> fleet view in a real Daemon in the receiver.
+"zenoh" sends the same frame with the same publisher options and timestamps it in the
+subscriber callback.  "udp" sends it over a loopback datagram socket.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+N_MSGS = 2000
+RATE_HZ = 200.0  # paced with sleeps: a spinning sender would starve the receiver on 2 cores
+
+
+def pct(xs: list[float], q: float) -> float:
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(q * len(s)))]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def fleet_file(tmp: Path, n: int) -> Path:
+    import msgspec
+
+    from fleet import config
+
+    ports = [free_port() for _ in range(n)]
+    cfg = config.local_fleet(n, ports[0], fleet="bench", sock_dir=str(tmp))
+    uavs = [msgspec.structs.replace(u, listen=[f"tcp/127.0.0.1:{ports[i]}"],
+                                    connect=[f"tcp/127.0.0.1:{ports[j]}" for j in range(i)])
+            for i, u in enumerate(cfg.uav)]
+    path = tmp / "bench.toml"
+    path.write_text(config.dumps(msgspec.structs.replace(cfg, uav=uavs)))
+    return path
+
+
+# -- receivers (run as subprocesses) ----------------------------------------------------------
+def recv_ours(path: str, seconds: float) -> list[tuple[int, float]]:
+    from fleet import config
+    from fleet.peer.daemon import Daemon
+
+    got: list[tuple[int, float]] = []
+
+    class Probe(Daemon):
+        def _on_uav(self, item, now):
+            super()._on_uav(item, now)
+            if item.key.endswith("/uav/1/state"):
+                st = self.view.members[1]
+                if st.last_state_t == now:
+                    got.append((item.payload[4], time.monotonic()))
+
+    d = Probe(config.load(path), 2)
+    d.open()
+    import threading
+
+    threading.Timer(seconds, d.stop).start()
+    print("ready", flush=True)
+    d.run()
+    d.close()
+    return got
+
+
+def recv_zenoh(path: str, seconds: float) -> list[tuple[int, float]]:
+    import zenoh
+
+    from fleet import config
+    from fleet.peer import zconf
+
+    cfg = config.load(path)
+    got: list[tuple[int, float]] = []
+    s = zenoh.open(zconf.fleet_config(cfg.zenoh, cfg.uav[1].listen, cfg.uav[1].connect))
+    sub = s.declare_subscriber("bare/state",
+                               lambda smp: got.append((smp.payload.to_bytes()[4], time.monotonic())))
+    print("ready", flush=True)
+    time.sleep(seconds)
+    sub.undeclare()
+    s.close()
+    return got
+
+
+def recv_udp(port: int, seconds: float) -> list[tuple[int, float]]:
+    got: list[tuple[int, float]] = []
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", port))
+        s.settimeout(0.2)
+        print("ready", flush=True)
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                data = s.recv(2048)
+            except TimeoutError:
+                continue
+            got.append((data[4], time.monotonic()))
+    return got
+
+
+# -- senders (in this process) ------------------------------------------------------------------
+def paced(send, n: int) -> list[tuple[int, float]]:
+    sent = []
+    period = 1.0 / RATE_HZ
+    t_next = time.monotonic()
+    for _ in range(n):
+        delay = t_next - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        t0 = time.monotonic()
+        sent.append((send(), t0))
+        t_next += period
+    return sent
+
+
+def start_receiver(args: list[str]) -> subprocess.Popen[str]:
+    p = subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE, text=True)
+    assert p.stdout is not None
+    line = p.stdout.readline()
+    if line.strip() != "ready":
+        raise RuntimeError(f"receiver did not start: {line!r}")
+    return p
+
+
+def match(sent: list[tuple[int, float]], got: list[tuple[int, float]]) -> list[float]:
+    """Pair the i-th sent and received frame by MAVLink sequence number, in order."""
+    lat, j = [], 0
+    for seq, t_rx in got:
+        while j < len(sent) and sent[j][0] != seq:
+            j += 1
+        if j == len(sent):
+            break
+        lat.append((t_rx - sent[j][1]) * 1e6)
+        j += 1
+    return lat
+
+
+def measure(kind: str, path: Path) -> list[float]:
+    import zenoh
+
+    from fleet import config
+    from fleet.mavlink.state import CompactState
+    from fleet.peer import zconf
+    from fleet.peer.daemon import Daemon
+
+    cfg = config.load(path)
+    seconds = N_MSGS / RATE_HZ + 4.0
+    if kind == "udp":
+        port = free_port()
+        rx = start_receiver(["--recv", "udp", "--port", str(port), "--seconds", str(seconds)])
+        frame = _frame(cfg)
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        seq = [0]
+
+        def send() -> int:
+            seq[0] = (seq[0] + 1) & 0xFF
+            tx.sendto(frame[:4] + bytes([seq[0]]) + frame[5:], ("127.0.0.1", port))
+            return seq[0]
+
+        time.sleep(0.3)
+        sent = paced(send, N_MSGS)
+        tx.close()
+    elif kind == "zenoh":
+        rx = start_receiver(["--recv", "zenoh", "--config", str(path), "--seconds", str(seconds)])
+        s = zenoh.open(zconf.fleet_config(cfg.zenoh, cfg.uav[0].listen, cfg.uav[0].connect))
+        pub = s.declare_publisher("bare/state", congestion_control=zenoh.CongestionControl.DROP,
+                                  priority=zenoh.Priority.DATA_HIGH, express=True)
+        frame = _frame(cfg)
+        seq = [0]
+
+        def send() -> int:
+            seq[0] = (seq[0] + 1) & 0xFF
+            pub.put(frame[:4] + bytes([seq[0]]) + frame[5:])
+            return seq[0]
+
+        time.sleep(1.0)
+        sent = paced(send, N_MSGS)
+        pub.undeclare()
+        s.close()
+    else:
+        rx = start_receiver(["--recv", "ours", "--config", str(path), "--seconds", str(seconds)])
+        d = Daemon(cfg, 1)
+        d.open()
+        d.report = None
+        enc, pub, clock = d._encoder, d._state_pub, d.clock
+
+        def send() -> int:
+            frame = enc.encode(CompactState(1, 0), clock.wall())
+            pub.put(frame)
+            return frame[4]
+
+        time.sleep(1.0)
+        sent = paced(send, N_MSGS)
+        d.close()
+    out, _ = rx.communicate(timeout=seconds + 20)
+    got = [tuple(x) for x in json.loads(out)]
+    lat = match(sent, got)  # type: ignore[arg-type]
+    if len(lat) < 0.9 * N_MSGS:
+        raise RuntimeError(f"{kind}: only {len(lat)} of {N_MSGS} frames matched")
+    return lat
+
+
+def _frame(cfg) -> bytes:
+    from fleet.mavlink.state import CompactState, StateEncoder
+
+    return StateEncoder(1, cfg.signing_key(), time.time()).encode(CompactState(1, 0), time.time())
+
+
+def daemon_cost(path: Path, seconds: float = 10.0) -> dict[str, float]:
+    from fleet import config
+
+    cfg = config.load(path)
+    procs = [subprocess.Popen([sys.executable, "-m", "fleet.cli_main", "peer", "--config",
+                               str(path), "--uav", str(u)], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, cwd=ROOT) for u in cfg.roster]
+    try:
+        time.sleep(3.0)  # start-up and imports are not the steady state
+        tick = os.sysconf("SC_CLK_TCK")
+
+        def cpu(pid: int) -> float:
+            f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(f[11]) + int(f[12])) / tick
+
+        c0 = {p.pid: cpu(p.pid) for p in procs}
+        t0 = time.monotonic()
+        time.sleep(seconds)
+        dt = time.monotonic() - t0
+        cpu_pct = max((cpu(p.pid) - c0[p.pid]) / dt * 100 for p in procs)
+        rss = max(int(next(line.split()[1] for line in
+                           Path(f"/proc/{p.pid}/status").read_text().splitlines()
+                           if line.startswith("VmRSS"))) / 1024 for p in procs)
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.wait(10)
+    return {"cpu_pct": round(cpu_pct, 2), "rss_mb": round(rss, 1),
+            "state_hz": cfg.rates.state_hz, "drones": len(procs)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--recv", choices=["ours", "zenoh", "udp"])
+    ap.add_argument("--config")
+    ap.add_argument("--port", type=int)
+    ap.add_argument("--seconds", type=float, default=10)
+    a = ap.parse_args()
+    if a.recv == "ours":
+        print(json.dumps(recv_ours(a.config, a.seconds)))
+        return 0
+    if a.recv == "zenoh":
+        print(json.dumps(recv_zenoh(a.config, a.seconds)))
+        return 0
+    if a.recv == "udp":
+        print(json.dumps(recv_udp(a.port, a.seconds)))
+        return 0
+    from fleet import log
+
+    log.setup(level="WARNING")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = fleet_file(Path(tmp), 2)
+        result: dict = {}
+        for kind in ("udp", "zenoh", "ours"):
+            lat = measure(kind, path)
+            result[kind] = {"p50_us": round(pct(lat, 0.5), 1), "p99_us": round(pct(lat, 0.99), 1),
+                            "n": len(lat)}
+        result["ratio_vs_zenoh"] = round(result["ours"]["p50_us"] / result["zenoh"]["p50_us"], 3)
+        result["ratio_p99_vs_zenoh"] = round(
+            result["ours"]["p99_us"] / result["zenoh"]["p99_us"], 3)
+        result["daemon"] = daemon_cost(fleet_file(Path(tmp), 3))
+    result["targets"] = {"ratio_vs_zenoh_max": 1.3, "cpu_pct_max": 5.0, "rss_mb_max": 80.0}
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
