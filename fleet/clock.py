@@ -21,11 +21,17 @@ class Clock(Protocol):
 
 
 class SystemClock:
+    """The machine's clocks; ``wall_offset_s`` skews the wall clock (fault tests use it to give
+    drones disagreeing clocks; leases never depend on it)."""
+
+    def __init__(self, wall_offset_s: float = 0.0) -> None:
+        self.wall_offset_s = wall_offset_s
+
     def monotonic(self) -> float:
         return time.monotonic()
 
     def wall(self) -> float:
-        return time.time()
+        return time.time() + self.wall_offset_s
 
 
 @dataclass

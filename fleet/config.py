@@ -58,13 +58,25 @@ class Security(Strict):
 
 
 class Lease(Strict):
-    duration_s: PositiveFloat = 8.0
-    enter_margin_s: PositiveFloat = 3.0
-    renew_before_s: PositiveFloat = 4.0
+    """Drop-zone lease timing (see docs/zone-lease.md): a voter promises its vote for
+    ``duration_s``; a holder enters only with ``enter_margin_s`` left and renews below
+    ``renew_before_s``."""
+
+    duration_s: PositiveFloat = 3.0
+    enter_margin_s: PositiveFloat = 1.0
+    renew_before_s: PositiveFloat = 1.5
 
 
 class Zone(Strict):
+    """A drop zone: its name and, optionally, its rectangle (centre, size along east and
+    north, and a safety margin) so that drone positions tell who is inside."""
+
     name: str
+    lat_deg: float | None = None
+    lon_deg: float | None = None
+    width_m: PositiveFloat = 4.0
+    length_m: PositiveFloat = 4.0
+    margin_m: Annotated[float, msgspec.Meta(ge=0)] = 1.0
 
 
 class Uav(Strict):

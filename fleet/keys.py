@@ -20,6 +20,7 @@ that never joins the fleet network):
 
     local/worker/report        worker -> daemon: mission state, position, telemetry
     local/worker/alive         liveliness token of the worker
+    local/daemon/alive         liveliness token of the daemon (the worker fences on its loss)
     local/worker/event         worker -> daemon: an event to publish on the drone's event key
     local/fleet/view           daemon -> worker: the fleet view (also a queryable)
     local/fleet/command        daemon -> worker: operator commands addressed to this drone
@@ -85,6 +86,7 @@ class LocalKeys:
     REPORT = "local/worker/report"
     WORKER_ALIVE = "local/worker/alive"
     EVENT = "local/worker/event"
+    DAEMON_ALIVE = "local/daemon/alive"
     VIEW = "local/fleet/view"
     COMMAND = "local/fleet/command"
 

@@ -74,6 +74,45 @@ class Event(Msg, tag="event"):
     data: dict[str, Any] = {}
 
 
+class LeaseRequest(Msg, tag="lease_request"):
+    """Local interface, worker -> daemon, on ``local/zone/<zone>/request``."""
+
+    action: str  # request | release
+    stamp_s: float = 0.0
+
+
+class LeaseUpdate(Msg, tag="lease_update"):
+    """Local interface, daemon -> worker, on ``local/zone/<zone>/status`` (also a queryable).
+
+    ``event`` is ``entered``, ``renewed``, ``must_exit`` or ``status`` (periodic, 5 Hz while
+    the requester is not idle).  ``deadline_mono_s`` is on this host's CLOCK_MONOTONIC, which
+    the worker shares: it must be out of the zone before it, whatever happens to the daemon.
+    """
+
+    zone: str
+    event: str
+    phase: str  # idle | want | hold
+    holding: bool
+    remaining_s: float
+    epoch: int
+    queue_position: int = 0
+    votes: int = 0
+    deadline_mono_s: float = 0.0
+    reason: str = ""
+
+
+class ZoneView(Msg, tag="zone_view"):
+    """One daemon's view of a zone: for ``fleet zone status`` and the ground station."""
+
+    zone: str
+    holder: int | None = None
+    holder_remaining_s: float | None = None
+    epoch: int = 0
+    queue: list[int] = []
+    mine: str = "idle"  # this drone's requester phase
+    occupied: list[int] = []
+
+
 class MemberView(Msg, tag="member"):
     uav: int
     status: str  # alive | stale | lost | unknown
@@ -93,6 +132,8 @@ class FleetView(Msg, tag="view"):
     members: list[MemberView] = []
     bad_input: dict[str, int] = {}
     inbox_dropped: int = 0
+    zones: list[ZoneView] = []
+    zone_stats: dict[str, int] = {}
 
 
 class Command(Msg, tag="command"):

@@ -47,6 +47,9 @@ class DroneCore:
     def release(self, zone: str, now: Now) -> list[Effect]:
         return self._requester(zone).release(now)
 
+    def abandon(self, zone: str) -> None:
+        self._requester(zone).abandon()
+
     def status(self, zone: str, now: Now) -> LeaseStatus:
         return self._requester(zone).status(now)
 

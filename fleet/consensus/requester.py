@@ -82,6 +82,14 @@ class Requester:
         self._reset()
         return [Publish(self.zone, f"lease/{self.uav}", msg)]
 
+    def abandon(self) -> None:
+        """Stop wanting or renewing without a Released: the worker is gone and may still be
+        inside, so the voters' promises must run out on their own (as after a MustExit)."""
+        if self.phase != "idle":
+            self.stats["abandoned"] += 1
+        self.phase, self.req = "idle", None
+        self._reset()
+
     def status(self, now: Now) -> LeaseStatus:
         holding = self.phase == "hold" and now.mono_s < self.fence - self.cfg.exit_lead_s
         earlier: set[ReqRef] = set()

@@ -18,10 +18,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="zenoh endpoint to listen on (replaces the fleet file's)")
     p.add_argument("-e", "--connect", action="append", default=None,
                    help="zenoh endpoint to connect to (replaces the fleet file's)")
+    p.add_argument("--wall-offset-s", type=float, default=0.0,
+                   help="skew this daemon's wall clock (fault tests: clock offsets)")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    from fleet.clock import SystemClock
+    from fleet.consensus.shell import zone_services
     from fleet.peer.daemon import Daemon
 
     cfg = fconfig.load(args.config)
@@ -32,7 +36,8 @@ def main(args: argparse.Namespace) -> int:
             connect=args.connect if args.connect is not None else member.connect)
         cfg = msgspec.structs.replace(
             cfg, uav=[member if u.id == member.id else u for u in cfg.uav])
-    daemon = Daemon(cfg, args.uav, services=[])
+    daemon = Daemon(cfg, args.uav, clock=SystemClock(args.wall_offset_s),
+                    services=zone_services(cfg, args.uav))
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: daemon.stop())
     daemon.open()

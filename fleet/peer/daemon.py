@@ -18,6 +18,7 @@ import zenoh
 from fleet import log, messages as m
 from fleet.clock import Clock, SystemClock
 from fleet.config import FleetConfig
+from fleet.errors import DecodeError
 from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
@@ -40,6 +41,12 @@ class Service(Protocol):
     def tick(self, now: float) -> None: ...
 
     def status(self) -> dict[str, Any]: ...
+
+    def observe_state(self, s: CompactState) -> None: ...
+
+    def worker_lost(self) -> None: ...
+
+    def zone_views(self, now: float) -> list[m.ZoneView]: ...
 
     def close(self) -> None: ...
 
@@ -104,7 +111,7 @@ class Daemon:
         self._decls += [
             self._state_pub, self._telemetry_pub,
             f.declare_subscriber(k.uav_all("*"), sample_offer(inbox, "uav"), allowed_origin=remote),
-            f.declare_subscriber(k.command("**"), sample_offer(inbox, "command")),
+            f.declare_subscriber(k.command("*"), sample_offer(inbox, "command")),
             f.liveliness().declare_subscriber(k.alive_all(), token_offer(inbox, "alive"),
                                               history=True),
             f.declare_queryable(k.uav(self.uav, "view"), query_offer(inbox, "view_query")),
@@ -115,6 +122,7 @@ class Daemon:
             loc.declare_queryable(LocalKeys.VIEW, query_offer(inbox, "local_view_query")),
         ]
         self._token = f.liveliness().declare_token(k.alive(self.uav))
+        self._local_token = loc.liveliness().declare_token(LocalKeys.DAEMON_ALIVE)
         for svc in self.services:
             svc.start(self)
         _log.info("peer daemon up: fleet %s, listen %s, connect %s, local %s", cfg.fleet,
@@ -131,8 +139,9 @@ class Daemon:
             svc.close()
         if self._worker_token is not None:
             self._worker_token.undeclare()
-        if getattr(self, "_token", None) is not None:
-            self._token.undeclare()
+        for tok in (getattr(self, "_token", None), getattr(self, "_local_token", None)):
+            if tok is not None:
+                tok.undeclare()
         for d in reversed(self._decls):
             d.undeclare()
         self._decls.clear()
@@ -195,6 +204,8 @@ class Daemon:
             return
         if acc.family == "state":
             self.view.on_state(acc.msg, now)
+            for svc in self.services:
+                svc.observe_state(acc.msg)
         elif acc.family == "telemetry":
             self.view.on_telemetry(acc.msg, now)
 
@@ -229,14 +240,18 @@ class Daemon:
     def _on_report(self, item: Item, now: float) -> None:
         try:
             self.report = m.decode(item.payload, m.WorkerReport)
-        except Exception as exc:  # DecodeError; a local bug must not kill the daemon
-            self.intake.drop("local", getattr(exc, "kind", "bad_payload"), "worker", str(exc))
+        except DecodeError as exc:
+            self.intake.drop("local", exc.kind, "worker", exc.detail)
+            return
+        own = self.compact_state()
+        for svc in self.services:
+            svc.observe_state(own)
 
     def _on_worker_event(self, item: Item, now: float) -> None:
         try:
             ev = m.decode(item.payload, m.WorkerEvent)
-        except Exception as exc:
-            self.intake.drop("local", getattr(exc, "kind", "bad_payload"), "worker", str(exc))
+        except DecodeError as exc:
+            self.intake.drop("local", exc.kind, "worker", exc.detail)
             return
         self.publish_event(ev.kind, ev.text, ev.data)
 
@@ -255,6 +270,8 @@ class Daemon:
                 self._worker_token.undeclare()
                 self._worker_token = None
             self.report = None
+            for svc in self.services:
+                svc.worker_lost()
             _log.warning("worker lost", extra={"uav": self.uav})
             self.publish_event("worker_lost", "worker process gone; daemon keeps running")
 
@@ -298,8 +315,11 @@ class Daemon:
                                   battery_pct=self.report.battery_pct if self.report else None,
                                   bad_input=self.bad_input())
             members.append(mv)
+        zones = [z for svc in self.services for z in svc.zone_views(now)]
+        stats = {k: v for svc in self.services for k, v in svc.status().items()}
         return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
-                           bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped)
+                           bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
+                           zones=zones, zone_stats=stats)
 
 
 # inbox tag -> handler method (looked up by name, so subclasses and tests can wrap one)

@@ -10,6 +10,7 @@ Keys and messages (msgspec, :mod:`fleet.messages`):
 ======================  ==================  =============================================
 ``local/worker/alive``  liveliness token    the worker is attached (the daemon mirrors it
                                             as ``fleet/<fleet>/alive/<uav>/worker``)
+``local/daemon/alive``  liveliness token    the daemon is up; its loss means "fence now"
 ``local/worker/report`` worker -> daemon    ``WorkerReport``: mission state, position,
                                             battery, flight mode (at the state rate)
 ``local/worker/event``  worker -> daemon    ``WorkerEvent``, published on the drone's event key
@@ -49,8 +50,59 @@ class LocalClient:
             self.session.declare_subscriber(LocalKeys.VIEW, self._on_view),
             self.session.declare_subscriber(LocalKeys.COMMAND, self._on_command),
         ]
+        self.daemon_alive = False
+        self.daemon_lost_at: float | None = None
+        self._leases: dict[str, collections.deque[tuple[float, m.LeaseUpdate]]] = {}
+        self._subs += [
+            self.session.liveliness().declare_subscriber(LocalKeys.DAEMON_ALIVE, self._on_daemon,
+                                                         history=True),
+            self.session.declare_subscriber("local/zone/*/status", self._on_lease),
+        ]
         self._token = (self.session.liveliness().declare_token(LocalKeys.WORKER_ALIVE)
                        if declare_alive else None)
+
+    def _on_daemon(self, sample: zenoh.Sample) -> None:
+        alive = sample.kind == zenoh.SampleKind.PUT
+        with self._lock:
+            self.daemon_alive = alive
+            if not alive:
+                self.daemon_lost_at = time.monotonic()
+
+    def _on_lease(self, sample: zenoh.Sample) -> None:
+        try:
+            upd = m.decode(sample.payload.to_bytes(), m.LeaseUpdate)
+        except DecodeError:
+            self.bad += 1
+            return
+        with self._lock:
+            self._leases.setdefault(upd.zone, collections.deque(maxlen=256)).append(
+                (time.monotonic(), upd))
+
+    # -- the drop-zone lease -----------------------------------------------------------------
+    def request_lease(self, zone: str) -> None:
+        self.session.put(LocalKeys.zone(zone, "request"),
+                         m.encode(m.LeaseRequest(action="request", stamp_s=time.time())))
+
+    def release_lease(self, zone: str) -> None:
+        self.session.put(LocalKeys.zone(zone, "request"),
+                         m.encode(m.LeaseRequest(action="release", stamp_s=time.time())))
+
+    def lease_updates_nowait(self, zone: str) -> list[tuple[float, m.LeaseUpdate]]:
+        """Every lease update received since the last call, with its arrival time."""
+        with self._lock:
+            q = self._leases.get(zone)
+            if not q:
+                return []
+            out = list(q)
+            q.clear()
+            return out
+
+    def wait_daemon(self, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not self.daemon_alive:
+            if time.monotonic() > deadline:
+                raise LinkError(f"no peer daemon at {self.endpoint} after {timeout_s} s")
+            time.sleep(0.02)
 
     def _on_view(self, sample: zenoh.Sample) -> None:
         try:

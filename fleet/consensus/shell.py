@@ -1,0 +1,278 @@
+"""The zenoh shell of the drop-zone lease: runs a :class:`DroneCore` inside the peer daemon.
+
+It is a daemon *service* (see :class:`fleet.peer.daemon.Service`): its callbacks only offer to
+the daemon's inbox and the daemon's owner thread calls :meth:`handle` and :meth:`tick`, so every
+zenoh call here happens on that one thread.  The contract it fulfils is the one written in
+:mod:`fleet.consensus`; the key expressions are:
+
+fleet network
+    ``fleet/<f>/zone/<zone>/vote/<uav>``    this drone's voter (queryable, concrete key)
+    ``fleet/<f>/zone/<zone>/vote/*``        asks: get with QueryTarget.ALL, ConsolidationMode.NONE
+    ``fleet/<f>/zone/<zone>/lease/<uav>``   Held / Released / Yielded announcements
+    ``fleet/<f>/gcs/command/zone/clear``    operator Clear (ends a lost holder's claim)
+
+local interface (worker <-> this daemon)
+    ``local/zone/<zone>/request``           worker -> daemon: LeaseRequest(action=request|release)
+    ``local/zone/<zone>/status``            daemon -> worker: LeaseUpdate on every Entered,
+                                            Renewed, MustExit, and at 5 Hz while not idle;
+                                            also a queryable for the current status
+
+Occupancy: when a zone has geometry in the fleet file, every compact state with a position
+(this drone's own worker reports included) tells the voters whether that drone is inside.
+A state without a position says nothing, so a drone whose worker died inside stays "inside".
+If this drone's worker dies while it wants or holds a lease, the requester abandons it without
+a Released: the voters' promises run out on their own (the drone may still be in the zone).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import TYPE_CHECKING, Any
+
+import pymap3d
+import zenoh
+
+from fleet import log, messages as m
+from fleet.config import FleetConfig
+from fleet.consensus import (
+    AskReceived, ClearReceived, DroneCore, Entered, LeaseConfig, MustExit, NoteReceived, Now,
+    Occupancy, Publish, QueryVoters, Renewed, Reply, VoteReceived,
+)
+from fleet.errors import DecodeError
+from fleet.keys import Keys, parse_uav
+from fleet.mavlink.state import CompactState
+from fleet.peer.inbox import Inbox, Item
+
+if TYPE_CHECKING:
+    from fleet.peer.daemon import Daemon
+
+_log = log.get("fleet.consensus")
+STATUS_PERIOD_S = 0.2
+
+
+def lease_config(cfg: FleetConfig) -> LeaseConfig:
+    lc = cfg.lease
+    return LeaseConfig(lease_s=lc.duration_s, min_enter_s=lc.enter_margin_s,
+                       renew_below_s=lc.renew_before_s)
+
+
+def local_key(zone: str, topic: str) -> str:
+    return f"local/zone/{zone}/{topic}"
+
+
+def _reply_offer(inbox: Inbox):
+    def cb(reply: zenoh.Reply) -> None:
+        ok = reply.ok
+        if ok is not None:
+            inbox.offer("zone_vote", str(ok.key_expr), ok.payload.to_bytes())
+
+    return cb
+
+
+class ZoneService:
+    tags = frozenset({"zone_ask", "zone_vote", "zone_note", "zone_clear", "zone_local",
+                      "zone_status_query"})
+
+    def __init__(self, cfg: FleetConfig, uav: int) -> None:
+        self.cfg, self.uav = cfg, uav
+        self.keys = Keys(cfg.fleet)
+        self.zones = {z.name: z for z in cfg.zone}
+        self.lease_cfg = lease_config(cfg)
+        self.core: DroneCore | None = None
+        self._queries: dict[int, zenoh.Query] = {}
+        self._ids = itertools.count(1)
+        self._decls: list[Any] = []
+        self._next_status = 0.0
+        self.d: Daemon | None = None
+
+    # -- Service ------------------------------------------------------------------------------
+    def start(self, d: "Daemon") -> None:
+        from fleet.peer.daemon import query_offer, sample_offer
+
+        self.d = d
+        self.core = DroneCore(self.uav, self.cfg.roster, list(self.zones), self._now(),
+                              self.lease_cfg)
+        assert d.fleet is not None and d.local is not None
+        f, loc, k, inbox = d.fleet, d.local, self.keys, d.inbox
+        for z in self.zones:
+            self._decls.append(f.declare_queryable(k.vote(z, self.uav),
+                                                   query_offer(inbox, "zone_ask")))
+            self._decls.append(loc.declare_queryable(local_key(z, "status"),
+                                                     query_offer(inbox, "zone_status_query")))
+        self._decls += [
+            f.declare_subscriber(f"{k.base}/zone/*/lease/*", sample_offer(inbox, "zone_note")),
+            f.declare_subscriber(k.command("zone/clear"), sample_offer(inbox, "zone_clear")),
+            loc.declare_subscriber("local/zone/*/request", sample_offer(inbox, "zone_local")),
+        ]
+
+    def close(self) -> None:
+        for q in self._queries.values():
+            q.drop()
+        self._queries.clear()
+        for dcl in reversed(self._decls):
+            dcl.undeclare()
+        self._decls.clear()
+
+    def _now(self) -> Now:
+        assert self.d is not None
+        return Now(self.d.clock.monotonic(), self.d.clock.wall())
+
+    def handle(self, item: Item, now_mono: float) -> None:
+        assert self.core is not None
+        now = self._now()
+        tag = item.tag
+        if tag == "zone_ask":
+            qid = next(self._ids)
+            q: zenoh.Query = item.payload
+            self._queries[qid] = q
+            payload = q.payload.to_bytes() if q.payload is not None else b""
+            self._run(self.core.handle(AskReceived(qid, None, payload), now))
+            left = self._queries.pop(qid, None)
+            if left is not None:
+                left.drop()  # no vote for it: finalise the query at once
+        elif tag == "zone_vote":
+            sender = self._sender(item.key, "vote")
+            if sender is not None:
+                self._run(self.core.handle(VoteReceived(sender, item.payload), now))
+        elif tag == "zone_note":
+            sender = self._sender(item.key, "lease")
+            if sender is not None:
+                self._run(self.core.handle(NoteReceived(sender, item.payload), now))
+        elif tag == "zone_clear":
+            _log.warning("operator clear received", extra={"uav": self.uav})
+            self._run(self.core.handle(ClearReceived(item.payload), now))
+        elif tag == "zone_local":
+            self._on_local(item, now)
+        elif tag == "zone_status_query":
+            zone = item.key.split("/")[2]
+            q = item.payload
+            if zone in self.zones:
+                q.reply(local_key(zone, "status"),
+                        m.encode(self._update(zone, "status", now)))
+            q.drop()
+
+    def tick(self, now_mono: float) -> None:
+        assert self.core is not None
+        now = self._now()
+        self._run(self.core.tick(now))
+        if now.mono_s >= self._next_status:
+            self._next_status = now.mono_s + STATUS_PERIOD_S
+            for zone in self.zones:
+                if self.core.status(zone, now).phase != "idle":
+                    self._to_worker(self._update(zone, "status", now))
+
+    # -- events from the daemon -----------------------------------------------------------------
+    def observe_state(self, s: CompactState) -> None:
+        """A compact state with a position (any drone, this one included): occupancy."""
+        if self.core is None or s.lat_deg is None or s.lon_deg is None:
+            return
+        # HLC stamps order these reports after any operator Clear (also HLC-stamped)
+        stamp = self.core.hlc.now(self._now().wall_s).pack()
+        for name, z in self.zones.items():
+            if z.lat_deg is None or z.lon_deg is None:
+                continue
+            e, n, _ = pymap3d.geodetic2enu(s.lat_deg, s.lon_deg, 0.0, z.lat_deg, z.lon_deg, 0.0)
+            inside = (abs(e) <= z.width_m / 2 + z.margin_m
+                      and abs(n) <= z.length_m / 2 + z.margin_m)
+            self.core.handle(Occupancy(name, s.uav, bool(inside), stamp), self._now())
+
+    def worker_lost(self) -> None:
+        if self.core is None:
+            return
+        for zone in self.zones:
+            if self.core.status(zone, self._now()).phase != "idle":
+                _log.warning("worker lost while wanting or holding zone %s: abandoning it, "
+                             "no release (the drone may still be inside)", zone,
+                             extra={"uav": self.uav})
+            self.core.abandon(zone)
+
+    # -- internals ----------------------------------------------------------------------------
+    def _on_local(self, item: Item, now: Now) -> None:
+        assert self.core is not None and self.d is not None
+        zone = item.key.split("/")[2]
+        try:
+            req = m.decode(item.payload, m.LeaseRequest)
+        except DecodeError as exc:
+            self.d.intake.drop("local", exc.kind, "worker", exc.detail)
+            return
+        if zone not in self.zones or req.action not in ("request", "release"):
+            self.d.intake.drop("local", "bad_lease_request", "worker",
+                               f"zone {zone!r}, action {req.action!r}")
+            return
+        _log.info("worker asks to %s zone %s", req.action, zone, extra={"uav": self.uav})
+        fx = self.core.request(zone, now) if req.action == "request" else self.core.release(zone, now)
+        self._run(fx)
+        self._to_worker(self._update(zone, "status", now))
+
+    def _sender(self, key: str, family: str) -> int | None:
+        assert self.d is not None
+        parts = self.keys.parse(key)
+        if len(parts) != 4 or parts[0] != "zone" or parts[2] != family:
+            self.d.intake.drop(f"zone_{family}", "bad_key", key, "not a zone key")
+            return None
+        uav = parse_uav(parts[3])
+        if uav is None or uav not in self.cfg.roster:
+            self.d.intake.drop(f"zone_{family}", "unknown_uav", parts[3], "not in the roster")
+            return None
+        return uav
+
+    def _run(self, effects: list) -> None:
+        assert self.d is not None and self.d.fleet is not None
+        f, k = self.d.fleet, self.keys
+        for fx in effects:
+            if isinstance(fx, QueryVoters):
+                f.get(f"{k.base}/zone/{fx.zone}/vote/*", _reply_offer(self.d.inbox),
+                      payload=fx.payload, target=zenoh.QueryTarget.ALL,
+                      consolidation=zenoh.ConsolidationMode.NONE, timeout=fx.timeout_s)
+            elif isinstance(fx, Reply):
+                q = self._queries.pop(fx.query_id, None)
+                if q is not None:
+                    q.reply(k.vote(fx.zone, self.uav), fx.payload)
+                    q.drop()
+            elif isinstance(fx, Publish):
+                f.put(f"{k.base}/zone/{fx.zone}/{fx.key_suffix}", fx.payload)
+            elif isinstance(fx, (Entered, Renewed, MustExit)):
+                event = {Entered: "entered", Renewed: "renewed", MustExit: "must_exit"}[type(fx)]
+                upd = self._update(fx.zone, event, self._now(), fx.deadline_mono_s,
+                                   getattr(fx, "reason", ""))
+                if event != "renewed":
+                    _log.info("zone %s: %s (epoch %d)", fx.zone, event, fx.epoch,
+                              extra={"uav": self.uav})
+                self._to_worker(upd)
+
+    def _update(self, zone: str, event: str, now: Now, deadline: float = 0.0,
+                reason: str = "") -> m.LeaseUpdate:
+        assert self.core is not None
+        st = self.core.status(zone, now)
+        if not deadline and st.holding:
+            deadline = now.mono_s + st.remaining_s
+        return m.LeaseUpdate(zone=zone, event=event, phase=st.phase, holding=st.holding,
+                             remaining_s=round(st.remaining_s, 3), epoch=st.epoch,
+                             queue_position=st.queue_position, votes=st.votes,
+                             deadline_mono_s=deadline, reason=reason)
+
+    def _to_worker(self, upd: m.LeaseUpdate) -> None:
+        assert self.d is not None and self.d.local is not None
+        self.d.local.put(local_key(upd.zone, "status"), m.encode(upd))
+
+    def zone_views(self, now_mono: float) -> list[m.ZoneView]:
+        if self.core is None:
+            return []
+        out = []
+        now = self._now()
+        for name, voter in self.core.voters.items():
+            p = voter.promise
+            queue = [r.uav for r, _ in sorted(voter.pending.values())]
+            out.append(m.ZoneView(
+                zone=name, holder=p.req.uav if p else None,
+                holder_remaining_s=round(p.expires_mono_s - now.mono_s, 3) if p else None,
+                epoch=voter.epoch, queue=queue, mine=self.core.status(name, now).phase,
+                occupied=sorted(u for u, (inside, _) in voter.inside.items() if inside)))
+        return out
+
+    def status(self) -> dict[str, int]:
+        return self.core.statistics() if self.core else {}
+
+
+def zone_services(cfg: FleetConfig, uav: int) -> list[ZoneService]:
+    return [ZoneService(cfg, uav)] if cfg.zone else []
