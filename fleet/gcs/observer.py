@@ -15,6 +15,7 @@ import zenoh
 
 from fleet import log, messages as m
 from fleet.config import FleetConfig
+from fleet.consensus.status import merge_zones
 from fleet.keys import Keys, parse_uav
 from fleet.peer import zconf
 from fleet.peer.daemon import sample_offer, token_offer
@@ -84,15 +85,21 @@ class Observer:
         replies = self.session.get(self.keys.uav_all("view"), timeout=1.0,
                                    target=zenoh.QueryTarget.ALL,
                                    consolidation=zenoh.ConsolidationMode.NONE)
+        views = []
         for reply in replies:
             if reply.ok is None:
                 continue
             acc = self.intake.accept(str(reply.ok.key_expr), reply.ok.payload.to_bytes(),
                                      time.time())
             if acc is not None:
+                views.append(acc.msg)
                 with self._lock:
                     self.views_answered += 1
                     self.view.on_remote_view(acc.msg.members)
+        if views:
+            zones = merge_zones(views)
+            with self._lock:
+                self.zone_status = zones
 
     def _handle(self, item: Item, now: float) -> None:
         if item.tag == "alive":
