@@ -1,10 +1,27 @@
-"""System-test fixtures: a `fleet` of real processes, stopped at the end, logs shown on failure."""
+"""Fault-test fixtures: a network lab per test (namespaces, bridge, nftables), always removed.
+
+At session start any namespace a killed run left behind (prefix ``fltz``) is removed; each test's
+lab is closed by its fixture even when the test fails, and the test fails if anything is left.
+"""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
+from tests.faults import netns
 from tests.procs import Fleet
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _clean_leftovers():
+    if netns.available() is None:
+        netns.clean_leftovers()
+    yield
+    if netns.available() is None:
+        left = netns.clean_leftovers()
+        assert not left, f"fault tests left namespaces behind: {left}"
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)
@@ -22,3 +39,22 @@ def fleet(tmp_path, request):
     rep = getattr(request.node, "rep_call", None)
     if rep is not None and rep.failed:
         print(f.dump_logs())
+
+
+@pytest.fixture
+def netlab(request):
+    """``netlab(n)`` -> an open :class:`netns.NetLab` of n drones, closed after the test."""
+    why = netns.available()
+    if why is not None:
+        pytest.skip(f"fault tests: {why}")
+    labs: list[netns.NetLab] = []
+
+    def make(n: int) -> netns.NetLab:
+        prefix = f"{netns.COMMON}{os.getpid() % 0xFFF:03x}{len(labs)}"
+        lab = netns.NetLab(prefix, n).open()
+        labs.append(lab)
+        return lab
+
+    yield make
+    for lab in labs:
+        lab.close()

@@ -1,0 +1,153 @@
+"""The interval checker for real processes: reads `fleet zone hold --json` streams.
+
+Every stream is the stdout of one `fleet zone hold` process acting for one drone: JSON objects,
+one a line, ``request``/``enter``/``exit``/``abort``/``timeout`` with ``t = time.time()`` of this
+machine (all processes of a test run on the same machine, so the times are comparable, whatever
+``--wall-offset-s`` the daemons were given).  An interval is ``[enter, exit | abort]``; a stream
+that ends inside (its process was killed) stays open until ``killed_t`` or, when the caller does
+not know, forever, so it overlaps everything after it: the checker errs on the side of a failure.
+
+The event-level bookkeeping is :class:`fleet.consensus.simcheck.Checker` (the simulator's
+checker), fed in time order; this module adds the parsing and the figures a process run has and
+the simulator does not: hand-off latency, takeover latency after a crash, the longest wait.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+from fleet.consensus.simcheck import Checker
+
+INF = math.inf
+
+
+@dataclass
+class Stream:
+    uav: int
+    lines: list[str]
+    killed_t: float | None = None  # when the hold process itself was killed (open interval end)
+    name: str = ""
+
+    def events(self) -> list[dict]:
+        out = []
+        for line in self.lines:
+            line = line.strip()
+            if not line.startswith("{"):
+                continue
+            try:
+                ev = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(ev, dict) and "event" in ev:
+                out.append(ev)
+        return out
+
+
+@dataclass
+class Report:
+    intervals: list[tuple[float, float, int]] = field(default_factory=list)
+    overlaps: list[str] = field(default_factory=list)
+    inversions: int = 0
+    entries: int = 0
+    aborts: int = 0
+    timeouts: int = 0
+    waits_s: list[float] = field(default_factory=list)
+    handoffs_s: list[float] = field(default_factory=list)
+    takeovers_s: list[float] = field(default_factory=list)
+
+    def summary(self) -> dict[str, object]:
+        return {
+            "entries": self.entries, "overlaps": len(self.overlaps), "inversions": self.inversions,
+            "aborts": self.aborts, "timeouts": self.timeouts,
+            "wait_p50_s": pct(self.waits_s, 50), "wait_max_s": pct(self.waits_s, 100),
+            "handoff_p50_ms": ms(pct(self.handoffs_s, 50)),
+            "handoff_p99_ms": ms(pct(self.handoffs_s, 99)),
+            "takeover_p50_s": pct(self.takeovers_s, 50),
+            "takeover_p99_s": pct(self.takeovers_s, 99),
+            "takeovers": len(self.takeovers_s),
+        }
+
+    def assert_ok(self, context: str = "") -> None:
+        assert not self.overlaps, (f"{len(self.overlaps)} overlapping inside-intervals {context}:"
+                                   f"\n" + "\n".join(self.overlaps[:20]))
+
+
+def pct(xs: list[float], p: float) -> float | None:
+    if not xs:
+        return None
+    s = sorted(xs)
+    k = min(len(s) - 1, max(0, math.ceil(p / 100 * len(s)) - 1))
+    return round(s[k], 4)
+
+
+def ms(x: float | None) -> float | None:
+    return None if x is None else round(x * 1000, 1)
+
+
+def check(streams: list[Stream], crashes: list[tuple[float, int]] = ()) -> Report:
+    """Check every stream together.  ``crashes``: (machine time, uav) of each holder crash the
+    test injected; the takeover latency is from the crash to the next other drone's enter."""
+    rep = Report()
+    timeline: list[tuple[float, int, str, int, dict]] = []  # (t, order, kind, uav, event)
+    order = {"exit": 0, "abort": 0, "end": 0, "timeout": 1, "request": 2, "enter": 3}
+    for s in streams:
+        inside = False
+        waiting = False
+        for ev in s.events():
+            kind, t = ev["event"], float(ev.get("t", 0.0))
+            if kind == "request":
+                waiting = True
+            elif kind == "enter":
+                inside, waiting = True, False
+            elif kind in ("exit", "abort"):
+                inside = False
+                rep.aborts += kind == "abort"
+            elif kind == "timeout":
+                waiting = False
+                rep.timeouts += 1
+            else:
+                continue
+            timeline.append((t, order[kind], kind, s.uav, ev))
+        if inside:  # killed inside: open until its kill time (or forever)
+            end = s.killed_t if s.killed_t is not None else INF
+            timeline.append((end, order["end"], "end", s.uav, {}))
+        elif waiting:
+            end = s.killed_t if s.killed_t is not None else INF
+            timeline.append((end, order["timeout"], "gone", s.uav, {}))
+    timeline.sort(key=lambda e: (e[0], e[1]))
+
+    chk = Checker(n=len({s.uav for s in streams}), lease_s=1.0)
+    enters: list[tuple[float, int]] = []
+    last_exit: tuple[float, int] | None = None
+    for t, _, kind, uav, ev in timeline:
+        if kind == "request":
+            chk.request(uav, t, None)
+        elif kind == "enter":
+            if last_exit is not None and last_exit[1] != uav and not chk.inside:
+                rep.handoffs_s.append(t - last_exit[0])
+            last_exit = None
+            chk.enter(uav, t, int(ev.get("epoch", 0)), None, minority=False, faulty=False)
+            enters.append((t, uav))
+        elif kind in ("exit", "abort", "end"):
+            chk.exit(uav, t, INF)
+            # a hand-off counts only when somebody was already waiting at the exit
+            last_exit = (t, uav) if chk.pending else None
+        elif kind in ("timeout", "gone"):
+            chk.crash(uav)
+    rep.overlaps = list(chk.overlaps)
+    rep.inversions = chk.real_time_inversions
+    rep.entries = chk.entries
+    rep.waits_s = list(chk.waits)
+    rep.intervals = sorted(chk.intervals)
+    for crash_t, crashed in crashes:
+        nxt = next((t for t, u in enters if t > crash_t and u != crashed), None)
+        if nxt is not None:
+            rep.takeovers_s.append(nxt - crash_t)
+    return rep
+
+
+def streams_from_procs(procs: list[tuple[int, str]]) -> list[Stream]:
+    """(uav, stdout text) pairs -> streams."""
+    return [Stream(uav, text.splitlines()) for uav, text in procs]
