@@ -151,3 +151,110 @@ def check(streams: list[Stream], crashes: list[tuple[float, int]] = ()) -> Repor
 def streams_from_procs(procs: list[tuple[int, str]]) -> list[Stream]:
     """(uav, stdout text) pairs -> streams."""
     return [Stream(uav, text.splitlines()) for uav, text in procs]
+
+
+# -- running `fleet zone hold` processes ----------------------------------------------------------
+
+def hold_args(path, uav: int, seconds: float, cycles: int = 1, timeout_s: float | None = None
+              ) -> list[str]:
+    args = ["zone", "hold", "--config", str(path), "--uav", str(uav), "--seconds", str(seconds),
+            "--cycles", str(cycles), "--json"]
+    if timeout_s is not None:
+        args += ["--timeout", str(timeout_s)]
+    return args
+
+
+def events_of(proc) -> list[dict]:
+    """The JSON events a `tests.procs.Proc` running `fleet zone hold --json` printed so far."""
+    try:
+        text = proc.log_path.read_text(errors="replace")
+    except OSError:
+        return []
+    return Stream(0, text.splitlines()).events()
+
+
+def stream_of(proc, uav: int, killed_t: float | None = None) -> Stream:
+    s = Stream(uav, proc.log_path.read_text(errors="replace").splitlines(), killed_t, proc.name)
+    return s
+
+
+def wait_event(proc, kind: str, timeout_s: float, after: float = 0.0, what: str = "") -> dict:
+    """Block until ``proc`` printed an event ``kind`` with ``t > after``; bounded."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        for ev in events_of(proc):
+            if ev["event"] == kind and ev.get("t", 0) > after:
+                return ev
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout_s} s waiting for {proc.name} to print "
+                                 f"{kind!r} {what}; it printed {events_of(proc)[-5:]}")
+        time.sleep(0.01)
+
+
+def report(streams: list[Stream], crashes=(), label: str = "") -> Report:
+    """Check, print the summary (pytest -s shows it; it is in the failure output anyway), and
+    assert that no two inside-intervals overlap."""
+    rep = check(streams, crashes)
+    print(f"lease check {label}: {json.dumps(rep.summary())}")
+    rep.assert_ok(label)
+    return rep
+
+
+def start_daemons(fleet, path, cfg, extra: dict[int, list[str]] | None = None,
+                  starter=None) -> dict[int, object]:
+    """One `fleet peer` per roster drone (``starter(uav, name, args)`` to start it elsewhere,
+    for example in a namespace)."""
+    procs = {}
+    for u in cfg.roster:
+        args = ["peer", "--config", str(path), "--uav", str(u), *(extra or {}).get(u, [])]
+        procs[u] = starter(u, f"peer{u}", args) if starter else fleet.start(f"peer{u}", args)
+    return procs
+
+
+def views(cfg, uavs=None, timeout_s: float = 1.0) -> dict[int, object] | None:
+    """Each daemon's FleetView over its local socket; None if one does not answer in time."""
+    from fleet.errors import LinkError
+    from fleet.peer.local import LocalClient
+
+    out = {}
+    for u in uavs or cfg.roster:
+        try:
+            with LocalClient(cfg.local_endpoint(u), declare_alive=False) as c:
+                out[u] = c.wait_view(timeout_s)
+        except LinkError:
+            return None
+    return out
+
+
+def wait_mesh(cfg, timeout_s: float = 20.0, uavs=None) -> None:
+    """Until every daemon (of ``uavs``) sees every one of ``uavs`` alive."""
+    import os
+    import time
+
+    uavs = list(uavs or cfg.roster)
+    socks = [cfg.local_endpoint(u).split("/", 1)[1] for u in uavs]
+    deadline = time.monotonic() + timeout_s
+    last = None
+    while time.monotonic() < deadline:
+        if all(os.path.exists(s) for s in socks):
+            last = views(cfg, uavs)
+            if last is not None and all(
+                    all(mv.status == "alive" for mv in v.members if mv.uav in uavs)
+                    for v in last.values()):
+                return
+        time.sleep(0.1)
+    raise AssertionError(f"daemons {uavs} did not all see each other in {timeout_s} s: {last}")
+
+
+def zone_stats(cfg, uavs=None) -> dict[int, dict[str, int]]:
+    v = views(cfg, uavs, timeout_s=2.0) or {}
+    return {u: dict(fv.zone_stats) for u, fv in v.items()}
+
+
+def fast_lease(duration_s: float = 1.5):
+    """Short lease timing for tests (the core needs exit lead 0.5 < enter margin < good time)."""
+    from fleet import config
+
+    return config.Lease(duration_s=duration_s, enter_margin_s=0.7, renew_before_s=1.0)
