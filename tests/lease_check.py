@@ -102,8 +102,12 @@ def check(streams: list[Stream], crashes: list[tuple[float, int]] = ()) -> Repor
             elif kind == "enter":
                 inside, waiting = True, False
             elif kind in ("exit", "abort"):
-                inside = False
                 rep.aborts += kind == "abort"
+                if not inside:  # gave up while waiting: a withdrawal, not an exit
+                    waiting = False
+                    timeline.append((t, order["timeout"], "gone", s.uav, ev))
+                    continue
+                inside = False
             elif kind == "timeout":
                 waiting = False
                 rep.timeouts += 1
@@ -133,7 +137,7 @@ def check(streams: list[Stream], crashes: list[tuple[float, int]] = ()) -> Repor
         elif kind in ("exit", "abort", "end"):
             chk.exit(uav, t, INF)
             # a hand-off counts only when somebody was already waiting at the exit
-            last_exit = (t, uav) if chk.pending else None
+            last_exit = (t, uav) if chk.pending and kind == "exit" else None
         elif kind in ("timeout", "gone"):
             chk.crash(uav)
     rep.overlaps = list(chk.overlaps)

@@ -1,0 +1,137 @@
+"""Crashes around the drop zone, with real `fleet peer` daemons and `fleet zone hold` workers.
+
+- SIGKILL of the holder's daemon inside the zone: the worker aborts at once (its daemon is
+  gone), the zone stays closed until the voters' promises to it have run out, then the next
+  waiter enters;
+- SIGKILL of a requester's daemon and of another requester's worker mid-request: nobody waits
+  on them (no deadlock), and a restarted daemon serves again after its recovery wait;
+- SIGSTOP of the holder's daemon for longer than its lease, then SIGCONT: its worker fenced
+  itself before the lease ended, others took over, and the resumed daemon claims nothing.
+
+Every run is checked for overlapping inside-intervals (tests/lease_check.py).
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+
+from tests import lease_check as lc
+from tests.fleetfile import make
+from tests.procs import wait_until
+
+pytestmark = pytest.mark.system
+L = 1.5
+
+
+def queued(cfg, uavs, wanted) -> bool:
+    v = lc.views(cfg, uavs)
+    return v is not None and any(set(wanted) <= set(z.queue) | ({z.holder} - {None})
+                                 for fv in v.values() for z in fv.zones)
+
+
+def setup(tmp_path, fleet, n=3):
+    cfg, path = make(tmp_path, n, lease=lc.fast_lease(L))
+    daemons = lc.start_daemons(fleet, path, cfg)
+    lc.wait_mesh(cfg)
+    return cfg, path, daemons
+
+
+def test_holder_daemon_killed_inside(tmp_path, fleet):
+    cfg, path, daemons = setup(tmp_path, fleet)
+    h1 = fleet.start("hold1", lc.hold_args(path, 1, 30))
+    lc.wait_event(h1, "enter", 15)
+    waiters = {u: fleet.start(f"hold{u}", lc.hold_args(path, u, 0.2, timeout_s=20))
+               for u in (2, 3)}
+    wait_until(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
+    t_kill = time.time()
+    daemons[1].signal(signal.SIGKILL)
+    abort = lc.wait_event(h1, "abort", 3)
+    first = min((lc.wait_event(p, "enter", L + 5) for p in waiters.values()),
+                key=lambda e: e["t"])
+    for u, p in waiters.items():
+        assert p.p.wait(20) == 0, lc.events_of(p)
+    rep = lc.report([lc.stream_of(h1, 1)] + [lc.stream_of(p, u) for u, p in waiters.items()],
+                    crashes=[(t_kill, 1)], label="holder daemon SIGKILL")
+    takeover = first["t"] - t_kill
+    print(f"worker aborted {abort['t'] - t_kill:.3f} s after the kill ({abort['reason']}); "
+          f"next holder entered after {takeover:.3f} s")
+    assert abort["t"] - t_kill < L, "the worker must fence itself before its lease can end"
+    # the promises to the dead holder were renewed shortly before the kill: the zone stays
+    # closed for most of a lease (a hand-off without a crash takes tens of milliseconds)
+    assert takeover > 0.5 and takeover < L + 3.0
+    assert rep.entries == 3
+
+
+def test_requester_killed_mid_request(tmp_path, fleet):
+    cfg, path, daemons = setup(tmp_path, fleet)
+    h1 = fleet.start("hold1", lc.hold_args(path, 1, 1.0))
+    lc.wait_event(h1, "enter", 15)
+    h2 = fleet.start("hold2", lc.hold_args(path, 2, 0.2, timeout_s=20))
+    h3 = fleet.start("hold3", lc.hold_args(path, 3, 0.2, timeout_s=20))
+    wait_until(lambda: queued(cfg, [1, 3], [2, 3]), 5, "2 and 3 queued")
+    daemons[2].signal(signal.SIGKILL)  # a requester's daemon dies while it waits
+    h3.signal(signal.SIGKILL)  # another requester's worker dies while it waits
+    t_kill = time.time()
+    assert lc.wait_event(h2, "abort", 3)["reason"].startswith("daemon lost")
+    assert h1.p.wait(10) == 0
+    # no deadlock: fresh requests from the survivors are served, one after the other
+    h3b = fleet.start("hold3b", lc.hold_args(path, 3, 0.2, timeout_s=20))
+    h1b = fleet.start("hold1b", lc.hold_args(path, 1, 0.2, timeout_s=20))
+    assert h3b.p.wait(25) == 0 and h1b.p.wait(25) == 0
+    # the dead daemon comes back: after its recovery wait it votes and is served again
+    daemons[2] = fleet.start("peer2b", ["peer", "--config", str(path), "--uav", "2"])
+    lc.wait_mesh(cfg)
+    h2b = fleet.start("hold2b", lc.hold_args(path, 2, 0.2, timeout_s=20))
+    assert h2b.p.wait(25) == 0, lc.events_of(h2b)
+    rep = lc.report([lc.stream_of(h1, 1), lc.stream_of(h2, 2), lc.stream_of(h3, 3, t_kill),
+                     lc.stream_of(h3b, 3), lc.stream_of(h1b, 1), lc.stream_of(h2b, 2)],
+                    label="requester SIGKILL")
+    assert rep.entries == 4
+
+
+def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet):
+    cfg, path, daemons = setup(tmp_path, fleet)
+    h1 = fleet.start("hold1", lc.hold_args(path, 1, 30))
+    ent = lc.wait_event(h1, "enter", 15)
+    waiters = {u: fleet.start(f"hold{u}", lc.hold_args(path, u, 0.3, cycles=4, timeout_s=20))
+               for u in (2, 3)}
+    wait_until(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
+    before = lc.zone_stats(cfg)
+    t_stop = time.time()
+    daemons[1].signal(signal.SIGSTOP)
+    try:
+        abort = lc.wait_event(h1, "abort", L + 1)
+        took = min((lc.wait_event(p, "enter", L + 5, after=t_stop) for p in waiters.values()),
+                   key=lambda e: e["t"])
+        # stay stopped for two leases in all (a fault's length, not a wait for a condition)
+        time.sleep(max(0.0, t_stop + 2 * L - time.time()))
+    finally:
+        daemons[1].signal(signal.SIGCONT)
+    t_cont = time.time()
+    for u, p in waiters.items():
+        assert p.p.wait(30) == 0, lc.events_of(p)
+    lc.wait_mesh(cfg)
+    after = lc.zone_stats(cfg)
+    v = lc.views(cfg)
+    assert v is not None
+    rep = lc.report([lc.stream_of(h1, 1)] + [lc.stream_of(p, u) for u, p in waiters.items()],
+                    label="holder daemon SIGSTOP")
+    print(f"worker aborted {abort['t'] - t_stop:.3f} s after SIGSTOP ({abort['reason']}); "
+          f"{took['uav']} entered {took['t'] - t_stop:.3f} s after; resumed after "
+          f"{t_cont - t_stop:.2f} s")
+    print("counters before:", before)
+    print("counters after: ", after)
+    assert abort["t"] - t_stop < L
+    assert abort["t"] < took["t"]
+    # the resumed daemon holds nothing, and no voter promises anything to its old request
+    assert all(z.mine == "idle" for z in v[1].zones), v[1].zones
+    assert all(z.holder != 1 or z.epoch > ent["epoch"] for fv in v.values() for z in fv.zones)
+    assert rep.entries == 1 + 8
+    # the resumed daemon noticed its lease was gone; its late renewal was refused by the voters
+    assert after[1].get("requester.lost", 0) >= 1, after[1]
+    refused = sum(after[u].get(k, 0) - before[u].get(k, 0) for u in (2, 3)
+                  for k in ("voter.stale_epoch", "voter.refused"))
+    assert refused > 0
