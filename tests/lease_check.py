@@ -262,3 +262,53 @@ def fast_lease(duration_s: float = 1.5):
     from fleet import config
 
     return config.Lease(duration_s=duration_s, enter_margin_s=0.7, renew_before_s=1.0)
+
+
+class HoldLoop:
+    """A drone's worker that wants the zone again and again: `fleet zone hold --cycles K`
+    processes started one after the other (a new one when the last ended, whatever its exit
+    code) until :meth:`stop`.  ``streams()`` gives every process's stream."""
+
+    def __init__(self, fleet, path, uav: int, seconds: float, cycles: int = 1000,
+                 timeout_s: float = 60.0) -> None:
+        import threading
+
+        self.fleet, self.path, self.uav = fleet, path, uav
+        self.seconds, self.cycles, self.timeout_s = seconds, cycles, timeout_s
+        self.procs: list = []
+        self.codes: list[int] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=f"hold{uav}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        k = 0
+        while not self._stop.is_set():
+            k += 1
+            p = self.fleet.start(f"hold{self.uav}_{k}", hold_args(
+                self.path, self.uav, self.seconds, self.cycles, self.timeout_s))
+            self.procs.append(p)
+            while p.p.poll() is None and not self._stop.is_set():
+                self._stop.wait(0.05)
+            if p.p.poll() is not None:
+                self.codes.append(p.p.returncode)
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        import signal as _signal
+
+        self._stop.set()
+        self._thread.join(timeout_s)
+        for p in self.procs:
+            p.signal(_signal.SIGTERM)  # a holder exits (prints exit, releases), a waiter stops
+        for p in self.procs:
+            try:
+                p.p.wait(timeout_s)
+            except Exception:
+                p.signal(_signal.SIGKILL)
+
+    def streams(self) -> list[Stream]:
+        return [stream_of(p, self.uav) for p in self.procs]
+
+    def enters(self, after: float = 0.0, before: float = INF) -> list[float]:
+        return [ev["t"] for p in self.procs for ev in events_of(p)
+                if ev["event"] == "enter" and after < ev["t"] < before]
