@@ -24,3 +24,26 @@ def lab_fleet(tmp: Path, lab, fleet: str = "f", proto: str = "tcp",
     path = tmp / f"{fleet}.toml"
     path.write_text(config.dumps(cfg))
     return config.load(path), path
+
+
+def shim_fleet(tmp: Path, n: int, fleet: str = "s", **overrides: object):
+    """Drones on ``udp/127.0.0.1``; every connect goes through a :class:`UdpShim` (returned, not
+    started).  Gossip is off so that nobody learns a real port and bypasses the shim."""
+    from tests.faults.shim import Faults, UdpShim
+    from tests.fleetfile import free_ports
+
+    real = free_ports(n)
+    shim = UdpShim({i + 1: real[i] for i in range(n)}, overrides.pop("faults", Faults()),
+                   overrides.pop("seed", 0))
+    cfg = config.local_fleet(n, real[0], fleet=fleet, sock_dir=str(tmp))
+    uavs = [msgspec.structs.replace(
+        u, listen=[f"udp/127.0.0.1:{real[i]}"],
+        connect=[f"udp/127.0.0.1:{shim.ports[j + 1]}" for j in range(i)])
+        for i, u in enumerate(cfg.uav)]
+    zenoh_opts = msgspec.structs.replace(cfg.zenoh,
+                                         extra_json5={"scouting/gossip/enabled": "false",
+                                                      "transport/unicast/open_timeout": "1000"})
+    cfg = msgspec.structs.replace(cfg, uav=uavs, zenoh=zenoh_opts, **overrides)
+    path = tmp / f"{fleet}.toml"
+    path.write_text(config.dumps(cfg))
+    return config.load(path), path, shim
