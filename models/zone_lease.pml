@@ -51,6 +51,9 @@
 #ifndef YIELD
 #define YIELD 1
 #endif
+#ifndef YMAX
+#define YMAX 2     /* yields per request */
+#endif
 #ifndef EMAX
 #define EMAX 3
 #endif
@@ -78,6 +81,7 @@ byte prom[N];   /* 0 free, else 1 + uav of the promised request */
 bit  pgen[N];   /* ... and its generation */
 byte pep[N];    /* ... and its epoch */
 byte vexp[N];   /* ticks left on the promise */
+byte pyc[N];    /* ... and how many times its requester had yielded when it was granted */
 byte vep[N];    /* highest epoch granted */
 byte vepr[N];   /* 1 + uav of the request vep belongs to */
 bit  veprg[N];
@@ -88,6 +92,7 @@ byte ph[N];     /* 0 idle, 1 want, 2 inside, 3 done */
 bit  gen[N];    /* generation of the current request (ReqRef) */
 byte ep[N];     /* proposed epoch */
 byte mx[N];     /* highest epoch seen */
+byte yc[N];     /* yields of the current request: stands for the round number in Yielded */
 byte cyc[N];
 bit  dead[N];   /* daemon crashed while its worker is inside */
 byte good[N * N];  /* requester r's vote from v: ticks left, 0 = none */
@@ -98,6 +103,7 @@ byte re[N * N];    /* voter's epoch */
 bit  rg[N * N];
 byte nt[N * N];    /* note: 0 empty, 1 inside, 2 outside, 3 Released, 4 Yielded */
 bit  ng[N * N];
+byte ny[N * N];    /* a Yielded note's yield count (Yielded.round) */
 /* faults */
 byte lost = 0;
 bit  crashed = 0;
@@ -108,6 +114,7 @@ byte inside = 0;
 
 /* voter v decides on an ask of requester r (epoch e, generation g) */
 #define GRANT(v, r, e, g) prom[v] = r + 1; pgen[v] = g; pep[v] = e; vexp[v] = L; kind = 1; \
+  pyc[v] = yc[r]; \
   if :: EPOCHS -> vep[v] = e; vepr[v] = r + 1; veprg[v] = g :: else -> skip fi
 #define DECIDE(v, r, e, g) \
   if \
@@ -144,7 +151,7 @@ byte inside = 0;
 #define START(r) \
   :: atomic { ph[r] == 0 && cyc[r] < CYCLES && nt[IX(r, 0)] == 0 && nt[IX(r, 1)] == 0 && \
               nt[IX(r, 2)] == 0 -> \
-     gen[r] = 1 - gen[r]; ph[r] = 1; ep[r] = MIN(mx[r] + 1, EMAX); \
+     gen[r] = 1 - gen[r]; ph[r] = 1; ep[r] = MIN(mx[r] + 1, EMAX); yc[r] = 0; \
      good[IX(r, 0)] = 0; good[IX(r, 1)] = 0; good[IX(r, 2)] = 0 }
 
 /* a round: the own voter answers at once (same host), asks go to the other two */
@@ -192,13 +199,20 @@ byte inside = 0;
 #define FLEE(r) \
   :: atomic { ph[r] == 2 && (dead[r] || FENCE(r) <= LEAD) -> inside--; dead[r] = 0; \
      occ[r] = occ[r] & ~(1 << r); NOTE(r, 0, 2); NOTE(r, 1, 2); NOTE(r, 2, 2); DONE(r) }
-/* a waiting requester gives its votes back and stays queued */
+/* a waiting requester gives its votes back and stays queued; votes still in flight to it answer
+ * rounds sent before the yield, which it forgets (Requester: sent.clear()), so they are as good
+ * as lost when they arrive */
+#define DISCARD(r, v) if :: v != r -> rk[IX(v, r)] = 0; rb[IX(v, r)] = 0; re[IX(v, r)] = 0; \
+  rg[IX(v, r)] = 0 :: else -> skip fi
 #define YIELDS(r) \
-  :: atomic { YIELD && ph[r] == 1 && !dead[r] && \
+  :: atomic { YIELD && ph[r] == 1 && !dead[r] && yc[r] < YMAX && \
               (good[IX(r, 0)] > 0 || good[IX(r, 1)] > 0 || good[IX(r, 2)] > 0) -> \
      good[IX(r, 0)] = 0; good[IX(r, 1)] = 0; good[IX(r, 2)] = 0; \
+     DISCARD(r, 0); DISCARD(r, 1); DISCARD(r, 2); \
      if :: prom[r] == r + 1 && pgen[r] == gen[r] -> prom[r] = 0; vexp[r] = 0 :: else -> skip fi; \
-     NOTE(r, 0, 4); NOTE(r, 1, 4); NOTE(r, 2, 4) }
+     NOTE(r, 0, 4); NOTE(r, 1, 4); NOTE(r, 2, 4); \
+     ny[IX(r, 0)] = yc[r]; ny[IX(r, 1)] = yc[r]; ny[IX(r, 2)] = yc[r]; ny[IX(r, r)] = 0; \
+     yc[r]++ }
 
 #define HEAR(r, v) \
   :: atomic { nt[IX(r, v)] > 0 && linked(r, v) -> \
@@ -206,22 +220,26 @@ byte inside = 0;
      :: nt[IX(r, v)] == 1 -> occ[v] = occ[v] | (1 << r) \
      :: nt[IX(r, v)] == 2 -> occ[v] = occ[v] & ~(1 << r) \
      :: nt[IX(r, v)] >= 3 -> \
-        if :: prom[v] == r + 1 && pgen[v] == ng[IX(r, v)] -> prom[v] = 0; vexp[v] = 0 \
+        /* a Yielded gives back only promises granted before it: not one for a later ask
+         * that overtook the note (Voter.on_note, Yielded.round) */ \
+        if :: prom[v] == r + 1 && pgen[v] == ng[IX(r, v)] && \
+              (nt[IX(r, v)] == 3 || pyc[v] <= ny[IX(r, v)]) -> prom[v] = 0; vexp[v] = 0 \
            :: else -> skip fi; \
         if :: nt[IX(r, v)] == 3 -> occ[v] = occ[v] & ~(1 << r) :: else -> skip fi \
      fi; \
-     nt[IX(r, v)] = 0; ng[IX(r, v)] = 0 }
+     nt[IX(r, v)] = 0; ng[IX(r, v)] = 0; ny[IX(r, v)] = 0 }
 
 #define LOSE(j) \
   :: atomic { lost < LOSSES && (rk[j] > 0 || nt[j] > 0) -> lost++; \
      if :: rk[j] > 0 -> rk[j] = 0; rb[j] = 0; re[j] = 0; rg[j] = 0 \
-        :: nt[j] > 0 -> nt[j] = 0; ng[j] = 0 \
+        :: nt[j] > 0 -> nt[j] = 0; ng[j] = 0; ny[j] = 0 \
      fi }
 
 /* drone d crashes and restarts: its voter forgets everything and is silent for RECOVER */
 #define CRASH(d) \
   :: atomic { CRASHES && !crashed -> crashed = 1; \
      prom[d] = 0; pgen[d] = 0; pep[d] = 0; vexp[d] = 0; vep[d] = 0; vepr[d] = 0; veprg[d] = 0; \
+     pyc[d] = 0; \
      occ[d] = 0; rec[d] = RECOVER; \
      if :: ph[d] == 2 -> dead[d] = 1 \
         :: ph[d] != 2 -> ph[d] = 3; good[IX(d, 0)] = 0; good[IX(d, 1)] = 0; good[IX(d, 2)] = 0 \

@@ -82,13 +82,17 @@ class Released(msgspec.Struct, frozen=True, tag="released"):
 
 
 class Yielded(msgspec.Struct, frozen=True, tag="yielded"):
-    """A requester that is not first gives back its votes but stays in the queues."""
+    """A requester that is not first gives back its votes but stays in the queues.
+
+    ``round`` is the last round it had sent: a voter gives back only a promise made for that
+    round or an earlier one, never one made for a later ask that overtook this note."""
 
     zone: str
     uav: int
     epoch: int
     stamp: int
     req: ReqRef
+    round: int = 0
 
 
 class Clear(msgspec.Struct, frozen=True, tag="clear"):

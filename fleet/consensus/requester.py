@@ -161,8 +161,12 @@ class Requester:
                 assert self.req is not None
                 stamp = self.hlc.now(now.wall_s).pack()
                 out.append(Publish(self.zone, f"lease/{self.uav}",
-                                   Yielded(self.zone, self.uav, self.epoch, stamp, self.req)))
+                                   Yielded(self.zone, self.uav, self.epoch, stamp, self.req,
+                                           self.round)))
                 self.votes.clear()
+                # Votes still in flight answer rounds sent before the Yielded: the voters take
+                # them back when it arrives, so they must not count (found by SPIN).
+                self.sent.clear()
                 self.stats["yielded"] += 1
             self.bump_flag = self.yield_flag = False
         if self._round_closed(t) and t >= self.next_ask:

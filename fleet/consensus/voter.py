@@ -29,6 +29,7 @@ class Promise:
     req: ReqRef
     epoch: int
     expires_mono_s: float
+    round: int = 0  # the ask round it was (last) granted for
 
 
 class Voter:
@@ -85,7 +86,7 @@ class Voter:
         return True, "granted"
 
     def _grant(self, ask: Ask, now: Now) -> None:
-        self.promise = Promise(ask.req, ask.epoch, now.mono_s + self.cfg.lease_s)
+        self.promise = Promise(ask.req, ask.epoch, now.mono_s + self.cfg.lease_s, ask.round)
         self.epoch, self.epoch_req = ask.epoch, ask.req
 
     def _reply(self, query_id: int, ask: Ask, granted: bool, reason: str, now: Now) -> Reply:
@@ -107,6 +108,9 @@ class Voter:
         self.hlc.observe(Hlc.unpack(note.stamp), now.wall_s)
         p = self.promise
         mine = p is not None and p.req == note.req
+        if mine and isinstance(note, Yielded) and p.round > note.round:
+            mine = False  # a later ask overtook this note: that promise stands (found by SPIN)
+            self.stats["late_yield"] += 1
         if isinstance(note, Held):
             if note.epoch > self.epoch:
                 self.epoch, self.epoch_req = note.epoch, note.req

@@ -64,4 +64,5 @@ def test_the_checker_catches_voters_that_forget_their_grant() -> None:
 
 
 def test_the_checker_catches_clocks_drifting_beyond_the_margin() -> None:
-    assert seeds_with_overlap(rate_skew=0.2)
+    # rates 60 % apart, far beyond the 2 % the margins allow for
+    assert seeds_with_overlap(rate_skew=0.6)

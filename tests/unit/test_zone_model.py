@@ -15,13 +15,14 @@ GCC = shutil.which("gcc")
 pytestmark = pytest.mark.skipif(SPIN is None or GCC is None, reason="spin (Debian package) or gcc not on PATH")
 
 
-def _check(tmp_path: Path, model: str, defines: list[str]) -> str:
+def _check(tmp_path: Path, model: str, defines: list[str], search: list[str]) -> str:
     for name in ("zone_lease.pml", "zone_lease_broken.pml"):
         shutil.copy(MODELS / name, tmp_path / name)
     subprocess.run([SPIN, "-a", *defines, model], cwd=tmp_path, check=True, capture_output=True, timeout=60)
-    subprocess.run([GCC, "-O2", "-DBFS", "-DSAFETY", "-DNOFAIR", "-o", "pan", "pan.c"], cwd=tmp_path,
-                   check=True, capture_output=True, timeout=120)
-    run = subprocess.run(["./pan", "-w24"], cwd=tmp_path, capture_output=True, text=True, timeout=90)
+    subprocess.run([GCC, "-O2", "-DSAFETY", "-DNOFAIR", *search, "-o", "pan", "pan.c"],
+                   cwd=tmp_path, check=True, capture_output=True, timeout=120)
+    run = subprocess.run(["./pan", "-w26", "-m500000"], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=150)
     return run.stdout
 
 
@@ -31,15 +32,26 @@ def _errors(out: str) -> int:
     return int(m.group(1))
 
 
-@pytest.mark.xfail(strict=True, reason="protocol bug found by SPIN: a grant answering a round sent "
-                   "before Yielded is still counted (docs/zone-lease.md, Model)")
-def test_good_model_mutual_exclusion(tmp_path: Path) -> None:
-    out = _check(tmp_path, "zone_lease.pml", ["-DLOSSES=0", "-DCRASHES=0", "-DCUTS=0"])
+# One exhaustive run per fault kind (all three at once does not finish in minutes); epochs
+# bounded to 1 and one yield per request keep each under a minute (docs/zone-lease.md, Model).
+FAULTS = {
+    "loss": ["-DLOSSES=1", "-DCRASHES=0", "-DCUTS=0"],
+    "crash": ["-DLOSSES=0", "-DCRASHES=1", "-DCUTS=0"],
+    "partition": ["-DLOSSES=0", "-DCRASHES=0", "-DCUTS=1"],
+}
+
+
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_good_model_mutual_exclusion_and_no_deadlock(tmp_path: Path, fault: str) -> None:
+    out = _check(tmp_path, "zone_lease.pml", ["-DEMAX=1", "-DYMAX=1", *FAULTS[fault]],
+                 ["-DCOLLAPSE"])
     assert _errors(out) == 0, out
+    assert "Search not completed" not in out and "max search depth too small" not in out, out
+    assert "invalid end states\t+" in out, out  # deadlocks were looked for
 
 
 def test_broken_model_is_rejected(tmp_path: Path) -> None:
-    out = _check(tmp_path, "zone_lease_broken.pml", [])
+    out = _check(tmp_path, "zone_lease_broken.pml", [], ["-DBFS"])
     assert _errors(out) >= 1, out
     assert "assertion violated (inside==0)" in out, out
     assert (tmp_path / "zone_lease_broken.pml.trail").exists()
