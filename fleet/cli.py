@@ -24,7 +24,6 @@ GROUPS: dict[str, str] = {
     "vision": "fleet.vision.cli",
     "mission": "fleet.mission.cli",
     "worker": "fleet.worker.cli",
-    "keys": "fleet.security.cli",
 }
 
 
