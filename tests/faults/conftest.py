@@ -1,12 +1,10 @@
 """Fault-test fixtures: a network lab per test (namespaces, bridge, nftables), always removed.
 
-At session start any namespace a killed run left behind (prefix ``fltz``) is removed; each test's
+At session start any namespace a killed run left behind (prefix ``fltz``, owner gone) is removed; each test's
 lab is closed by its fixture even when the test fails, and the test fails if anything is left.
 """
 
 from __future__ import annotations
-
-import os
 
 import pytest
 
@@ -50,7 +48,7 @@ def netlab(request):
     labs: list[netns.NetLab] = []
 
     def make(n: int) -> netns.NetLab:
-        prefix = f"{netns.COMMON}{os.getpid() % 0xFFF:03x}{len(labs)}"
+        prefix = netns.lab_prefix(f"t{len(labs)}")
         lab = netns.NetLab(prefix, n).open()
         labs.append(lab)
         return lab

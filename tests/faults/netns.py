@@ -1,6 +1,7 @@
 """Each drone in its own network namespace, faults injected with nftables on the receiving side.
 
-Layout of one lab (``prefix`` is unique per test, for example ``fltz3a9c``)::
+Layout of one lab (``prefix`` is unique per test: ``fltz`` + the test process's pid in hex +
+a tag, for example ``fltz01a2f3a``, see :func:`lab_prefix`)::
 
     <prefix>br          a namespace holding only the bridge ``br0`` and the host ends of the veths
     <prefix>d<i>        drone i: ``lo`` and ``eth0`` = 10.213.0.<i>/24 (the other veth end)
@@ -17,7 +18,8 @@ Faults (each in drone i's own namespace, table ``inet <prefix>``, chain ``input`
 - :meth:`NetLab.heal` flushes the chain.
 
 Commands run with a timeout; :meth:`NetLab.close` is idempotent, and :func:`clean_leftovers`
-removes any namespace with the common prefix ``fltz`` that a killed test run left behind.
+removes any namespace with the common prefix ``fltz`` whose owning test process is gone (a
+killed run's leftovers), leaving a concurrent run's labs alone.
 """
 
 from __future__ import annotations
@@ -52,12 +54,33 @@ def list_netns() -> list[str]:
     return [line.split()[0] for line in r.stdout.splitlines() if line.strip()]
 
 
+def lab_prefix(tag: str) -> str:
+    """A lab prefix that names its owner: ``fltz`` + this process's pid (6 hex digits) + tag."""
+    return f"{COMMON}{os.getpid():06x}{tag}"
+
+
+def _owner_alive(ns: str) -> bool:
+    try:
+        pid = int(ns[len(COMMON):len(COMMON) + 6], 16)
+    except ValueError:
+        return False
+    if pid == os.getpid():
+        return False  # ours, from an earlier lab of this run: leftover by definition
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def clean_leftovers(common: str = COMMON) -> list[str]:
-    """Delete every namespace whose name starts with ``common`` (veths and tables go with them)."""
+    """Delete every namespace named ``common...`` whose owning test process is gone (veths and
+    nftables tables go with it).  Labs of another test run still going are left alone."""
     gone = []
     for ns in list_netns():
-        if ns.startswith(common):
-            sh("ip", "netns", "pids", ns, check=False)
+        if ns.startswith(common) and not _owner_alive(ns):
             _kill_ns_pids(ns)
             sh("ip", "netns", "del", ns, check=False)
             gone.append(ns)
@@ -86,8 +109,8 @@ def available() -> str | None:
 
 class NetLab:
     def __init__(self, prefix: str, n: int) -> None:
-        if not prefix.startswith(COMMON) or len(prefix) > 10:
-            raise ValueError(f"prefix {prefix!r} must start with {COMMON!r}, at most 10 chars")
+        if not prefix.startswith(COMMON) or len(prefix) > 16:
+            raise ValueError(f"prefix {prefix!r} must start with {COMMON!r}, at most 16 chars")
         self.prefix, self.n = prefix, n
         self.bridge_ns = f"{prefix}br"
         self.made: list[str] = []

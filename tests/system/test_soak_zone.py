@@ -40,8 +40,8 @@ def current_holder(loops) -> int | None:
 def test_soak(tmp_path, fleet, request):
     lab = None
     if netns.available() is None:
-        netns.clean_leftovers(f"{netns.COMMON}soak")
-        lab = netns.NetLab(f"{netns.COMMON}soak", N).open()
+        netns.clean_leftovers()
+        lab = netns.NetLab(netns.lab_prefix("soak"), N).open()
         request.addfinalizer(lab.close)
         from tests.faults.fleets import lab_fleet
 
