@@ -199,6 +199,7 @@ def _search(s, inp, now, cfg, out):
             s = msgspec.structs.replace(s, handed=s.handed + (obj,))
         elif s.pick_on_sight and s.mode == "search" and (on_spot or not handed):
             pk = picking.start(obj, inp.pos, cfg.pick)
+            out.append(Grip())  # ready the magnet again: the last drop fired the release
             s = _to(s, "picking", "object seen", now, out, pick=pk, resume_xy=(inp.pos[0], inp.pos[1]))
             return _picking(s, inp, now, cfg, out)
     while s.lanes:

@@ -86,6 +86,10 @@ class Px4Link:
             _log.exception("PX4 link thread died")
             self._stop.set()
 
+    def check(self) -> None:
+        """Raise :class:`Px4Error` if a link thread has died (for an owner loop's every tick)."""
+        self._check()
+
     def _check(self) -> None:
         if self._failure is not None:
             raise Px4Error(f"PX4 link thread died: {self._failure!r}") from self._failure

@@ -1,0 +1,176 @@
+"""``fleet worker``: the worker process of one drone (vision, mission FSM, PX4 offboard).
+
+    fleet worker --config FLEET.toml --uav N --field FIELD.toml --gripper PORT [--camera sim]
+
+It connects to its own peer daemon (the local interface of ``fleet peer``; it waits for it),
+to PX4 at the drone's ``mavlink`` address (``udpin:HOST:PORT`` with PX4 SITL's convention
+instance = uav - 1, or ``serial:DEVICE[:BAUD]``), to the gripper's Arduino on a serial port, and
+to a camera backend.  Then: arm, take off to the search altitude, OFFBOARD, and the owner loop
+(:mod:`fleet.worker.shell`) until SIGTERM/SIGINT.  ``--wait-start`` waits for the operator's
+``start`` command before arming (use it on real drones).  Exit 0 on a signal, non-zero when a
+thread or the link fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import threading
+import time
+
+from fleet import config as fconfig, log
+from fleet.errors import ConfigError
+
+_log = log.get("fleet.worker")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("worker", help="one drone's worker: vision, mission FSM, PX4 link")
+    p.add_argument("-c", "--config", required=True, help="fleet file")
+    p.add_argument("--uav", type=int, required=True)
+    p.add_argument("--field", required=True, help="field file (corners, drop zone, mission)")
+    p.add_argument("--camera", default="sim", help="camera backend (this build: sim)")
+    p.add_argument("--camera-size", default="480x360", help="WIDTHxHEIGHT of the image")
+    p.add_argument("--world-port", type=int, default=14600,
+                   help="sim camera: the simulator's world channel on 127.0.0.1")
+    p.add_argument("--gripper", required=True, help="the gripper Arduino's serial port")
+    p.add_argument("--thresholds", default=None, help="vision thresholds file (default: "
+                                                        "the built-in deploy/thresholds.toml)")
+    p.add_argument("--object-height-m", type=float, default=0.3,
+                   help="height of a disc's top above the ground (the paper's 0.3 m stands)")
+    p.add_argument("--camera-above-pad-m", type=float, default=0.2,
+                   help="height of the camera's lens above the gripper's pad (the drone's feet)")
+    p.add_argument("--mavlink", default=None, help="override the fleet file's mavlink address")
+    p.add_argument("--wait-start", action="store_true",
+                   help="arm and take off only on the operator's start command")
+    p.add_argument("--ready-timeout-s", type=float, default=60.0)
+    p.set_defaults(func=main)
+
+
+def open_link(address: str, uav: int):
+    from fleet.px4 import Px4Link
+
+    parts = address.split(":")
+    if parts[0] in ("udpin", "udp") and len(parts) == 3 and parts[2].isdigit():
+        return Px4Link(uav - 1, base_port=int(parts[2]) - (uav - 1), host=parts[1])
+    if parts[0] == "serial" and len(parts) in (2, 3):
+        baud = int(parts[2]) if len(parts) == 3 else 921600
+        return Px4Link.over_serial(parts[1], baud, target_system=uav)
+    raise ConfigError("mavlink", f"expected udpin:HOST:PORT or serial:DEVICE[:BAUD], got "
+                                 f"{address!r}")
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError("--camera-size", f"expected WIDTHxHEIGHT, got {text!r}") from None
+    return w, h
+
+
+def main(args: argparse.Namespace) -> int:
+    from fleet.gripper.serial_backend import SerialGripper
+    from fleet.mission import field as mfield, fsm, plan as mplan
+    from fleet.peer.local import LocalClient
+    from fleet.vision import thresholds as vth
+    from fleet.vision.fast import FastDetector
+    from fleet.worker.camera import open_camera
+    from fleet.worker.shell import Worker
+
+    cfg = fconfig.load(args.config)
+    me = cfg.member(args.uav)
+    address = args.mavlink or me.mavlink
+    if not address:
+        raise ConfigError("mavlink", f"drone {args.uav} has no mavlink address in {args.config}")
+    field = mfield.load(args.field)
+    roster = sorted(cfg.roster)
+    plan = mplan.build_plan(field, len(roster))
+    up = plan.for_uav(roster.index(args.uav) + 1)  # plan ids are 1..n in roster order
+    lc = cfg.lease
+    mission = mplan.mission_config(plan, up.uav)
+    import msgspec
+
+    mission = msgspec.structs.replace(mission, enter_margin_s=lc.enter_margin_s,
+                                      renew_below_s=lc.renew_before_s, exit_margin_s=0.3)
+    th = vth.DEFAULT
+    if args.thresholds:
+        with open(args.thresholds, encoding="utf-8") as f:
+            th = vth.loads(f.read(), args.thresholds)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    uav = args.uav
+    extra = {"uav": uav}
+    detector = FastDetector(th)
+    camera = open_camera(args.camera, args.world_port, _size(args.camera_size), seed=uav)
+    gripper = SerialGripper(args.gripper)
+    client = LocalClient(cfg.local_endpoint(uav))
+    link = open_link(address, uav)
+    try:
+        client.wait_daemon(30.0)
+        _log.info("uav %d: peer daemon attached; waiting for PX4 on %s", uav, address, extra=extra)
+        link.wait_ready(args.ready_timeout_s)
+        tel = link.telemetry()
+        from fleet.worker.frames import HomeFrame
+
+        frame = HomeFrame.of(tel.home[0], tel.home[1], field.origin.lat_deg, field.origin.lon_deg)
+        _log.info("uav %d: PX4 ready, home at %.2f E %.2f N of the field; lanes %d", uav,
+                  frame.home_e_m, frame.home_n_m, len(up.lanes), extra=extra)
+        if hasattr(camera, "wait_world") and not camera.wait_world(10.0):
+            _log.warning("uav %d: no world from the simulator yet", uav, extra=extra)
+        worker = Worker(uav, link, camera, detector, gripper, client, frame, mission,
+                        fsm.initial(up.lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
+                        args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m)
+        if not _preflight(worker, link, mission.search_alt_m, args.wait_start, stop):
+            return 0
+        worker.emit("worker_started", f"in OFFBOARD at {mission.search_alt_m:g} m")
+        worker.run(stop)
+        _log.info("uav %d: stopping in state %s; %s", uav, worker.state.mode,
+                  worker.statistics(), extra=extra)
+        return 0
+    finally:
+        link.close()
+        client.close()
+        gripper.close()
+        camera.close()
+
+
+def _preflight(worker, link, alt_m: float, wait_start: bool, stop: threading.Event) -> bool:
+    """Arm, take off to ``alt_m`` and switch to OFFBOARD; False when stopped first."""
+    from fleet import messages as m
+
+    tel = link.telemetry()
+    if wait_start:
+        _log.info("uav %d: waiting for the operator's start", worker.uav)
+        while not stop.is_set():
+            cmds = [c for c in list(worker.client.commands) if c.uav in (None, worker.uav)]
+            worker.client.commands.clear()
+            if any(c.verb == "start" for c in cmds):
+                break
+            worker.report(link.telemetry(), None, m.MissionState.IDLE)
+            stop.wait(0.5)
+    if stop.is_set():
+        return False
+    worker.report(tel, None, m.MissionState.TAKEOFF)
+    link.arm()
+    link.takeoff(alt_m)
+    deadline = time.monotonic() + 40.0
+    while not stop.is_set():
+        tel = link.telemetry()
+        pos = tel.position_enu_m
+        if pos is not None and pos[2] >= alt_m - 0.4:
+            break
+        if time.monotonic() > deadline:
+            from fleet.px4 import Px4Error
+
+            raise Px4Error(f"uav {worker.uav}: took off but not at {alt_m:g} m after 40 s")
+        worker.report(tel, worker.frame.to_field(pos) if pos else None, m.MissionState.TAKEOFF)
+        stop.wait(0.1)
+    if stop.is_set():
+        return False
+    link.set_position_enu(*link.telemetry().position_enu_m)
+    link.start_offboard()
+    from fleet.px4 import modes
+
+    link.wait_until(lambda t: t.mode == modes.OFFBOARD, 5.0, "OFFBOARD in the heartbeat")
+    return True

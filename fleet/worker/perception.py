@@ -1,0 +1,51 @@
+"""From one camera frame's detections to the mission FSM's ``seen`` and ``object_xy``.
+
+The detector returns discs sorted by distance to the image centre; the closest disc whose
+localised position is outside the drop zone (grown by ``zone_margin_m``) is the object: discs in
+the drop zone are delivered ones, never picked again.  Localisation is the paper's
+(:func:`fleet.vision.localise.locate`), with the camera's own model and size.  Pure.
+"""
+
+from __future__ import annotations
+
+import msgspec
+
+from fleet.vision.detection import Result
+from fleet.vision.localise import locate
+from fleet.vision.model import GroundModel
+
+Box = tuple[float, float, float, float]
+
+
+class Sight(msgspec.Struct, frozen=True):
+    seen: bool
+    object_xy: tuple[float, float] | None = None
+    color: str = ""
+    ignored: int = 0  # discs seen in the drop zone
+
+
+class Lens(msgspec.Struct, frozen=True):
+    model: GroundModel
+    width_px: int
+    height_px: int
+
+
+def observe(result: Result | None, pose: tuple[float, float, float], yaw_rad: float, lens: Lens,
+            zone_box: Box | None, object_height_m: float, zone_margin_m: float = 0.5,
+            min_height_m: float = 0.05) -> Sight:
+    """``pose`` is the camera's field-frame position (``u`` = height above the ground)."""
+    if result is None or pose[2] - object_height_m < min_height_m:
+        return Sight(False)
+    ignored = 0
+    for det in result.detections:
+        fix = locate(det.x, det.y, pose[0], pose[1], pose[2], yaw_rad, lens.model, lens.width_px,
+                     lens.height_px, object_height_m)
+        if zone_box is not None and _inside(fix.e_m, fix.n_m, zone_box, zone_margin_m):
+            ignored += 1
+            continue
+        return Sight(True, (fix.e_m, fix.n_m), det.color, ignored)
+    return Sight(False, None, "", ignored)
+
+
+def _inside(e: float, n: float, box: Box, margin: float) -> bool:
+    return box[0] - margin <= e <= box[2] + margin and box[1] - margin <= n <= box[3] + margin

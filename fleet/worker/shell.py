@@ -1,0 +1,196 @@
+"""The worker's owner loop: one thread, 20 Hz, that does every step of the drone's mission.
+
+Per tick: PX4 telemetry and events (:class:`fleet.px4.Px4Link`), a camera frame, the fast
+detector and localisation (:mod:`fleet.worker.perception`), the gripper's button, the lease
+updates and operator commands from the peer daemon (:class:`fleet.peer.local.LocalClient`), one
+step of the mission FSM (:func:`fleet.mission.fsm.step`), its commands executed
+(:mod:`fleet.worker.execute`), and the ``WorkerReport`` at the fleet's state rate.
+
+Loss of OFFBOARD is an FSM input (it holds); loss of the daemon makes the shell ask the FSM to
+hold (after leaving the drop zone: the lease counts as lost at once) and to resume when the
+daemon is back.  A thread of the link that dies is raised here and ends the process non-zero.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from fleet import log, messages as m
+from fleet.gripper import GripperError
+from fleet.mission import fsm
+from fleet.mission.commands import Inputs
+from fleet.px4 import Px4Error, modes
+from fleet.worker import perception
+from fleet.worker.execute import Executor
+from fleet.worker.frames import HomeFrame
+from fleet.worker.lease import LeaseTracker
+
+_log = log.get("fleet.worker")
+PERIOD_S = 0.05
+OPERATOR_VERBS = ("hold", "resume", "abort", "go_home")
+WIRE_STATE = {
+    "takeoff": m.MissionState.TAKEOFF, "go_to_start": m.MissionState.SEARCH,
+    "search": m.MissionState.SEARCH, "return": m.MissionState.SEARCH,
+    "await_work": m.MissionState.SEARCH, "picking": m.MissionState.PICKING,
+    "go_to_drop": m.MissionState.GO_TO_DROP, "waiting": m.MissionState.WAITING_TO_DROP,
+    "drop": m.MissionState.DROP, "go_home": m.MissionState.GO_HOME,
+    "land": m.MissionState.GO_HOME, "done": m.MissionState.LANDED,
+    "hold": m.MissionState.HOLD, "aborted": m.MissionState.ABORT,
+}
+
+
+class Worker:
+    def __init__(self, uav: int, link, camera, detector, gripper, client, frame: HomeFrame,
+                 mission: fsm.MissionConfig, state: fsm.MissionState, zone: str,
+                 zone_box, object_height_m: float, state_hz: float,
+                 camera_above_pad_m: float = 0.2) -> None:
+        self.uav, self.link, self.camera, self.detector = uav, link, camera, detector
+        self.gripper, self.client, self.frame = gripper, client, frame
+        self.cfg, self.state, self.zone, self.zone_box = mission, state, zone, zone_box
+        self.object_height_m = object_height_m
+        self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
+        self.report_period_s = 1.0 / state_hz
+        self.lease = LeaseTracker()
+        self.execute = Executor(uav, link, gripper, client, frame, zone, self.emit)
+        self._next_report = 0.0
+        self._daemon_hold = False
+        self._daemon_was_alive = True
+        self._held = False
+        self._gripper_bad_s = -1e9
+        self._traced_s = -1e9
+        self.stats = {"ticks": 0, "late": 0, "frames": 0, "seen": 0}
+
+    # -- events and reports -------------------------------------------------------------------
+    def emit(self, kind: str, text: str = "", data: dict[str, Any] | None = None) -> None:
+        if kind == "warning":
+            _log.warning("uav %d: %s", self.uav, text, extra={"uav": self.uav})
+        try:
+            self.client.put_event(kind, text, data)
+        except Exception as exc:  # zenoh refusing a put must not stop the drone
+            _log.warning("uav %d: event %s not sent: %r", self.uav, kind, exc)
+
+    def report(self, tel, pos, wire_state: int | None = None) -> None:
+        gp = tel.global_position
+        self.client.put_report(m.WorkerReport(
+            stamp_s=time.time(),
+            state=int(wire_state if wire_state is not None else WIRE_STATE[self.state.mode]),
+            lat_deg=gp[0] if gp else None, lon_deg=gp[1] if gp else None,
+            alt_m=gp[2] if gp else None,
+            e_m=pos[0] if pos else None, n_m=pos[1] if pos else None, u_m=pos[2] if pos else None,
+            battery_pct=None if tel.battery_remaining is None else tel.battery_remaining * 100,
+            flight_mode=tel.mode, armed=tel.armed, holding_object=self._held,
+            delivered=self.state.delivered))
+
+    # -- the loop -----------------------------------------------------------------------------
+    def run(self, stop: threading.Event) -> None:
+        next_t = time.monotonic()
+        while not stop.is_set():
+            self.tick(time.monotonic())
+            next_t += PERIOD_S
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                stop.wait(delay)
+            else:
+                self.stats["late"] += 1
+                next_t = time.monotonic()
+
+    def tick(self, now: float) -> None:
+        self.link.check()
+        self.stats["ticks"] += 1
+        tel = self.link.telemetry()
+        self._link_events()
+        if tel.position_enu_m is None:
+            return
+        pos = self.frame.to_field(tel.position_enu_m)
+        vel = tel.velocity_enu_m_s or (0.0, 0.0, 0.0)
+        yaw = tel.attitude_rad[2] if tel.attitude_rad else 0.0
+        sight = self._look(pos, yaw)
+        self._held = self._button(now)
+        self.lease.feed(self.client.lease_updates_nowait(self.zone))
+        alive = self.client.daemon_alive
+        if not alive:
+            self.lease.daemon_lost()
+        for why in self.lease.ends:
+            self.emit("lease_ended", f"zone {self.zone}: {why}")
+        self.lease.ends.clear()
+        op = self._operator(alive, tel)
+        battery = 1.0 if tel.battery_remaining is None else tel.battery_remaining
+        inp = Inputs(pos, vel, offboard=tel.mode == modes.OFFBOARD, landed=tel.landed,
+                     battery_frac=battery, seen=sight.seen, object_xy=sight.object_xy,
+                     gripper_picked=self._held, lease=self.lease.status(now), operator=op)
+        self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
+        if self.state.mode == "picking" and now - self._traced_s >= 1.0:
+            self._traced_s = now
+            pk = self.state.pick
+            _log.debug("uav %d: pick %s c=%.2f target %.2f m attempts %d at %.2f %.2f %.2f "
+                       "object %.2f %.2f seen %s held %s", self.uav, pk.phase, pk.confidence,
+                       pk.target_z_m, pk.attempts, *pos, *pk.object_xy, sight.seen, self._held,
+                       extra={"uav": self.uav})
+        self.execute.run(cmds, pos, tel.mode, now)
+        if now >= self._next_report:
+            self._next_report = now + self.report_period_s
+            self.report(tel, pos)
+
+    def _look(self, pos, yaw) -> perception.Sight:
+        pos = (pos[0], pos[1], pos[2] + self.camera_above_pad_m)  # the camera's position
+        image = self.camera.frame_nowait(pos, yaw)
+        if image is None:
+            return perception.Sight(False)
+        self.stats["frames"] += 1
+        sight = perception.observe(self.detector.detect(image), pos, yaw, self.camera.lens,
+                                   self.zone_box, self.object_height_m)
+        self.stats["seen"] += sight.seen
+        return sight
+
+    def _button(self, now: float) -> bool:
+        try:
+            return self.gripper.held()
+        except GripperError as exc:
+            if now - self._gripper_bad_s > 5.0:
+                self._gripper_bad_s = now
+                self.emit("warning", f"gripper: {exc}")
+            return False
+
+    def _operator(self, daemon_alive: bool, tel) -> str | None:
+        op = None
+        while self.client.commands:
+            cmd = self.client.commands.popleft()
+            if cmd.uav not in (None, self.uav) or cmd.verb not in OPERATOR_VERBS:
+                continue
+            op = cmd.verb
+            self.emit("operator", f"operator {cmd.verb}", {"verb": cmd.verb,
+                                                           "operator": cmd.operator})
+        if op == "resume" and tel.mode != modes.OFFBOARD and tel.armed and not tel.landed:
+            self._restart_offboard(tel)
+        if daemon_alive != self._daemon_was_alive:
+            self._daemon_was_alive = daemon_alive
+            self.emit("warning" if not daemon_alive else "daemon_back",
+                      "peer daemon lost: holding" if not daemon_alive else "peer daemon back")
+        if not daemon_alive and not self._daemon_hold and op is None \
+                and self.state.mode in fsm.AIRBORNE and self.state.mode != "drop":
+            self._daemon_hold = True
+            return "hold"
+        if daemon_alive and self._daemon_hold and op is None:
+            self._daemon_hold = False
+            return "resume" if self.state.mode == "hold" else None
+        return op
+
+    def _restart_offboard(self, tel) -> None:
+        try:
+            self.link.set_position_enu(*tel.position_enu_m)
+            self.link.start_offboard()
+        except Px4Error as exc:
+            self.emit("warning", f"cannot restart OFFBOARD: {exc}")
+
+    def _link_events(self) -> None:
+        for ev in self.link.events_nowait():
+            if ev.kind == "status_text" or ev.requested:
+                continue
+            self.emit("warning", f"PX4 {ev.kind}: {ev.old} -> {ev.new} ({ev.detail})",
+                      {"kind": ev.kind, "old": str(ev.old), "new": str(ev.new)})
+
+    def statistics(self) -> dict[str, Any]:
+        return {**self.stats, **self.execute.counts, "camera": self.camera.statistics(),
+                "link": self.link.statistics()}
