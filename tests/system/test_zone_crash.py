@@ -6,7 +6,8 @@
 - SIGKILL of a requester's daemon and of another requester's worker mid-request: nobody waits
   on them (no deadlock), and a restarted daemon serves again after its recovery wait;
 - SIGSTOP of the holder's daemon for longer than its lease, then SIGCONT: its worker fenced
-  itself before the lease ended, others took over, and the resumed daemon claims nothing.
+  itself before the lease ended, others took over, and the resumed daemon claims nothing;
+  its old notes, replayed, are counted as stale by every voter and change nothing.
 
 Every run is checked for overlapping inside-intervals (tests/lease_check.py).
 """
@@ -18,6 +19,7 @@ import time
 
 import pytest
 
+from fleet.consensus.messages import Held, Released, decode
 from tests import lease_check as lc
 from tests.fleetfile import make
 from tests.procs import wait_until
@@ -92,14 +94,47 @@ def test_requester_killed_mid_request(tmp_path, fleet):
     assert rep.entries == 4
 
 
-def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet):
+class NoteSpy:
+    """A bare zenoh session that records drone 1's lease notes and can replay them later
+    (a stale message from an old lease, as a resumed or delayed drone would send it)."""
+
+    def __init__(self, cfg) -> None:
+        import zenoh
+
+        from fleet.peer import zconf
+
+        self.notes: list[tuple[str, bytes, object]] = []
+        connect = [ep for u in cfg.uav for ep in u.listen]
+        self.s = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
+        self.sub = self.s.declare_subscriber(f"fleet/{cfg.fleet}/zone/*/lease/1", self._on)
+
+    def _on(self, sample) -> None:
+        payload = sample.payload.to_bytes()
+        self.notes.append((str(sample.key_expr), payload, decode(payload)))
+
+    def last(self, kind: type):
+        return next((n for n in reversed(self.notes) if isinstance(n[2], kind)), None)
+
+    def replay(self, note) -> None:
+        self.s.put(note[0], note[1])
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        self.s.close()
+
+
+def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet, request):
     cfg, path, daemons = setup(tmp_path, fleet)
+    spy = NoteSpy(cfg)
+    request.addfinalizer(spy.close)
+    h0 = fleet.start("hold1a", lc.hold_args(path, 1, 0.05))  # one short lease first: its notes
+    assert h0.p.wait(20) == 0, lc.events_of(h0)
+    old_release = wait_until(lambda: spy.last(Released), 5, "drone 1's first Released")
     h1 = fleet.start("hold1", lc.hold_args(path, 1, 30))
     ent = lc.wait_event(h1, "enter", 15)
     waiters = {u: fleet.start(f"hold{u}", lc.hold_args(path, u, 0.3, cycles=4, timeout_s=20))
                for u in (2, 3)}
     wait_until(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
-    before = lc.zone_stats(cfg)
     t_stop = time.time()
     daemons[1].signal(signal.SIGSTOP)
     try:
@@ -114,24 +149,36 @@ def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet):
     for u, p in waiters.items():
         assert p.p.wait(30) == 0, lc.events_of(p)
     lc.wait_mesh(cfg)
-    after = lc.zone_stats(cfg)
+    # stale messages: drone 1's Released of its first lease and Held of the lost one, replayed
+    before = lc.zone_stats(cfg)
+    spy.replay(old_release)
+    stale_held = spy.last(Held)
+    spy.replay(stale_held)
+
+    def counted():
+        now = lc.zone_stats(cfg)
+        return all(now.get(u, {}).get("voter.stale_epoch", 0) > before[u].get("voter.stale_epoch", 0)
+                   for u in cfg.roster) and now
+
+    after = wait_until(counted, 5, "every voter counting the replayed Released as stale")
     v = lc.views(cfg)
     assert v is not None
-    rep = lc.report([lc.stream_of(h1, 1)] + [lc.stream_of(p, u) for u, p in waiters.items()],
+    h_after = fleet.start("hold2b", lc.hold_args(path, 2, 0.05, cycles=2, timeout_s=20))
+    assert h_after.p.wait(20) == 0, lc.events_of(h_after)
+    rep = lc.report([lc.stream_of(h0, 1), lc.stream_of(h1, 1), lc.stream_of(h_after, 2)]
+                    + [lc.stream_of(p, u) for u, p in waiters.items()],
                     label="holder daemon SIGSTOP")
     print(f"worker aborted {abort['t'] - t_stop:.3f} s after SIGSTOP ({abort['reason']}); "
           f"{took['uav']} entered {took['t'] - t_stop:.3f} s after; resumed after "
-          f"{t_cont - t_stop:.2f} s")
-    print("counters before:", before)
-    print("counters after: ", after)
-    assert abort["t"] - t_stop < L
+          f"{t_cont - t_stop:.2f} s; stale Released epoch {old_release[2].epoch}, stale Held "
+          f"epoch {stale_held[2].epoch}")
+    print("counters before the replay:", before)
+    print("counters after the replay: ", after)
+    assert abort["t"] - t_stop < L, "the worker must fence itself before its lease can end"
     assert abort["t"] < took["t"]
-    # the resumed daemon holds nothing, and no voter promises anything to its old request
+    # the resumed daemon dropped its claim (it saw the lease run out, or its worker gone) ...
+    assert (after[1].get("requester.lost", 0) + after[1].get("requester.abandoned", 0)) >= 1
     assert all(z.mine == "idle" for z in v[1].zones), v[1].zones
+    # ... and no voter promises anything to its old request, even after the replays
     assert all(z.holder != 1 or z.epoch > ent["epoch"] for fv in v.values() for z in fv.zones)
-    assert rep.entries == 1 + 8
-    # the resumed daemon noticed its lease was gone; its late renewal was refused by the voters
-    assert after[1].get("requester.lost", 0) >= 1, after[1]
-    refused = sum(after[u].get(k, 0) - before[u].get(k, 0) for u in (2, 3)
-                  for k in ("voter.stale_epoch", "voter.refused"))
-    assert refused > 0
+    assert rep.entries == 2 + 8 + 2
