@@ -1,7 +1,8 @@
 """Fault-test fixtures: a network lab per test (namespaces, bridge, nftables), always removed.
 
-At session start any namespace a killed run left behind (prefix ``fltz``, owner gone) is removed; each test's
-lab is closed by its fixture even when the test fails, and the test fails if anything is left.
+At session start any namespace a killed run left behind (prefix ``fltz``, owner gone) is
+removed; each test's lab is closed by its fixture even when the test fails, and the test fails
+if anything is left.
 """
 
 from __future__ import annotations

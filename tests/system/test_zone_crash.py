@@ -157,8 +157,8 @@ def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet, request):
 
     def counted():
         now = lc.zone_stats(cfg)
-        return all(now.get(u, {}).get("voter.stale_epoch", 0) > before[u].get("voter.stale_epoch", 0)
-                   for u in cfg.roster) and now
+        key = "voter.stale_epoch"
+        return all(now.get(u, {}).get(key, 0) > before[u].get(key, 0) for u in cfg.roster) and now
 
     after = wait_until(counted, 5, "every voter counting the replayed Released as stale")
     v = lc.views(cfg)
