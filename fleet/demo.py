@@ -1,6 +1,11 @@
-"""``fleet demo``: a fleet on this machine, watched from the ground-station view, then a report.
+"""``fleet demo``: a whole simulated mission on this machine (``make demo``), then a report.
 
-It starts one ``fleet peer`` per roster drone of the fleet file (loopback endpoints, multicast
+By default it is ``fleet sim mission`` (:mod:`fleet.sim.mission`) on the paper's 40 x 35 m field
+with 4 seeded discs: the simulated PX4 vehicles, one ``fleet peer`` and one ``fleet worker`` per
+drone, the ground-station view, and ``runs/mission-<time>/report.json``.  It takes about 3
+minutes of real time.
+
+``--peers-only`` is the earlier, 15-second demo: it starts one ``fleet peer`` per roster drone of the fleet file (loopback endpoints, multicast
 off: nothing leaves this machine), shows ``gcs watch`` for ``--seconds``, cycles the drop-zone
 lease through every drone so the view has something to show, stops everything with SIGTERM and
 writes ``runs/demo-<time>/report.json`` with what the ground station saw and each process's exit
@@ -26,8 +31,15 @@ _log = log.get("fleet.demo")
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="run a fleet on this machine and watch it")
     p.add_argument("-c", "--config", default="deploy/local.toml")
-    p.add_argument("--seconds", type=float, default=15.0)
     p.add_argument("--out", default="runs", help="folder for the report")
+    p.add_argument("--field", default="deploy/field-paper.toml")
+    p.add_argument("--discs", type=int, default=4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--time-limit-s", type=float, default=220.0)
+    p.add_argument("--no-live", action="store_true", help="log lines instead of a live table")
+    p.add_argument("--peers-only", action="store_true",
+                   help="only the peer daemons and the lease cycling through them (15 s)")
+    p.add_argument("--seconds", type=float, default=15.0, help="--peers-only: how long")
     p.set_defaults(func=main)
 
 
@@ -52,6 +64,18 @@ def _stop(procs: dict[str, subprocess.Popen[bytes]]) -> dict[str, int]:
 
 
 def main(args: argparse.Namespace) -> int:
+    if args.peers_only:
+        return peers_only(args)
+    from fleet.sim import mission
+
+    margs = argparse.Namespace(config=args.config, field=args.field, discs=args.discs,
+                               seed=args.seed, time_limit_s=args.time_limit_s, speedup="none",
+                               out=args.out, no_live=args.no_live, gust_m_s2=0.0,
+                               search_all=False)
+    return mission.main(margs)
+
+
+def peers_only(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.live import Live
 

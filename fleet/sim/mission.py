@@ -46,6 +46,9 @@ def register(sub) -> None:
                    help="real time only: PX4's behaviour is never sped up")
     p.add_argument("--out", default="runs", help="folder for the run folder")
     p.add_argument("--no-live", action="store_true", help="log lines instead of a live table")
+    p.add_argument("--search-all", action="store_true",
+                   help="let the drones scan their whole partitions; by default the operator "
+                        "(this command) sends go_home once every disc is delivered")
     p.add_argument("--gust-m-s2", type=float, default=0.0,
                    help="gusts (spread of their acceleration); 0.4 is the vehicle simulator's "
                         "default, under which the 6 cm magnet often needs several attempts")
@@ -167,6 +170,7 @@ def main(args: argparse.Namespace) -> int:
                                                          else []) if v == u)
                                  for u in cfg.roster},
         "all_delivered_s": result.get("all_delivered_s"),
+        "go_home_sent_s": result.get("go_home_first_s"),
         "completion_s": result.get("completion_s"),
         "wall_s": round(end - t0, 1),
         "stopped_because": result.get("why"),
@@ -180,7 +184,7 @@ def main(args: argparse.Namespace) -> int:
     (run / "report.json").write_text(json.dumps(report, indent=2))
     ok = (report["discs_delivered"] == args.discs and report["zone_overlaps"] == 0
           and all(c == 0 for c in codes.values()))
-    print(f"report: {run / 'report.json'}: {report['discs_delivered']}/{args.discs} discs "
+    print(f"\nreport: {run / 'report.json'}: {report['discs_delivered']}/{args.discs} discs "
           f"delivered, completion {report['completion_s']} s, zone entries {len(intervals)}, "
           f"overlaps {report['zone_overlaps']}, exit codes "
           f"{'all 0' if all(c == 0 for c in codes.values()) else codes}", flush=True)
@@ -193,6 +197,22 @@ def _wait_log(procs: Procs, name: str, text: str, timeout_s: float) -> None:
         if procs.procs[name].poll() is not None or time.monotonic() > deadline:
             raise ConfigError(name, f"did not start:\n{procs.log_text(name)[-3000:]}")
         time.sleep(0.1)
+
+
+def _go_home(obs, cfg, states: dict[int, str], out: dict[str, Any], elapsed: float) -> None:
+    """The operator's go_home to every drone still searching, every 3 s until all obey (a put
+    sent before a daemon's session is up is lost)."""
+    from fleet import messages as m
+    from fleet.keys import Keys
+
+    if all(states.get(u) in ("go_home", "landed", "abort") for u in cfg.roster):
+        return
+    if elapsed - out.get("go_home_sent_s", -1e9) < 3.0:
+        return
+    out.setdefault("go_home_first_s", round(elapsed, 1))
+    out["go_home_sent_s"] = elapsed
+    cmd = m.Command(verb="go_home", stamp_s=time.time(), uav=None, operator="fleet sim mission")
+    obs.session.put(Keys(cfg.fleet).command("go_home"), m.encode(cmd))  # zenoh puts are thread-safe
 
 
 def _watch(cfg, procs: Procs, world_port: int, args, t0: float) -> dict[str, Any]:
@@ -234,6 +254,8 @@ def _watch(cfg, procs: Procs, world_port: int, args, t0: float) -> dict[str, Any
                 elif elapsed >= next_line:
                     next_line = elapsed + 10.0
                     print(line, flush=True)
+                if out.get("all_delivered_s") is not None and not args.search_all:
+                    _go_home(obs, cfg, states, out, elapsed)
                 if out.get("all_delivered_s") is not None and all(
                         states.get(u) == "landed" for u in cfg.roster):
                     out["why"], out["completion_s"] = "all delivered and landed", round(elapsed, 1)

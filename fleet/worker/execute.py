@@ -87,6 +87,8 @@ class Executor:
             self.emit("state", f"{cmd.old} -> {cmd.new}: {cmd.reason}",
                       {"old": cmd.old, "new": cmd.new, "reason": cmd.reason})
         elif isinstance(cmd, c.Sighting):
+            _log.info("uav %d: object seen at %.2f E %.2f N", self.uav, cmd.x_m, cmd.y_m,
+                      extra={"uav": self.uav})
             self.emit("detection", f"object at {cmd.x_m:.2f} E {cmd.y_m:.2f} N",
                       {"e_m": round(cmd.x_m, 3), "n_m": round(cmd.y_m, 3)})
         elif isinstance(cmd, c.Picked):

@@ -1,0 +1,251 @@
+"""The worker's pure parts and its owner loop with fake PX4, camera, gripper and daemon: frames,
+the carrot, the lease fence, perception's drop-zone filter, the executor, daemon loss."""
+
+from __future__ import annotations
+
+import collections
+import math
+from types import SimpleNamespace
+
+from fleet import messages as m
+from fleet.gripper import GripperError
+from fleet.mission import commands as c, fsm
+from fleet.mission.coverage import Lane
+from fleet.px4 import modes
+from fleet.vision.detection import Detection, Result
+from fleet.vision.model import GroundModel
+from fleet.worker import perception
+from fleet.worker.camera import scaled_model
+from fleet.worker.execute import Executor
+from fleet.worker.frames import HomeFrame, carrot
+from fleet.worker.lease import LeaseTracker
+from fleet.worker.shell import Worker
+
+
+def upd(event="status", phase="hold", holding=True, remaining=2.5, epoch=1, deadline=0.0):
+    return m.LeaseUpdate(zone="drop", event=event, phase=phase, holding=holding,
+                         remaining_s=remaining, epoch=epoch, deadline_mono_s=deadline)
+
+
+# -- frames and carrot ----------------------------------------------------------------------------
+def test_home_frame_round_trip_and_latlon():
+    f = HomeFrame.of(22.3048645, 39.1030000, 22.3050000, 39.1030000)
+    assert abs(f.home_e_m) < 0.01 and abs(f.home_n_m + 15.0) < 0.1
+    p = f.to_field((1.0, 2.0, 3.0))
+    assert f.to_local(p) == (1.0, 2.0, 3.0)
+    lat, lon = f.latlon(p[0], p[1])
+    assert abs(lat - 22.3048645 - 2.0 / 110_700) < 2e-6
+
+
+def test_carrot_limits_the_lead_and_settles_on_the_target():
+    sp = carrot((0.0, 0.0, 3.0), (10.0, 0.0, 3.0), 2.0)
+    assert math.isclose(sp[0], 2.0) and sp[2] == 3.0
+    assert carrot((0.0, 0.0, 3.0), (0.5, 0.5, 3.0), 2.0) == (0.5, 0.5, 3.0)
+
+
+# -- lease fence ----------------------------------------------------------------------------------
+def test_lease_granted_until_its_own_deadline_without_updates():
+    lt = LeaseTracker(fence_lead_s=0.25)
+    assert lt.status(0.0).state == "none"
+    lt.feed([(10.0, upd(phase="want", holding=False, remaining=0.0))])
+    assert lt.status(10.0).state == "pending"
+    lt.feed([(10.1, upd(event="entered", deadline=12.6))])
+    st = lt.status(11.0)
+    assert st.state == "granted" and math.isclose(st.remaining_s, 12.6 - 0.25 - 11.0)
+    assert lt.status(12.4).state == "pending" and lt.ends == ["deadline"]  # fenced, daemon silent
+
+
+def test_lease_renewal_extends_and_must_exit_or_not_holding_ends_at_once():
+    lt = LeaseTracker()
+    lt.feed([(0.0, upd(event="entered", deadline=2.5)), (1.2, upd(event="renewed", deadline=4.0))])
+    assert lt.status(3.0).state == "granted"
+    lt.feed([(3.1, upd(event="must_exit", holding=False, phase="idle"))])
+    assert lt.status(3.1).state == "none" and lt.ends == ["must_exit"]
+    lt.feed([(4.0, upd(event="entered", epoch=2, deadline=6.5))])
+    lt.feed([(4.2, upd(holding=False, phase="want", epoch=2))])
+    assert lt.status(4.2).state == "pending"
+    lt.feed([(5.0, upd(event="entered", epoch=3, deadline=7.5))])
+    lt.daemon_lost()
+    assert lt.status(5.1).state == "none"
+
+
+def test_lease_deadline_is_the_earlier_of_deadline_and_arrival_plus_remaining():
+    lt = LeaseTracker(fence_lead_s=0.0)
+    lt.feed([(10.0, upd(event="entered", remaining=1.0, deadline=20.0))])
+    assert math.isclose(lt.status(10.5).remaining_s, 0.5)
+
+
+# -- perception -----------------------------------------------------------------------------------
+LENS = perception.Lens(scaled_model(480), 480, 360)
+
+
+def test_scaled_model_keeps_the_lens_angle():
+    a, b = GroundModel(), scaled_model(320)
+    assert math.isclose(a.tan_angle(200.0), b.tan_angle(100.0))
+
+
+def test_observe_takes_the_first_disc_outside_the_drop_zone():
+    dets = [Detection("red", 239.5, 179.5, 10, 0.9), Detection("blue", 339.5, 179.5, 10, 0.9)]
+    zone = (-1.0, -1.0, 1.0, 1.0)  # the centre disc lies in it: a delivered one
+    s = perception.observe(Result(dets, None), (0.0, 0.0, 3.0), math.pi / 2, LENS, zone, 0.3)
+    assert s.seen and s.color == "blue" and s.ignored == 1 and s.object_xy[0] > 1.5
+    s = perception.observe(Result(dets[:1], None), (0.0, 0.0, 3.0), 0.0, LENS, zone, 0.3)
+    assert not s.seen and s.ignored == 1
+    assert not perception.observe(Result(dets, None), (5.0, 5.0, 0.32), 0.0, LENS, None, 0.3).seen
+
+
+# -- executor -------------------------------------------------------------------------------------
+class FakeLink:
+    def __init__(self):
+        self.setpoints, self.lands, self.mode = [], 0, modes.OFFBOARD
+
+    def set_position_enu(self, e, n, u, yaw_rad=None):
+        self.setpoints.append((e, n, u))
+
+    def set_velocity_enu(self, *a):
+        self.setpoints.append(("v", *a))
+
+    def land(self):
+        self.lands += 1
+
+
+class FakeGripper:
+    def __init__(self, fail=False):
+        self.fail, self.calls, self.button = fail, [], False
+
+    def grab(self):
+        if self.fail:
+            raise GripperError("no OK for 'G'")
+        self.calls.append("G")
+
+    def release(self):
+        self.calls.append("R")
+
+    def held(self):
+        return self.button
+
+    def close(self):
+        pass
+
+
+class FakeClient:
+    def __init__(self):
+        self.requests, self.events, self.reports = [], [], []
+        self.commands = collections.deque()
+        self.daemon_alive = True
+        self.updates = []
+
+    def request_lease(self, zone):
+        self.requests.append(("request", zone))
+
+    def release_lease(self, zone):
+        self.requests.append(("release", zone))
+
+    def put_event(self, kind, text="", data=None):
+        self.events.append((kind, text))
+
+    def put_report(self, r):
+        self.reports.append(r)
+
+    def lease_updates_nowait(self, zone):
+        out, self.updates = self.updates, []
+        return out
+
+
+def test_executor_turns_commands_into_setpoints_gripper_lease_and_events():
+    link, grip, client = FakeLink(), FakeGripper(fail=True), FakeClient()
+    frame = HomeFrame(10.0, -5.0, 0.0, 0.0)
+    ex = Executor(1, link, grip, client, frame, "drop", lambda k, t="", d=None: client.put_event(k, t))
+    ex.run([c.GotoEnu(0.0, 0.0, 3.0), c.GotoEnu(20.0, -5.0, 3.0, 2.0), c.Grip(), c.RequestLease(),
+            c.StateChanged("a", "b", "why"), c.Land()], (10.0, -5.0, 3.0), modes.OFFBOARD, 100.0)
+    assert link.setpoints == [(2.0, 0.0, 3.0)]  # the last goto only, as a carrot, local frame
+    assert link.lands == 1 and client.requests == [("request", "drop")]
+    kinds = [k for k, _ in client.events]
+    assert "warning" in kinds and "state" in kinds  # the gripper failure is an event
+    ex.run([c.Land()], (10.0, -5.0, 3.0), modes.OFFBOARD, 100.5)
+    ex.run([c.Land()], (10.0, -5.0, 3.0), modes.LAND, 103.0)
+    assert link.lands == 1  # once, and never again while PX4 is landing
+
+
+# -- the owner loop with fakes --------------------------------------------------------------------
+class LoopLink(FakeLink):
+    def __init__(self, pos):
+        super().__init__()
+        self.tel = SimpleNamespace(position_enu_m=pos, velocity_enu_m_s=(0.0, 0.0, 0.0),
+                                   attitude_rad=(0.0, 0.0, 0.0), mode=modes.OFFBOARD,
+                                   landed=False, armed=True, battery_remaining=0.9,
+                                   global_position=(22.3, 39.1, 13.0, 3.0))
+
+    def check(self):
+        pass
+
+    def telemetry(self):
+        return self.tel
+
+    def events_nowait(self):
+        return []
+
+    def statistics(self):
+        return {}
+
+
+class NoCamera:
+    lens = LENS
+
+    def frame_nowait(self, pos, yaw):
+        return None
+
+    def statistics(self):
+        return {}
+
+
+def _worker(mode: str, pos=(0.0, 6.0, 3.0)):
+    cfg = fsm.MissionConfig(wait_xy=(0.0, 6.0), drop_xy=(0.0, 0.0), home_xy=(0.0, 12.0),
+                            enter_margin_s=1.0, renew_below_s=1.5, exit_margin_s=0.3)
+    st = fsm.MissionState(mode=mode, lanes=(Lane(0, (5.0, 5.0), (5.0, 15.0)),), carrying=True,
+                          lease_sent_s=0.0)
+    link, client = LoopLink(pos), FakeClient()
+    w = Worker(1, link, NoCamera(), None, FakeGripper(), client, HomeFrame(0.0, 0.0, 22.3, 39.1),
+               cfg, st, "drop", (-2.0, -2.0, 2.0, 2.0), 0.3, 10.0)
+    return w, link, client
+
+
+def test_waits_at_the_spot_until_the_daemon_grants_then_enters():
+    w, link, client = _worker("waiting")
+    for t in (100.0, 100.05, 100.1):
+        w.tick(t)
+    assert w.state.mode == "waiting" and all(math.dist(sp[:2], (0.0, 6.0)) < 1e-6
+                                              for sp in link.setpoints)
+    client.updates = [(100.1, upd(event="entered", deadline=102.8))]
+    w.tick(100.15)
+    assert w.state.mode == "drop" and w.state.has_lease
+    assert link.setpoints[-1][1] < 6.0  # heading into the zone
+
+
+def test_daemon_loss_in_the_zone_leaves_first_then_holds_and_resumes():
+    w, link, client = _worker("waiting")
+    client.updates = [(0.0, upd(event="entered", deadline=1e9))]
+    w.tick(1.0)
+    assert w.state.mode == "drop"
+    client.daemon_alive = False
+    w.tick(1.05)  # the lease counts as lost at once: out of the zone first, no hold inside it
+    assert w.state.mode == "waiting" and not w.state.has_lease  # the fake sits at the spot
+    assert client.requests[-2:] == [("release", "drop"), ("request", "drop")]
+    assert ("warning", "peer daemon lost: holding") in client.events
+    w.tick(1.1)
+    assert w.state.mode == "hold" and w.state.held == "waiting"
+    client.daemon_alive = True
+    w.tick(1.2)
+    assert w.state.mode == "waiting"
+
+
+def test_operator_commands_for_other_drones_are_ignored():
+    w, link, client = _worker("search", pos=(5.0, 5.0, 3.0))
+    client.commands.append(m.Command(verb="hold", stamp_s=0.0, uav=2))
+    w.tick(1.0)
+    assert w.state.mode == "search"
+    client.commands.append(m.Command(verb="hold", stamp_s=0.0, uav=None))
+    w.tick(1.05)
+    w.tick(1.2)
+    assert w.state.mode == "hold" and client.reports  # and it reports at the state rate
+    assert client.reports[-1].state == m.MissionState.HOLD
