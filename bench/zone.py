@@ -9,6 +9,8 @@ Prints one JSON object, for each N::
 
 - acquire: `fleet zone hold --cycles K` for drone 1 alone, request -> enter (its own JSON
   times), first cycle dropped as warm-up;
+- acquire_local: the same from an in-process worker on drone 1's local interface (request
+  put -> the "entered" update arriving), without the CLI's polling loop; ``ratio_local``;
 - contended: ``contenders`` drones hold in turn (short holds, asking again at once); request ->
   enter, and hand-off from one holder's exit to the next holder's enter;
 - messages per acquisition, in the uncontended phase: asks (each a query to N-1 remote
@@ -141,6 +143,8 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
                                                                     "voter.refused"))
         msgs = asks * (n - 1) + (answers - asks) + (puts1 - puts0) * (n - 1)
 
+        local = local_acquire(cfg)
+
         k = min(CONTENDERS, n)
         logs = [tmp / f"contended{u}.log" for u in range(1, k + 1)]
         procs = [hold(path, u, 0.02, CONTENDED_CYCLES, logs[u - 1]) for u in range(1, k + 1)]
@@ -156,6 +160,7 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
             "contended_p99_ms": pct([w * 1000 for w in rep.waits_s], 0.99),
             "handoff_p50_ms": pct([h * 1000 for h in rep.handoffs_s], 0.5),
             "handoff_p99_ms": pct([h * 1000 for h in rep.handoffs_s], 0.99),
+            "acquire_local_p50_ms": pct(local, 0.5), "acquire_local_p99_ms": pct(local, 0.99),
             "messages_per_acquire": round(msgs / max(1, cycles), 1),
             "target_messages": 3 * (n - 1),
             "asks_per_acquire": round(asks / max(1, cycles), 2),
@@ -165,6 +170,36 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
         if spy is not None:
             spy.close()
         stop(daemons)
+
+
+def local_acquire(cfg, cycles: int = 20) -> list[float]:
+    """Acquisition seen by an in-process worker on drone 1's local interface: request put ->
+    arrival of the "entered" update (no CLI polling loop in between)."""
+    from fleet.peer.local import LocalClient
+
+    zone = cfg.zone[0].name
+    out = []
+    with LocalClient(cfg.local_endpoint(1)) as c:
+        c.wait_daemon(10)
+        for _ in range(cycles):
+            c.lease_updates_nowait(zone)
+            t0 = time.monotonic()
+            c.request_lease(zone)
+            got = None
+            while got is None and time.monotonic() - t0 < 5:
+                for t_rx, upd in c.lease_updates_nowait(zone):
+                    if upd.holding and got is None:
+                        got = t_rx
+                time.sleep(0.0005)
+            if got is not None:
+                out.append((got - t0) * 1000)
+            c.release_lease(zone)
+            deadline = time.monotonic() + 2
+            while time.monotonic() < deadline:  # until the daemon confirms the release
+                if any(u.phase == "idle" for _, u in c.lease_updates_nowait(zone)):
+                    break
+                time.sleep(0.001)
+    return out[1:]
 
 
 def bare_queryable(port: int, connect: list[int], index: int) -> int:
@@ -245,6 +280,8 @@ def main() -> int:
             row.update(bare_phase(n, tmp))
         a, b = row["acquire_p50_ms"], row["bare_get_p50_ms"]
         row["ratio"] = round(a / b, 2) if a and b else None
+        a_local = row["acquire_local_p50_ms"]
+        row["ratio_local"] = round(a_local / b, 2) if a_local and b else None
         out[str(n)] = row
         print(f"N={n} done after {time.monotonic() - t0:.0f} s", file=sys.stderr)
     out["seconds"] = round(time.monotonic() - t0, 1)  # type: ignore[assignment]
