@@ -15,16 +15,18 @@ def _f(v: Any, fmt: str) -> str:
 
 def fleet_table(snap: dict[str, Any]) -> Table:
     t = Table(title=f"fleet {snap['fleet']}", expand=False)
-    for col in ("uav", "status", "age s", "worker", "state", "lat", "lon", "alt m", "batt %",
-                "bad input"):
-        t.add_column(col, justify="right" if col in ("uav", "age s", "alt m", "batt %") else "left")
+    right = ("uav", "age s", "alt m", "batt %")
+    for col, width in (("uav", 3), ("status", 7), ("age s", 5), ("worker", 3), ("state", 15),
+                       ("lat", 10), ("lon", 10), ("alt m", 5), ("batt %", 3), ("bad input", 9)):
+        t.add_column(col, justify="right" if col in right else "left", min_width=width,
+                     no_wrap=col != "bad input")
     for d in snap["drones"]:
         st = d["status"]
         bad = d.get("bad_input") or {}
         bad_txt = ", ".join(f"{k} {v}" for k, v in sorted(bad.items())) or "0"
         t.add_row(str(d["uav"]), f"[{_STYLE.get(st, '')}]{st}[/]", _f(d.get("age_s"), ".2f"),
                   "yes" if d.get("worker_alive") else "no", d.get("state", ""),
-                  _f(d.get("lat_deg"), ".7f"), _f(d.get("lon_deg"), ".7f"),
+                  _f(d.get("lat_deg"), ".6f"), _f(d.get("lon_deg"), ".6f"),
                   _f(d.get("alt_m"), ".2f"), _f(d.get("battery_pct"), ".0f"), bad_txt)
     zones = snap.get("zones") or {}
     for name, z in zones.items():
