@@ -215,8 +215,11 @@ class Requester:
             self.stats["entered"] += 1
             held = Held(self.zone, self.uav, self.epoch, self.hlc.now(now.wall_s).pack(), self.req,
                         round(good - now.mono_s, 3))
+            # Held goes to observers only (``held/<uav>``: the daemons do not subscribe to it;
+            # no voter needs it, SPIN's model has none), so an acquisition costs 3(N-1)
+            # messages on the fleet network: N-1 asks, N-1 votes, N-1 Released.
             return [Entered(self.zone, self.epoch, good),
-                    Publish(self.zone, f"lease/{self.uav}", held)]
+                    Publish(self.zone, f"held/{self.uav}", held)]
         if self.phase == "hold" and good > self.fence:
             self.fence = good
             return [Renewed(self.zone, self.epoch, good)]

@@ -8,7 +8,8 @@ zenoh call here happens on that one thread.  The contract it fulfils is the one 
 fleet network
     ``fleet/<f>/zone/<zone>/vote/<uav>``    this drone's voter (queryable, concrete key)
     ``fleet/<f>/zone/<zone>/vote/*``        asks: get with QueryTarget.ALL, ConsolidationMode.NONE
-    ``fleet/<f>/zone/<zone>/lease/<uav>``   Held / Released / Yielded announcements
+    ``fleet/<f>/zone/<zone>/lease/<uav>``   Released / Yielded (every daemon subscribes)
+    ``fleet/<f>/zone/<zone>/held/<uav>``    Held, for observers (ground station, tools) only
     ``fleet/<f>/gcs/command/zone/clear``    operator Clear (ends a lost holder's claim)
 
 local interface (worker <-> this daemon)

@@ -154,6 +154,8 @@ class SimNet:
                 if querier is not None:
                     self.send(d.uav, querier, ("reply", until, VoteReceived(d.uav, e.payload)), "vote")
             elif isinstance(e, Publish):
+                if e.key_suffix.startswith("held/"):
+                    continue  # observers only: no daemon subscribes to it (see the shell)
                 for v in self.roster:
                     self.send(d.uav, v, NoteReceived(d.uav, e.payload), "note")
             elif isinstance(e, Entered):
