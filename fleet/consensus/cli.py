@@ -109,11 +109,10 @@ def _one_cycle(client, zone: str, args, out: Printer, stop: threading.Event,
         if not client.daemon_alive:
             out("abort", reason="daemon lost while waiting", **tag)
             return 4
-        for t_rx, upd in client.lease_updates_nowait(zone):
+        for t_rx, upd in client.wait_lease_updates(zone, 0.1):
             if upd.holding and upd.event in ("entered", "status", "renewed"):
                 deadline = min(upd.deadline_mono_s, t_rx + upd.remaining_s)
                 epoch = upd.epoch
-        time.sleep(0.005)
     out("enter", epoch=epoch, **tag)
     end = time.monotonic() + args.seconds
     while True:
@@ -121,19 +120,20 @@ def _one_cycle(client, zone: str, args, out: Printer, stop: threading.Event,
         if not client.daemon_alive:
             out("abort", reason="daemon lost", **tag)
             return 4
-        for t_rx, upd in client.lease_updates_nowait(zone):
+        wake = min(end, deadline - FENCE_LEAD_S, now + 0.1) - now
+        for t_rx, upd in client.wait_lease_updates(zone, wake):
             if upd.event == "must_exit" or (upd.epoch == epoch and not upd.holding
                                              and upd.event != "status"):
                 out("abort", reason=upd.reason or upd.event, **tag)
                 return 5
             if upd.holding and upd.epoch == epoch:
                 deadline = max(deadline, min(upd.deadline_mono_s, t_rx + upd.remaining_s))
+        now = time.monotonic()
         if now >= deadline - FENCE_LEAD_S:
             out("abort", reason="lease expiring without renewal", **tag)
             return 5
         if now >= end or stop.is_set():
             break
-        time.sleep(0.005)
     out("exit", **tag)
     client.release_lease(zone)
     _wait_idle(client, zone)
@@ -145,9 +145,8 @@ def _wait_idle(client, zone: str, timeout_s: float = 1.0) -> None:
     with it the worker token, cannot overtake the release."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline and client.daemon_alive:
-        if any(u.phase == "idle" for _, u in client.lease_updates_nowait(zone)):
+        if any(u.phase == "idle" for _, u in client.wait_lease_updates(zone, 0.1)):
             return
-        time.sleep(0.005)
 
 
 def _views(cfg: fconfig.FleetConfig, wait_s: float = 1.5) -> list:

@@ -43,6 +43,7 @@ class LocalClient:
         self.endpoint = endpoint
         self.session = zenoh.open(zconf.local_config(endpoint, listen=False))
         self._lock = threading.Lock()
+        self._lease_cv = threading.Condition(self._lock)
         self._view: m.FleetView | None = None
         self.commands: collections.deque[m.Command] = collections.deque(maxlen=64)
         self.bad = 0
@@ -67,6 +68,7 @@ class LocalClient:
             self.daemon_alive = alive
             if not alive:
                 self.daemon_lost_at = time.monotonic()
+            self._lease_cv.notify_all()
 
     def _on_lease(self, sample: zenoh.Sample) -> None:
         try:
@@ -77,6 +79,7 @@ class LocalClient:
         with self._lock:
             self._leases.setdefault(upd.zone, collections.deque(maxlen=256)).append(
                 (time.monotonic(), upd))
+            self._lease_cv.notify_all()
 
     # -- the drop-zone lease -----------------------------------------------------------------
     def request_lease(self, zone: str) -> None:
@@ -90,6 +93,19 @@ class LocalClient:
     def lease_updates_nowait(self, zone: str) -> list[tuple[float, m.LeaseUpdate]]:
         """Every lease update received since the last call, with its arrival time."""
         with self._lock:
+            q = self._leases.get(zone)
+            if not q:
+                return []
+            out = list(q)
+            q.clear()
+            return out
+
+    def wait_lease_updates(self, zone: str, timeout_s: float) -> list[tuple[float, m.LeaseUpdate]]:
+        """Like :meth:`lease_updates_nowait`, but waits up to ``timeout_s`` for one to come
+        (or for the daemon to go away)."""
+        with self._lock:
+            self._lease_cv.wait_for(lambda: self._leases.get(zone) or not self.daemon_alive,
+                                    timeout=max(0.0, timeout_s))
             q = self._leases.get(zone)
             if not q:
                 return []

@@ -106,7 +106,8 @@ class NoteSpy:
         self.notes: list[tuple[str, bytes, object]] = []
         connect = [ep for u in cfg.uav for ep in u.listen]
         self.s = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
-        self.sub = self.s.declare_subscriber(f"fleet/{cfg.fleet}/zone/*/lease/1", self._on)
+        # lease/1 (Released, Yielded) and held/1 (Held, for observers)
+        self.sub = self.s.declare_subscriber(f"fleet/{cfg.fleet}/zone/*/*/1", self._on)
 
     def _on(self, sample) -> None:
         payload = sample.payload.to_bytes()
