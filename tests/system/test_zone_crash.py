@@ -133,7 +133,7 @@ def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet, request):
     old_release = wait_until(lambda: spy.last(Released), 5, "drone 1's first Released")
     h1 = fleet.start("hold1", lc.hold_args(path, 1, 30))
     ent = lc.wait_event(h1, "enter", 15)
-    waiters = {u: fleet.start(f"hold{u}", lc.hold_args(path, u, 0.3, cycles=4, timeout_s=20))
+    waiters = {u: fleet.start(f"hold{u}", lc.hold_args(path, u, 0.1, cycles=4, timeout_s=20))
                for u in (2, 3)}
     wait_until(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
     t_stop = time.time()
