@@ -69,16 +69,17 @@ def test_holder_daemon_killed_inside(tmp_path, fleet):
 
 def test_requester_killed_mid_request(tmp_path, fleet):
     cfg, path, daemons = setup(tmp_path, fleet)
-    h1 = fleet.start("hold1", lc.hold_args(path, 1, 1.0))
+    h1 = fleet.start("hold1", lc.hold_args(path, 1, 4.0))  # long enough for slow starts
     lc.wait_event(h1, "enter", 15)
     h2 = fleet.start("hold2", lc.hold_args(path, 2, 0.2, timeout_s=20))
     h3 = fleet.start("hold3", lc.hold_args(path, 3, 0.2, timeout_s=20))
     wait_until(lambda: queued(cfg, [1, 3], [2, 3]), 5, "2 and 3 queued")
+    assert lc.events_of(h1)[-1]["event"] == "enter", "drone 1 must still hold at the kills"
     daemons[2].signal(signal.SIGKILL)  # a requester's daemon dies while it waits
     h3.signal(signal.SIGKILL)  # another requester's worker dies while it waits
     t_kill = time.time()
     assert lc.wait_event(h2, "abort", 3)["reason"].startswith("daemon lost")
-    assert h1.p.wait(10) == 0
+    assert h1.p.wait(15) == 0
     # no deadlock: fresh requests from the survivors are served, one after the other
     h3b = fleet.start("hold3b", lc.hold_args(path, 3, 0.2, timeout_s=20))
     h1b = fleet.start("hold1b", lc.hold_args(path, 1, 0.2, timeout_s=20))
