@@ -60,6 +60,17 @@ def open_link(address: str, uav: int):
                                  f"{address!r}")
 
 
+PARTITION_MARGIN_M = 0.0  # partitions tile the field: a disc is the drone's whose partition holds it
+
+
+def _partition_test(polygon, margin_m: float):
+    from shapely.geometry import Point
+    from shapely.prepared import prep
+
+    area = prep(polygon.buffer(margin_m))
+    return lambda e, n: area.contains(Point(e, n))
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -120,7 +131,8 @@ def main(args: argparse.Namespace) -> int:
             _log.warning("uav %d: no world from the simulator yet", uav, extra=extra)
         worker = Worker(uav, link, camera, detector, gripper, client, frame, mission,
                         fsm.initial(up.lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
-                        args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m)
+                        args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m,
+                        mine=_partition_test(up.partition, PARTITION_MARGIN_M))
         if not _preflight(worker, link, mission.search_alt_m, args.wait_start, stop):
             return 0
         worker.emit("worker_started", f"in OFFBOARD at {mission.search_alt_m:g} m")

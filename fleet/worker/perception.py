@@ -1,14 +1,19 @@
 """From one camera frame's detections to the mission FSM's ``seen`` and ``object_xy``.
 
 The detector returns discs sorted by distance to the image centre; the closest disc whose
-localised position is outside the drop zone (grown by ``zone_margin_m``) is the object: discs in
-the drop zone are delivered ones, never picked again.  Localisation is the paper's
+localised position is outside the drop zone (grown by ``zone_margin_m``) and that is this
+drone's to pick (``mine(e, n)``: inside its own partition) is the object.  Discs in the drop zone
+are delivered ones, never picked again; discs in a neighbour's partition (the wide lens sees
+6 m around) are left to their owner, whose lanes cover them, so that two drones never come
+down on one disc.  Localisation is the paper's
 (:func:`fleet.vision.localise.locate`), with the camera's own model and size.  Pure.
 """
 
 from __future__ import annotations
 
 import msgspec
+
+from typing import Callable
 
 from fleet.vision.detection import Result
 from fleet.vision.localise import locate
@@ -21,7 +26,7 @@ class Sight(msgspec.Struct, frozen=True):
     seen: bool
     object_xy: tuple[float, float] | None = None
     color: str = ""
-    ignored: int = 0  # discs seen in the drop zone
+    ignored: int = 0  # discs seen in the drop zone or in a neighbour's partition
 
 
 class Lens(msgspec.Struct, frozen=True):
@@ -32,7 +37,7 @@ class Lens(msgspec.Struct, frozen=True):
 
 def observe(result: Result | None, pose: tuple[float, float, float], yaw_rad: float, lens: Lens,
             zone_box: Box | None, object_height_m: float, zone_margin_m: float = 0.5,
-            min_height_m: float = 0.05) -> Sight:
+            min_height_m: float = 0.05, mine: Callable[[float, float], bool] | None = None) -> Sight:
     """``pose`` is the camera's field-frame position (``u`` = height above the ground)."""
     if result is None or pose[2] - object_height_m < min_height_m:
         return Sight(False)
@@ -40,7 +45,8 @@ def observe(result: Result | None, pose: tuple[float, float, float], yaw_rad: fl
     for det in result.detections:
         fix = locate(det.x, det.y, pose[0], pose[1], pose[2], yaw_rad, lens.model, lens.width_px,
                      lens.height_px, object_height_m)
-        if zone_box is not None and _inside(fix.e_m, fix.n_m, zone_box, zone_margin_m):
+        if (zone_box is not None and _inside(fix.e_m, fix.n_m, zone_box, zone_margin_m)) \
+                or (mine is not None and not mine(fix.e_m, fix.n_m)):
             ignored += 1
             continue
         return Sight(True, (fix.e_m, fix.n_m), det.color, ignored)

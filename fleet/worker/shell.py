@@ -45,12 +45,13 @@ class Worker:
     def __init__(self, uav: int, link, camera, detector, gripper, client, frame: HomeFrame,
                  mission: fsm.MissionConfig, state: fsm.MissionState, zone: str,
                  zone_box, object_height_m: float, state_hz: float,
-                 camera_above_pad_m: float = 0.2) -> None:
+                 camera_above_pad_m: float = 0.2, mine=None) -> None:
         self.uav, self.link, self.camera, self.detector = uav, link, camera, detector
         self.gripper, self.client, self.frame = gripper, client, frame
         self.cfg, self.state, self.zone, self.zone_box = mission, state, zone, zone_box
         self.object_height_m = object_height_m
         self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
+        self.mine = mine  # (e, n) -> is this object this drone's to pick (its partition)
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()
         self.execute = Executor(uav, link, gripper, client, frame, zone, self.emit)
@@ -140,7 +141,7 @@ class Worker:
             return perception.Sight(False)
         self.stats["frames"] += 1
         sight = perception.observe(self.detector.detect(image), pos, yaw, self.camera.lens,
-                                   self.zone_box, self.object_height_m)
+                                   self.zone_box, self.object_height_m, mine=self.mine)
         self.stats["seen"] += sight.seen
         return sight
 

@@ -249,3 +249,14 @@ def test_operator_commands_for_other_drones_are_ignored():
     w.tick(1.2)
     assert w.state.mode == "hold" and client.reports  # and it reports at the state rate
     assert client.reports[-1].state == m.MissionState.HOLD
+
+
+def test_observe_leaves_a_neighbours_disc_to_its_owner():
+    dets = [Detection("red", 339.5, 179.5, 10, 0.9)]  # about 2 m east
+    mine_west = lambda e, n: e < 1.0  # noqa: E731
+    s = perception.observe(Result(dets, None), (0.0, 0.0, 3.0), math.pi / 2, LENS, None, 0.3,
+                           mine=mine_west)
+    assert not s.seen and s.ignored == 1
+    s = perception.observe(Result(dets, None), (0.0, 0.0, 3.0), math.pi / 2, LENS, None, 0.3,
+                           mine=lambda e, n: True)
+    assert s.seen
