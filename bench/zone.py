@@ -15,8 +15,8 @@ Prints one JSON object, for each N::
   enter, and hand-off from one holder's exit to the next holder's enter;
 - messages per acquisition, in the uncontended phase: asks (each a query to N-1 remote
   voters, from the daemons' ``requester.asks`` counters), remote votes (voter answers minus
-  the asker's own) and lease announcements (a spy session on ``fleet/<f>/zone/**`` counts
-  each put once; each reaches N-1 daemons);
+  the asker's own) and lease announcements (a spy session on ``fleet/<f>/zone/*/lease/*``,
+  the daemons' own subscription, counts each put once; each reaches N-1 daemons);
 - bare get: this process hosts queryable 1 and gets ``bench/q/*`` (QueryTarget.ALL,
   ConsolidationMode.NONE) from N-1 other processes each with one queryable, like a requester
   asking its N voters; ``ratio`` = acquire_p50 / bare_get_p50 (target: at most 2 at N = 3).
@@ -124,7 +124,9 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
         def on_sample(_s: zenoh.Sample) -> None:
             puts[0] += 1
 
-        sub = spy.declare_subscriber(f"fleet/{cfg.fleet}/zone/**", on_sample)
+        # what every daemon subscribes to (Released, Yielded); Held goes to held/<uav>, which
+        # only observers subscribe to, so it is no fleet traffic when none is watching
+        sub = spy.declare_subscriber(f"fleet/{cfg.fleet}/zone/*/lease/*", on_sample)
         time.sleep(0.5)
 
         before, puts0 = zone_stats(cfg), puts[0]

@@ -2,24 +2,12 @@
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 import msgspec
 
 from fleet import config
-
-
-def free_ports(n: int) -> list[int]:
-    socks, ports = [], []
-    for _ in range(n):
-        s = socket.socket()
-        s.bind(("127.0.0.1", 0))
-        socks.append(s)
-        ports.append(s.getsockname()[1])
-    for s in socks:
-        s.close()
-    return ports
+from tests.ports import free_ports
 
 
 def make(tmp: Path, n: int = 3, fleet: str = "t", **overrides: object) -> tuple[config.FleetConfig, Path]:

@@ -18,7 +18,7 @@ import zenoh
 from fleet import log, messages as m
 from fleet.clock import Clock, SystemClock
 from fleet.config import FleetConfig
-from fleet.errors import DecodeError
+from fleet.errors import DecodeError, LinkError
 from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
@@ -99,9 +99,15 @@ class Daemon:
     # -- life cycle -------------------------------------------------------------------------
     def open(self) -> None:
         cfg, k, inbox = self.cfg, self.keys, self.inbox
-        self.fleet = zenoh.open(zconf.fleet_config(cfg.zenoh, self.member.listen,
-                                                   self.member.connect))
-        self.local = zenoh.open(zconf.local_config(cfg.local_endpoint(self.uav), listen=True))
+        try:
+            self.fleet = zenoh.open(zconf.fleet_config(cfg.zenoh, self.member.listen,
+                                                       self.member.connect))
+            self.local = zenoh.open(zconf.local_config(cfg.local_endpoint(self.uav),
+                                                       listen=True))
+        except zenoh.ZError as exc:
+            raise LinkError(f"cannot open the zenoh sessions of drone {self.uav} (listen "
+                            f"{self.member.listen}, local {cfg.local_endpoint(self.uav)}): "
+                            f"{exc}") from None
         f, loc = self.fleet, self.local
         remote = zenoh.Locality.REMOTE
         self._state_pub = f.declare_publisher(
