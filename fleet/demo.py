@@ -1,7 +1,7 @@
 """``fleet demo``: a whole simulated mission on this machine (``make demo``), then a report.
 
 By default it is ``fleet sim mission`` (:mod:`fleet.sim.mission`) on the paper's 40 x 35 m field
-with 4 seeded discs: the simulated PX4 vehicles, one ``fleet peer`` and one ``fleet worker`` per
+with 4 seeded discs (seed 11: each drone's partition holds at least one): the simulated PX4 vehicles, one ``fleet peer`` and one ``fleet worker`` per
 drone, the ground-station view, and ``runs/mission-<time>/report.json``.  It takes about 3
 minutes of real time.
 
@@ -34,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="runs", help="folder for the report")
     p.add_argument("--field", default="deploy/field-paper.toml")
     p.add_argument("--discs", type=int, default=4)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=11,
+                   help="disc layout (11: every drone's partition holds a disc)")
     p.add_argument("--time-limit-s", type=float, default=220.0)
     p.add_argument("--no-live", action="store_true", help="log lines instead of a live table")
     p.add_argument("--peers-only", action="store_true",
