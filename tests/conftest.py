@@ -1,4 +1,5 @@
-"""Shared fixtures: free loopback ports, a bounded wait helper, the repository root."""
+"""Shared fixtures: free loopback ports, a bounded wait helper, the repository root, and
+`fleet`: real processes stopped at the end of a test, their logs printed when it failed."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from typing import Callable
 import pytest
 
 from tests.ports import free_port, free_ports  # noqa: F401  (re-exported for tests)
+from tests.procs import Fleet
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -38,3 +40,20 @@ def port() -> int:
 
 def is_root() -> bool:
     return os.geteuid() == 0
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    setattr(item, "rep_" + rep.when, rep)
+
+
+@pytest.fixture
+def fleet(tmp_path, request):
+    f = Fleet(tmp_path)
+    yield f
+    f.stop_all()
+    rep = getattr(request.node, "rep_call", None)
+    if rep is not None and rep.failed:
+        print(f.dump_logs())

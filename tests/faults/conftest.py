@@ -10,7 +10,6 @@ from __future__ import annotations
 import pytest
 
 from tests.faults import netns
-from tests.procs import Fleet
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -21,23 +20,6 @@ def _clean_leftovers():
     if netns.available() is None:
         left = netns.clean_leftovers()
         assert not left, f"fault tests left namespaces behind: {left}"
-
-
-@pytest.hookimpl(hookwrapper=True, tryfirst=True)
-def pytest_runtest_makereport(item, call):
-    outcome = yield
-    rep = outcome.get_result()
-    setattr(item, "rep_" + rep.when, rep)
-
-
-@pytest.fixture
-def fleet(tmp_path, request):
-    f = Fleet(tmp_path)
-    yield f
-    f.stop_all()
-    rep = getattr(request.node, "rep_call", None)
-    if rep is not None and rep.failed:
-        print(f.dump_logs())
 
 
 @pytest.fixture
