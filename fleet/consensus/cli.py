@@ -219,9 +219,16 @@ def clear_main(args: argparse.Namespace) -> int:
     keys = Keys(cfg.fleet)
     connect = [ep for u in cfg.uav for ep in u.listen]
     with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as s:
-        time.sleep(0.5)  # let the session meet the daemons before the one-shot put
-        s.put(keys.command("zone/clear"), encode(clear),
-              congestion_control=zenoh.CongestionControl.BLOCK)
-        time.sleep(0.2)
+        pub = s.declare_publisher(keys.command("zone/clear"),
+                                  congestion_control=zenoh.CongestionControl.BLOCK)
+        deadline = time.monotonic() + 5.0
+        while not pub.matching_status and time.monotonic() < deadline:
+            time.sleep(0.02)  # until the session has met a daemon subscribed to the key
+        if not pub.matching_status:
+            print("fleet: no daemon reachable to clear the zone", file=sys.stderr)
+            return 1
+        time.sleep(0.3)  # one put reaches the subscribers met so far: give the rest a moment
+        pub.put(encode(clear))
+        pub.undeclare()
     print(f"cleared drone {args.uav} ({status}) from zone {zone} at epoch {epoch}")
     return 0
