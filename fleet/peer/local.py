@@ -28,7 +28,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from typing import Any
+from typing import Any, TypeVar
 
 import zenoh
 
@@ -36,6 +36,8 @@ from fleet import messages as m
 from fleet.errors import DecodeError, LinkError
 from fleet.keys import LocalKeys
 from fleet.peer import zconf
+
+T = TypeVar("T")
 
 
 class LocalClient:
@@ -70,11 +72,17 @@ class LocalClient:
                 self.daemon_lost_at = time.monotonic()
             self._lease_cv.notify_all()
 
-    def _on_lease(self, sample: zenoh.Sample) -> None:
+    def _decode(self, sample: zenoh.Sample, kind: type[T]) -> T | None:
+        """Decode a sample from the daemon, or count it as bad (never raise in a callback)."""
         try:
-            upd = m.decode(sample.payload.to_bytes(), m.LeaseUpdate)
+            return m.decode(sample.payload.to_bytes(), kind)
         except DecodeError:
             self.bad += 1
+            return None
+
+    def _on_lease(self, sample: zenoh.Sample) -> None:
+        upd = self._decode(sample, m.LeaseUpdate)
+        if upd is None:
             return
         with self._lock:
             self._leases.setdefault(upd.zone, collections.deque(maxlen=256)).append(
@@ -121,19 +129,16 @@ class LocalClient:
             time.sleep(0.02)
 
     def _on_view(self, sample: zenoh.Sample) -> None:
-        try:
-            view = m.decode(sample.payload.to_bytes(), m.FleetView)
-        except DecodeError:
-            self.bad += 1
+        view = self._decode(sample, m.FleetView)
+        if view is None:
             return
         with self._lock:
             self._view = view
 
     def _on_command(self, sample: zenoh.Sample) -> None:
-        try:
-            self.commands.append(m.decode(sample.payload.to_bytes(), m.Command))
-        except DecodeError:
-            self.bad += 1
+        cmd = self._decode(sample, m.Command)
+        if cmd is not None:
+            self.commands.append(cmd)
 
     def latest_view(self) -> m.FleetView | None:
         with self._lock:
