@@ -12,11 +12,13 @@ from __future__ import annotations
 import os
 import tomllib
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, TypeVar
 
 import msgspec
 
 from fleet.errors import ConfigError
+
+T = TypeVar("T")
 
 PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
 UavId = Annotated[int, msgspec.Meta(ge=1, le=255)]
@@ -154,18 +156,23 @@ def _check(cfg: FleetConfig, source: str | None) -> FleetConfig:
     return cfg
 
 
-def parse(text: str, source: str | None = None) -> FleetConfig:
+def convert_toml(text: str, kind: type[T], source: str | None = None) -> T:
+    """A TOML document into the strict Struct ``kind``; a ConfigError names the bad field's
+    path (shared by every TOML file fleet reads: fleet files, thresholds, fields)."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("$", f"not valid TOML: {exc}", source) from None
     try:
-        cfg = msgspec.convert(raw, FleetConfig)
+        return msgspec.convert(raw, kind)
     except msgspec.ValidationError as exc:
         msg = str(exc)
         path = msg.rsplit(" - at ", 1)[1].strip("`") if " - at " in msg else "$"
         raise ConfigError(path, msg.rsplit(" - at ", 1)[0], source) from None
-    return _check(cfg, source)
+
+
+def parse(text: str, source: str | None = None) -> FleetConfig:
+    return _check(convert_toml(text, FleetConfig, source), source)
 
 
 def load(path: str | os.PathLike[str]) -> FleetConfig:

@@ -18,11 +18,9 @@ the CLI does the file I/O.
 
 from __future__ import annotations
 
-import tomllib
 
 import msgspec
 
-from fleet.errors import ConfigError
 
 Triple = tuple[int, int, int]
 
@@ -81,16 +79,9 @@ DEFAULT = Thresholds(
 
 def loads(text: str, source: str | None = None) -> Thresholds:
     """Parse a thresholds TOML document; errors name the bad field's path."""
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("$", f"not TOML: {exc}", source) from exc
-    try:
-        return msgspec.convert(raw, Thresholds)
-    except msgspec.ValidationError as exc:
-        msg = str(exc)
-        path = msg.rsplit("at `", 1)[1].rstrip("`") if "at `" in msg else "$"
-        raise ConfigError(path, msg.split(" - at `")[0], source) from exc
+    from fleet.config import convert_toml
+
+    return convert_toml(text, Thresholds, source)
 
 
 def _triple(v: Triple) -> str:
