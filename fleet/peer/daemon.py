@@ -299,16 +299,11 @@ class Daemon:
 
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None
+        carried = {f: getattr(r, f) for f in _CARRIED} if r else {}
         return m.Telemetry(
             uav=self.uav, stamp_s=self.clock.wall(), state=self.compact_state().state,
-            worker_alive=self.worker_alive,
-            lat_deg=r.lat_deg if r else None, lon_deg=r.lon_deg if r else None,
-            alt_m=r.alt_m if r else None, e_m=r.e_m if r else None, n_m=r.n_m if r else None,
-            u_m=r.u_m if r else None, battery_pct=r.battery_pct if r else None,
-            flight_mode=r.flight_mode if r else "", armed=r.armed if r else False,
-            holding_object=r.holding_object if r else False, delivered=r.delivered if r else 0,
-            uptime_s=now - self.started_mono, bad_input=self.bad_input(),
-            inbox_dropped=self.inbox.dropped)
+            worker_alive=self.worker_alive, uptime_s=now - self.started_mono,
+            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped, **carried)
 
     def fleet_view(self, now: float) -> m.FleetView:
         members = []
@@ -327,6 +322,10 @@ class Daemon:
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
                            zones=zones, zone_stats=stats)
 
+
+# what a worker report carries over into the telemetry as it is
+_CARRIED = tuple(f for f in m.WorkerReport.__struct_fields__
+                 if f in m.Telemetry.__struct_fields__ and f not in ("stamp_s", "state"))
 
 # inbox tag -> handler method (looked up by name, so subclasses and tests can wrap one)
 _HANDLERS = {
