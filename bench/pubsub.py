@@ -6,8 +6,9 @@ Prints one JSON object:
  "daemon": {"cpu_pct", "rss_mb", "state_hz"}}
 
 One-way latency uses CLOCK_MONOTONIC, which every process on a Linux machine shares.  "ours" is
-the full path: StateEncoder + the daemon's publisher in the sender, and zenoh callback -> inbox
--> owner thread -> signature check and decode -> fleet view in a real Daemon in the receiver.
+the full path: StateEncoder + the daemon's publisher in the sender, and zenoh callback -> key
+check -> signature check and decode -> the latest-state slot the fleet view reads, in a real
+Daemon (running its owner loop) in the receiver.
 "zenoh" sends the same frame with the same publisher options and timestamps it in the
 subscriber callback.  "udp" sends it over a loopback datagram socket.
 """
@@ -27,8 +28,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-N_MSGS = 2000
-RATE_HZ = 200.0  # paced with sleeps: a spinning sender would starve the receiver on 2 cores
+N_MSGS = 2000  # per path
+RATE_HZ = 300.0  # all paths together, paced with sleeps (a spinning sender would starve the
+# receivers on 2 cores); each frame has landed long before the next is sent
 
 
 def pct(xs: list[float], q: float) -> float:
@@ -52,6 +54,7 @@ def fleet_file(tmp: Path, n: int) -> Path:
     uavs = [msgspec.structs.replace(u, listen=[f"tcp/127.0.0.1:{ports[i]}"],
                                     connect=[f"tcp/127.0.0.1:{ports[j]}" for j in range(i)])
             for i, u in enumerate(cfg.uav)]
+    tmp.mkdir(parents=True, exist_ok=True)
     path = tmp / "bench.toml"
     path.write_text(config.dumps(msgspec.structs.replace(cfg, uav=uavs)))
     return path
@@ -63,16 +66,13 @@ def recv_ours(path: str, seconds: float) -> list[tuple[int, float]]:
     from fleet.peer.daemon import Daemon
 
     got: list[tuple[int, float]] = []
+    d = Daemon(config.load(path), 2)
 
-    class Probe(Daemon):
-        def _on_uav(self, item, now):
-            super()._on_uav(item, now)
-            if item.key.endswith("/uav/1/state"):
-                st = self.view.members[1]
-                if st.last_state_t == now:
-                    got.append((item.payload[4], time.monotonic()))
+    def stored(frame: bytes, s, t_mono: float) -> None:  # verified, decoded, kept for the view
+        if s.uav == 1:
+            got.append((frame[4], time.monotonic()))
 
-    d = Probe(config.load(path), 2)
+    d.latest.stored = stored  # type: ignore[method-assign]
     d.open()
     import threading
 
@@ -118,20 +118,6 @@ def recv_udp(port: int, seconds: float) -> list[tuple[int, float]]:
 
 
 # -- senders (in this process) ------------------------------------------------------------------
-def paced(send, n: int) -> list[tuple[int, float]]:
-    sent = []
-    period = 1.0 / RATE_HZ
-    t_next = time.monotonic()
-    for _ in range(n):
-        delay = t_next - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        t0 = time.monotonic()
-        sent.append((send(), t0))
-        t_next += period
-    return sent
-
-
 def start_receiver(args: list[str]) -> subprocess.Popen[str]:
     p = subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE, text=True)
     assert p.stdout is not None
@@ -154,7 +140,13 @@ def match(sent: list[tuple[int, float]], got: list[tuple[int, float]]) -> list[f
     return lat
 
 
-def measure(kind: str, path: Path) -> list[float]:
+KINDS = ("udp", "zenoh", "ours")
+
+
+def measure(tmp: Path) -> dict[str, list[float]]:
+    """All three paths in one interleaved run: the sender takes turns (udp, zenoh, ours, udp,
+    ...), so a noisy neighbour on this shared machine slows each path alike.  Every path has its
+    own receiver process and its own pair of zenoh sessions (separate fleet files)."""
     import zenoh
 
     from fleet import config
@@ -162,61 +154,69 @@ def measure(kind: str, path: Path) -> list[float]:
     from fleet.peer import zconf
     from fleet.peer.daemon import Daemon
 
-    cfg = config.load(path)
-    seconds = N_MSGS / RATE_HZ + 4.0
-    if kind == "udp":
-        port = free_port()
-        rx = start_receiver(["--recv", "udp", "--port", str(port), "--seconds", str(seconds)])
-        frame = _frame(cfg)
-        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        seq = [0]
+    seconds = len(KINDS) * N_MSGS / RATE_HZ + 5.0
+    paths = {k: fleet_file(tmp / k, 2) for k in ("zenoh", "ours")}
+    port = free_port()
+    rx = {
+        "udp": start_receiver(["--recv", "udp", "--port", str(port), "--seconds", str(seconds)]),
+        "zenoh": start_receiver(["--recv", "zenoh", "--config", str(paths["zenoh"]),
+                                 "--seconds", str(seconds)]),
+        "ours": start_receiver(["--recv", "ours", "--config", str(paths["ours"]),
+                                "--seconds", str(seconds)]),
+    }
+    zcfg, ocfg = config.load(paths["zenoh"]), config.load(paths["ours"])
+    frame = _frame(zcfg)
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s = zenoh.open(zconf.fleet_config(zcfg.zenoh, zcfg.uav[0].listen, zcfg.uav[0].connect))
+    pub = s.declare_publisher("bare/state", congestion_control=zenoh.CongestionControl.DROP,
+                              priority=zenoh.Priority.DATA_HIGH, express=True)
+    d = Daemon(ocfg, 1)
+    d.open()
+    enc, dpub, clock = d._encoder, d._state_pub, d.clock
+    seq = [0]
 
-        def send() -> int:
-            seq[0] = (seq[0] + 1) & 0xFF
-            tx.sendto(frame[:4] + bytes([seq[0]]) + frame[5:], ("127.0.0.1", port))
-            return seq[0]
+    def bare_frame() -> bytes:
+        seq[0] = (seq[0] + 1) & 0xFF
+        return frame[:4] + bytes([seq[0]]) + frame[5:]
 
-        time.sleep(0.3)
-        sent = paced(send, N_MSGS)
-        tx.close()
-    elif kind == "zenoh":
-        rx = start_receiver(["--recv", "zenoh", "--config", str(path), "--seconds", str(seconds)])
-        s = zenoh.open(zconf.fleet_config(cfg.zenoh, cfg.uav[0].listen, cfg.uav[0].connect))
-        pub = s.declare_publisher("bare/state", congestion_control=zenoh.CongestionControl.DROP,
-                                  priority=zenoh.Priority.DATA_HIGH, express=True)
-        frame = _frame(cfg)
-        seq = [0]
+    def send_udp() -> int:
+        tx.sendto(f := bare_frame(), ("127.0.0.1", port))
+        return f[4]
 
-        def send() -> int:
-            seq[0] = (seq[0] + 1) & 0xFF
-            pub.put(frame[:4] + bytes([seq[0]]) + frame[5:])
-            return seq[0]
+    def send_zenoh() -> int:
+        pub.put(f := bare_frame())
+        return f[4]
 
-        time.sleep(1.0)
-        sent = paced(send, N_MSGS)
-        pub.undeclare()
-        s.close()
-    else:
-        rx = start_receiver(["--recv", "ours", "--config", str(path), "--seconds", str(seconds)])
-        d = Daemon(cfg, 1)
-        d.open()
-        d.report = None
-        enc, pub, clock = d._encoder, d._state_pub, d.clock
+    def send_ours() -> int:
+        f = enc.encode(CompactState(1, 0), clock.wall())
+        dpub.put(f)
+        return f[4]
 
-        def send() -> int:
-            frame = enc.encode(CompactState(1, 0), clock.wall())
-            pub.put(frame)
-            return frame[4]
-
-        time.sleep(1.0)
-        sent = paced(send, N_MSGS)
-        d.close()
-    out, _ = rx.communicate(timeout=seconds + 20)
-    got = [tuple(x) for x in json.loads(out)]
-    lat = match(sent, got)  # type: ignore[arg-type]
-    if len(lat) < 0.9 * N_MSGS:
-        raise RuntimeError(f"{kind}: only {len(lat)} of {N_MSGS} frames matched")
-    return lat
+    sends = {"udp": send_udp, "zenoh": send_zenoh, "ours": send_ours}
+    time.sleep(1.0)  # links up
+    sent: dict[str, list[tuple[int, float]]] = {k: [] for k in KINDS}
+    period = 1.0 / RATE_HZ
+    t_next = time.monotonic()
+    for i in range(len(KINDS) * N_MSGS):
+        delay = t_next - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        kind = KINDS[i % len(KINDS)]
+        t0 = time.monotonic()
+        sent[kind].append((sends[kind](), t0))
+        t_next += period
+    d.close()
+    pub.undeclare()
+    s.close()
+    tx.close()
+    out: dict[str, list[float]] = {}
+    for kind, p in rx.items():
+        text, _ = p.communicate(timeout=seconds + 20)
+        lat = match(sent[kind], [tuple(x) for x in json.loads(text)])  # type: ignore[misc]
+        if len(lat) < 0.9 * N_MSGS:
+            raise RuntimeError(f"{kind}: only {len(lat)} of {N_MSGS} frames matched")
+        out[kind] = lat
+    return out
 
 
 def _frame(cfg) -> bytes:
@@ -277,16 +277,14 @@ def main() -> int:
 
     log.setup(level="WARNING")
     with tempfile.TemporaryDirectory() as tmp:
-        path = fleet_file(Path(tmp), 2)
         result: dict = {}
-        for kind in ("udp", "zenoh", "ours"):
-            lat = measure(kind, path)
+        for kind, lat in measure(Path(tmp)).items():
             result[kind] = {"p50_us": round(pct(lat, 0.5), 1), "p99_us": round(pct(lat, 0.99), 1),
                             "n": len(lat)}
         result["ratio_vs_zenoh"] = round(result["ours"]["p50_us"] / result["zenoh"]["p50_us"], 3)
         result["ratio_p99_vs_zenoh"] = round(
             result["ours"]["p99_us"] / result["zenoh"]["p99_us"], 3)
-        result["daemon"] = daemon_cost(fleet_file(Path(tmp), 3))
+        result["daemon"] = daemon_cost(fleet_file(Path(tmp) / "cost", 3))
     result["targets"] = {"ratio_vs_zenoh_max": 1.3, "cpu_pct_max": 5.0, "rss_mb_max": 80.0}
     print(json.dumps(result))
     return 0

@@ -22,13 +22,22 @@ and decode the fixed 14-byte payload with one ``struct`` call rather than pymavl
 
 from __future__ import annotations
 
+import binascii
 import hashlib
 import hmac
 import struct
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from fleet.errors import DecodeError
 from fleet.mavlink import dialect
+
+try:  # CPython's own SHA-256: for a 60-byte frame it costs less than half of OpenSSL's setup
+    from _sha256 import sha256 as _sha256  # Python 3.11
+except ImportError:  # pragma: no cover - other interpreters and versions
+    try:
+        from _sha2 import sha256 as _sha256  # Python 3.12+
+    except ImportError:
+        _sha256 = hashlib.sha256
 
 UNKNOWN_I32 = 0x7FFFFFFF
 COMP_ID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
@@ -39,8 +48,9 @@ _SIG_LEN = 13
 _NEW_STREAM_WINDOW = 60 * 100_000  # 1 minute in 10 us units, as the MAVLink spec suggests
 
 
-@dataclass(frozen=True)
-class CompactState:
+class CompactState(NamedTuple):
+    """What a FLEET_STATE frame says (a named tuple: built on every frame of the hot path)."""
+
     uav: int
     state: int
     lat_deg: float | None = None
@@ -52,43 +62,65 @@ def mavlink_time(wall_s: float) -> int:
     return int((wall_s - _EPOCH_2015) * 100_000)
 
 
-def _i32(v: float | None, scale: float) -> int:
-    return UNKNOWN_I32 if v is None else int(round(v * scale))
-
-
 def _f(v: int, scale: float) -> float | None:
     return None if v == UNKNOWN_I32 else v / scale
 
 
 class StateEncoder:
-    """Packs FLEET_STATE frames for one drone, signed with the fleet key (link id = uav id)."""
+    """Packs FLEET_STATE frames for one drone, signed with the fleet key (link id = uav id).
+
+    Packed with ``struct`` and a C CRC; pymavlink's ``pack`` is the reference the unit tests
+    compare against byte for byte (it costs several times more per frame: this runs 10 times a
+    second on a small companion computer and sits on the fleet's latency path)."""
 
     def __init__(self, uav: int, key: bytes, wall_s: float) -> None:
-        self._m = dialect.load()
-        self._mav = self._m.MAVLink(None, srcSystem=uav, srcComponent=COMP_ID)
-        self._mav.signing.secret_key = key
-        self._mav.signing.link_id = uav & 0xFF
-        self._mav.signing.sign_outgoing = True
-        self._mav.signing.timestamp = mavlink_time(wall_s)
+        m = dialect.load()
+        self._crc_extra = bytes([m.MAVLink_fleet_state_message.crc_extra])
+        msgid = m.MAVLINK_MSG_ID_FLEET_STATE
+        self._msgid_lo, self._msgid_hi = msgid & 0xFFFF, msgid >> 16
+        self._sysid = uav & 0xFF  # also the signature's link id
+        self._key = key
+        self._seq = 0
+        self.timestamp = mavlink_time(wall_s)
         self.uav = uav
 
     def encode(self, s: CompactState, wall_s: float) -> bytes:
-        sig = self._mav.signing
-        sig.timestamp = max(sig.timestamp + 1, mavlink_time(wall_s))
-        msg = self._m.MAVLink_fleet_state_message(
-            s.uav, s.state, _i32(s.lat_deg, 1e7), _i32(s.lon_deg, 1e7), _i32(s.alt_m, 1e3))
-        return bytes(msg.pack(self._mav))
+        stamp = int((wall_s - _EPOCH_2015) * 100_000)
+        if stamp <= self.timestamp:
+            stamp = self.timestamp + 1
+        self.timestamp = stamp
+        lat, lon, alt = s.lat_deg, s.lon_deg, s.alt_m
+        payload = _PAYLOAD.pack(
+            UNKNOWN_I32 if lat is None else round(lat * 1e7),
+            UNKNOWN_I32 if lon is None else round(lon * 1e7),
+            UNKNOWN_I32 if alt is None else round(alt * 1e3),
+            s.uav, s.state).rstrip(b"\0") or b"\0"  # MAVLink 2 trims trailing zero bytes
+        seq = self._seq
+        self._seq = (seq + 1) & 0xFF
+        body = _HEAD.pack(0xFD, len(payload), _SIGNED, 0, seq, self._sysid, COMP_ID,
+                          self._msgid_lo, self._msgid_hi) + payload
+        crc = frame_crc(body, self._crc_extra)
+        signed = body + _TAIL.pack(crc, self._sysid, stamp & 0xFFFFFFFF, stamp >> 32)
+        return signed + _sha256(self._key + signed).digest()[:6]
 
 
-def x25crc(data: bytes, crc: int = 0xFFFF) -> int:
-    """MAVLink's CRC-16/MCRF4XX."""
-    for b in data:
-        tmp = (b ^ crc) & 0xFF
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
-    return crc
+# CRC-16/MCRF4XX is the bit-reflected form of CRC-CCITT (polynomial 0x1021), which
+# binascii.crc_hqx computes in C: reflect the input bytes and the initial value, reflect the
+# result.  Exact (the unit tests check it against pymavlink's) and several times faster than a
+# per-byte Python loop.
+_REV8 = bytes(int(f"{i:08b}"[::-1], 2) for i in range(256))
 
 
+def frame_crc(frame: bytes, crc_extra: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX of a frame's header after the magic byte and its payload
+    (``frame[1:]``), then its message's CRC extra byte, in one C call."""
+    crc = binascii.crc_hqx((frame[1:] + crc_extra).translate(_REV8), 0xFFFF)  # (self-reflected)
+    return (_REV8[crc & 0xFF] << 8) | _REV8[crc >> 8]
+
+
+_STAMP = struct.Struct("<IH")  # the signature's 48-bit timestamp, low 32 bits then high 16
+_HEAD = struct.Struct("<7BHB")  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bits)
+_TAIL = struct.Struct("<HBIH")  # crc, then the signature's link id and timestamp
 _PAYLOAD = struct.Struct("<iiiBB")  # wire order: lat, lon, alt, uav_id, state (14 bytes)
 
 
@@ -112,29 +144,27 @@ class StateDecoder:
         if extra is None:
             return True  # a message this dialect does not define: no CRC extra to check with
         end = _HEADER + plen
-        crc = x25crc(bytes([extra]), x25crc(frame[1:end]))
-        return crc == frame[end] | (frame[end + 1] << 8)
+        return frame_crc(frame[:end], bytes((extra,))) == frame[end] | (frame[end + 1] << 8)
 
     def decode(self, frame: bytes, key_uav: int, wall_s: float) -> CompactState:
         n = len(frame)
         if n < _HEADER + 2 or frame[0] != 0xFD:
             raise DecodeError("not_mavlink", f"{n} bytes, no MAVLink 2 frame")
-        plen, incompat, sysid, compid = frame[1], frame[2], frame[5], frame[6]
-        msgid = frame[7] | (frame[8] << 8) | (frame[9] << 16)
-        signed = bool(incompat & _SIGNED)
+        _, plen, incompat, _, _, sysid, compid, mlo, mhi = _HEAD.unpack_from(frame)
+        msgid = mlo | (mhi << 16)
+        signed = incompat & _SIGNED
         if n != _HEADER + plen + 2 + (_SIG_LEN if signed else 0):
             raise DecodeError("not_mavlink", f"length {n} does not match header")
         if not signed:
             if not self._crc_ok(frame, plen, msgid):
                 raise DecodeError("bad_crc", f"checksum wrong, msgid {msgid}")
             raise DecodeError("unsigned", f"unsigned frame from system {sysid}")
-        digest = hashlib.sha256(self._key + frame[:-6]).digest()[:6]
-        if not hmac.compare_digest(digest, frame[-6:]):
+        if not hmac.compare_digest(_sha256(self._key + frame[:-6]).digest()[:6], frame[-6:]):
             if not self._crc_ok(frame, plen, msgid):
                 raise DecodeError("bad_crc", f"checksum wrong, msgid {msgid}")
             raise DecodeError("bad_signature", f"signature mismatch from system {sysid}")
         link_id = frame[-_SIG_LEN]
-        tlow, thigh = struct.unpack_from("<IH", frame, n - 12)
+        tlow, thigh = _STAMP.unpack_from(frame, n - 12)
         stamp = tlow | (thigh << 32)
         stream = (link_id, sysid, compid)
         last = self._streams.get(stream)

@@ -24,6 +24,7 @@ from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Intake
+from fleet.peer.latest import LatestStates
 from fleet.peer.view import View
 
 _log = log.get("fleet.peer")
@@ -60,6 +61,20 @@ def sample_offer(inbox: Inbox, tag: str):
     return cb
 
 
+def uav_offer(inbox: Inbox, latest: LatestStates):
+    """The fleet's ``uav/*/*`` samples: compact states to their latest-value slot, the rest to
+    the inbox."""
+
+    def cb(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        if key.endswith("/state"):
+            latest.offer(key, sample.payload.to_bytes())
+        else:
+            inbox.offer("uav", key, sample.payload.to_bytes())
+
+    return cb
+
+
 def token_offer(inbox: Inbox, tag: str):
     def cb(sample: zenoh.Sample) -> None:
         inbox.offer(tag, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
@@ -85,6 +100,8 @@ class Daemon:
         self.inbox = Inbox()
         self.view = View(cfg.roster, cfg.status.stale_after_s)
         self.intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
+        self.latest = LatestStates(self.keys, cfg.roster, cfg.signing_key(), _log, uav,
+                                   self.clock.wall, self.clock.monotonic)
         self.services = list(services or [])
         self._encoder = StateEncoder(uav, cfg.signing_key(), self.clock.wall())
         self.report: m.WorkerReport | None = None
@@ -110,13 +127,17 @@ class Daemon:
                             f"{exc}") from None
         f, loc = self.fleet, self.local
         remote = zenoh.Locality.REMOTE
+        # Remote destinations only: the daemon's own `uav/*/*` subscriber ignores its own
+        # samples anyway, and a put that must also consider local delivery costs ~40 us more.
         self._state_pub = f.declare_publisher(
             k.uav(self.uav, "state"), congestion_control=zenoh.CongestionControl.DROP,
-            priority=zenoh.Priority.DATA_HIGH, express=True)
-        self._telemetry_pub = f.declare_publisher(k.uav(self.uav, "telemetry"))
+            priority=zenoh.Priority.DATA_HIGH, express=True, allowed_destination=remote)
+        self._telemetry_pub = f.declare_publisher(k.uav(self.uav, "telemetry"),
+                                                  allowed_destination=remote)
         self._decls += [
             self._state_pub, self._telemetry_pub,
-            f.declare_subscriber(k.uav_all("*"), sample_offer(inbox, "uav"), allowed_origin=remote),
+            f.declare_subscriber(k.uav_all("*"), uav_offer(inbox, self.latest),
+                                 allowed_origin=remote),
             f.declare_subscriber(k.command("*"), sample_offer(inbox, "command")),
             f.liveliness().declare_subscriber(k.alive_all(), token_offer(inbox, "alive"),
                                               history=True),
@@ -188,10 +209,19 @@ class Daemon:
             assert self.local is not None
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
         else:
+            self.take_states()
             for svc in self.services:
                 svc.tick(now)
 
+    def take_states(self) -> None:
+        """Move the states the callback kept into the view and the services (owner only)."""
+        for s, t_mono in self.latest.take_nowait():
+            self.view.on_state(s, t_mono)
+            for svc in self.services:
+                svc.observe_state(s)
+
     def dispatch(self, item: Item) -> None:
+        self.take_states()  # states that came before this item are seen before it
         now = self.clock.monotonic()
         handler = _HANDLERS.get(item.tag)
         if handler is not None:
@@ -208,11 +238,7 @@ class Daemon:
         acc = self.intake.accept(item.key, item.payload, self.clock.wall())
         if acc is None or acc.uav == self.uav:
             return
-        if acc.family == "state":
-            self.view.on_state(acc.msg, now)
-            for svc in self.services:
-                svc.observe_state(acc.msg)
-        elif acc.family == "telemetry":
+        if acc.family == "telemetry":  # (states come through self.latest)
             self.view.on_telemetry(acc.msg, now)
 
     def _on_command(self, item: Item, now: float) -> None:
@@ -295,7 +321,7 @@ class Daemon:
         return CompactState(self.uav, r.state, r.lat_deg, r.lon_deg, r.alt_m)
 
     def bad_input(self) -> dict[str, int]:
-        return dict(self.intake.counts)
+        return dict(self.intake.counts + self.latest.counts())
 
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None
@@ -306,6 +332,7 @@ class Daemon:
             bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped, **carried)
 
     def fleet_view(self, now: float) -> m.FleetView:
+        self.take_states()
         members = []
         for mv in self.view.snapshot(now):
             if mv.uav == self.uav:

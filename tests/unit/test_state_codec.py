@@ -71,3 +71,35 @@ def test_unsigned_frames_are_refused():
     mav = d.MAVLink(None, srcSystem=2, srcComponent=191)
     f = bytes(d.MAVLink_fleet_state_message(2, 1, 0, 0, 0).pack(mav))
     assert kind_of(f) == "unsigned"
+
+
+def test_encoder_matches_pymavlink_byte_for_byte():
+    """Our struct packer against pymavlink's own ``pack`` of the mavgen dialect: same header,
+    zero-trimmed payload, CRC and signature, for positions known, unknown, zero and negative."""
+    import os
+
+    from pymavlink.mavutil import x25crc as reference_crc
+
+    from fleet.mavlink import dialect
+    from fleet.mavlink.state import frame_crc
+
+    for n in range(1, 80):
+        data = os.urandom(n)
+        ref = reference_crc(data[1:])
+        ref.accumulate(b"\x07")
+        assert frame_crc(data, b"\x07") == ref.crc
+    m = dialect.load()
+    mav = m.MAVLink(None, srcSystem=3, srcComponent=191)
+    mav.signing.secret_key, mav.signing.link_id, mav.signing.sign_outgoing = KEY, 3, True
+    enc = StateEncoder(3, KEY, T0)
+    mav.signing.timestamp = enc.timestamp
+    for i, st in enumerate([CompactState(3, 0), CompactState(3, 2, 24.1, 54.2, 12.5),
+                            CompactState(3, 0, 0.0, 0.0, 0.0), CompactState(3, 5, -1.0, 0.0, None)]
+                           * 70):  # past 256 frames: the sequence number wraps
+        t = T0 + i * 0.1
+        mav.signing.timestamp = max(mav.signing.timestamp + 1, int((t - 1420070400.0) * 1e5))
+        fields = [UNKNOWN_I32 if v is None else int(round(v * k))
+                  for v, k in ((st.lat_deg, 1e7), (st.lon_deg, 1e7), (st.alt_m, 1e3))]
+        mav.seq = i & 0xFF  # pymavlink counts in send(), not pack(); ours counts every frame
+        ref = bytes(m.MAVLink_fleet_state_message(st.uav, st.state, *fields).pack(mav))
+        assert enc.encode(st, t) == ref, i
