@@ -70,6 +70,7 @@ class SharingCore:
         self.spot_seq = 0
         self.pos: Xy = (0.0, 0.0)
         self.carrying = False
+        self.retired = False  # gone home (or landed): answers claims, never claims itself
         self.stats = {"claims": 0, "granted": 0, "refused": 0, "stale": 0}
 
     # ---- local side -------------------------------------------------------------------
@@ -129,7 +130,7 @@ class SharingCore:
     def tick(self, now: float) -> list[Effect]:
         if self.pending is not None and now - self.pending[1] > self.claim_timeout_s:
             self.pending = None
-        if self.own or self.spots or self.pending is not None:
+        if self.own or self.spots or self.pending is not None or self.retired:
             return []
         claim = self._choose_claim()
         if claim is None:

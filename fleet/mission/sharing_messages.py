@@ -70,6 +70,16 @@ class Work(msgspec.Struct, frozen=True):
 Effect = Send | Work
 
 
+def sender(msg: Message) -> int:
+    """The drone a message speaks for: the only one allowed to publish it (the transport checks
+    it against the key the message came on)."""
+    if isinstance(msg, Claim):
+        return msg.claimer
+    if isinstance(msg, ClaimReply):
+        return msg.victim
+    return msg.uav
+
+
 def encode(msg: Message) -> bytes:
     return ENCODER.encode(msg)
 

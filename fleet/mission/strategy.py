@@ -19,16 +19,16 @@ from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from fleet.mission import fsm, simkin
 from fleet.mission.commands import (Delivered, GotoEnu, HandOver, Inputs, Land, LaneDone, Picked, Release,
                                     ReleaseLease, RenewLease, RequestLease, Sighting, WorkUpdate)
-from fleet.mission.coverage import Lane
 from fleet.mission.errors import MissionError
 from fleet.mission.lease import FcfsMutex
 from fleet.mission.plan import Plan, mission_config
-from fleet.mission.sharing import SPOT_BASE, Send, SharingCore, Work
+from fleet.mission.shared_work import SharedWork, busy_s, sharing_inputs, spot_lane
+from fleet.mission.sharing import Send, SharingCore, Work
 
 STRATEGIES = ("riscuer", "scan-first", "shared")
 FINE = {"picking", "drop", "waiting", "hold"}
@@ -43,7 +43,7 @@ class Agent:
     t_next: float = 0.0
     work: WorkUpdate | None = None
     core: SharingCore | None = None
-    spots: dict[int, tuple[float, float]] = field(default_factory=dict)
+    shared: SharedWork | None = None
     last_report_s: float = -1e9
 
 
@@ -61,19 +61,6 @@ class Result:
     @property
     def all_delivered(self) -> bool:
         return self.delivered == self.discs
-
-
-def _nudge(xy: tuple[float, float]) -> tuple[float, float]:
-    return (xy[0] + 1e-3, xy[1])
-
-
-def busy_s(state: fsm.MissionState, pos: tuple[float, float], cfg: fsm.MissionConfig) -> float:
-    """How long a drone expects to be off its lanes: a disc to pick and deliver, then back."""
-    if state.mode in ("picking", "go_to_drop", "waiting", "drop", "return"):
-        back = state.resume_xy or pos
-        trip = math.dist(pos, cfg.wait_xy) + math.dist(cfg.wait_xy, back)
-        return trip / cfg.speed_m_s + (15.0 if state.mode == "picking" else 5.0)
-    return 0.0
 
 
 class Sim:
@@ -102,8 +89,7 @@ class Sim:
         self.steps = 0
         self.overlap_s = 0.0
         self.ungranted_s = 0.0
-        lanes_of = {u.uav: tuple(ln.id for ln in u.lanes) for u in plan.uavs}
-        ends = {ln.id: (ln.start, ln.end) for u in plan.uavs for ln in u.lanes}
+        lanes_of, ends = sharing_inputs(plan)
         self.agents: list[Agent] = []
         for u in plan.uavs:
             cfg = mission_config(plan, u.uav)
@@ -111,7 +97,8 @@ class Sim:
             core = (SharingCore(u.uav, lanes_of, ends, speed_m_s=plan.field.mission.speed_m_s)
                     if strategy == "shared" else None)
             drone = simkin.Drone(u.uav, [u.home_xy[0], u.home_xy[1], 0.0])
-            self.agents.append(Agent(u.uav, cfg, st, drone, core=core))
+            self.agents.append(Agent(u.uav, cfg, st, drone, core=core,
+                                     shared=SharedWork(plan, core) if core else None))
 
     # ------------------------------------------------------------------------------------
     def run(self) -> Result:
@@ -163,13 +150,8 @@ class Sim:
                 for b in self.agents:
                     if b is not a and b.drone.alive:
                         self.bus.append((self.now + self.bus_delay_s, b.uav, e.msg))
-            elif isinstance(e, Work):
-                lanes = [self.plan.lane(i) if i < SPOT_BASE else
-                         Lane(i, a.core.lane_ends[i][0], _nudge(a.core.lane_ends[i][0]), dwell_s=3.0)
-                         for i in e.lanes]
-                a.spots = {-1000 - k: s for k, s in enumerate(e.spots)}
-                lanes += [Lane(i, s, _nudge(s), dwell_s=3.0) for i, s in a.spots.items()]
-                a.work = WorkUpdate(tuple(lanes))
+            elif isinstance(e, Work) and a.shared is not None:
+                a.work = a.shared.update(e)
 
     def _inputs(self, a: Agent) -> Inputs:
         d = a.drone
@@ -221,13 +203,8 @@ class Sim:
             self.mutex.renew(a.uav, self.now)
         elif isinstance(c, ReleaseLease):
             self.mutex.release(a.uav, self.now)
-        elif isinstance(c, LaneDone) and a.core is not None:
-            if c.lane_id in a.spots:
-                a.core.spot_done(a.spots.pop(c.lane_id))
-            else:
-                self._effects(a, a.core.lane_done(c.lane_id, self.now))
-        elif isinstance(c, HandOver) and a.core is not None:
-            self._effects(a, a.core.hand_over((c.x_m, c.y_m), self.now))
+        elif isinstance(c, (LaneDone, HandOver)) and a.shared is not None:
+            self._effects(a, a.shared.command(c, self.now))
         elif isinstance(c, Sighting) and self.strategy == "scan-first" and not self.assigned:
             self._sighted(c.x_m, c.y_m)
         elif isinstance(c, (Picked, Delivered)):
@@ -272,6 +249,5 @@ class Sim:
             pos[u] = drop
             spots[u].append(xy)
         for a in live:
-            lanes = tuple(Lane(-1000 - k, s, _nudge(s), dwell_s=3.0)
-                          for k, s in enumerate(spots[a.uav]))
+            lanes = tuple(spot_lane(-1000 - k, s) for k, s in enumerate(spots[a.uav]))
             a.work = WorkUpdate(lanes, pick_on_sight=True)
