@@ -8,6 +8,8 @@ Fleet network (between drones and the ground station):
     fleet/<fleet>/uav/<uav>/telemetry         msgspec Telemetry, 2 Hz
     fleet/<fleet>/uav/<uav>/event             msgspec Event, on event
     fleet/<fleet>/uav/<uav>/view              queryable: the daemon's view of the fleet (msgspec)
+    fleet/<fleet>/uav/<uav>/work              work sharing: the drone's Progress, Claim, ClaimReply,
+                                              Adopt (fleet.mission.sharing_messages), on change
     fleet/<fleet>/zone/<zone>/vote/<uav>      queryable: the drone's drop-zone voter
     fleet/<fleet>/zone/<zone>/lease           lease announcements (grants, renewals, releases)
     fleet/<fleet>/gcs/command/<verb>          operator commands
@@ -24,6 +26,8 @@ that never joins the fleet network):
     local/worker/event         worker -> daemon: an event to publish on the drone's event key
     local/fleet/view           daemon -> worker: the fleet view (also a queryable)
     local/fleet/command        daemon -> worker: operator commands addressed to this drone
+    local/worker/work          worker -> daemon: a work-sharing message to publish (fleet.peer.work)
+    local/fleet/work           daemon -> worker: a work-sharing message from a peer
     local/zone/<zone>/...      lease requests and answers (see fleet.consensus)
 """
 
@@ -89,6 +93,8 @@ class LocalKeys:
     DAEMON_ALIVE = "local/daemon/alive"
     VIEW = "local/fleet/view"
     COMMAND = "local/fleet/command"
+    WORK_OUT = "local/worker/work"
+    WORK_IN = "local/fleet/work"
 
     @staticmethod
     def zone(zone: str, topic: str) -> str:

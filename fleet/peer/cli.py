@@ -27,6 +27,7 @@ def main(args: argparse.Namespace) -> int:
     from fleet.clock import SystemClock
     from fleet.consensus.shell import zone_services
     from fleet.peer.daemon import Daemon
+    from fleet.peer.work import WorkRelay
 
     cfg = fconfig.load(args.config)
     member = cfg.member(args.uav)
@@ -37,7 +38,7 @@ def main(args: argparse.Namespace) -> int:
         cfg = msgspec.structs.replace(
             cfg, uav=[member if u.id == member.id else u for u in cfg.uav])
     daemon = Daemon(cfg, args.uav, clock=SystemClock(args.wall_offset_s),
-                    services=zone_services(cfg, args.uav))
+                    services=zone_services(cfg, args.uav) + [WorkRelay(args.uav, cfg.fleet)])
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: daemon.stop())
     daemon.open()

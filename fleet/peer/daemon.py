@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import zenoh
 
@@ -23,7 +23,7 @@ from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
 from fleet.peer.inbox import Inbox, Item
-from fleet.peer.intake import Intake
+from fleet.peer.intake import Accepted, Intake
 from fleet.peer.view import View
 
 _log = log.get("fleet.peer")
@@ -86,6 +86,9 @@ class Daemon:
         self.view = View(cfg.roster, cfg.status.stale_after_s)
         self.intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
         self.services = list(services or [])
+        # uav/* families beyond state and telemetry -> the service that takes them (its start()
+        # registers here, e.g. "work": fleet.peer.work.WorkRelay)
+        self.families: dict[str, Callable[[Accepted, float], None]] = {}
         self._encoder = StateEncoder(uav, cfg.signing_key(), self.clock.wall())
         self.report: m.WorkerReport | None = None
         self.worker_alive = False
@@ -214,6 +217,8 @@ class Daemon:
                 svc.observe_state(acc.msg)
         elif acc.family == "telemetry":
             self.view.on_telemetry(acc.msg, now)
+        elif acc.family in self.families:
+            self.families[acc.family](acc, now)
 
     def _on_command(self, item: Item, now: float) -> None:
         acc = self.intake.accept(item.key, item.payload, self.clock.wall())

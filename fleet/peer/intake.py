@@ -4,7 +4,10 @@ Pure apart from the logger: :meth:`Intake.accept` takes a key, the payload bytes
 time, and returns a decoded message or None.  A drop is counted under ``<family>/<kind>`` (for
 example ``state/bad_signature``, ``telemetry/wrong_schema``, ``event/id_mismatch``) and logged
 once per kind and sender, where the sender is the uav part of the key.  A sample from another
-session on this drone's own keys is counted as ``<family>/spoofed``.
+session on this drone's own keys is counted as ``<family>/spoofed``.  The ``work`` family carries
+the work-sharing messages (:mod:`fleet.mission.sharing_messages`); the drone a message speaks for
+(``Progress.uav``, ``Claim.claimer``, ``ClaimReply.victim``, ``Adopt.uav``) must be the key's, as
+``uav`` must for the other families, else ``work/id_mismatch``.
 """
 
 from __future__ import annotations
@@ -19,16 +22,20 @@ from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.log import OnceLogger
 from fleet.mavlink.state import CompactState, StateDecoder
+from fleet.mission import sharing_messages as sm
 
 # family -> msgspec type of the payload (the state family is MAVLink, handled apart)
-_TYPES: dict[str, type] = {"telemetry": m.Telemetry, "event": m.Event, "view": m.FleetView}
+_TYPES: dict[str, Any] = {"telemetry": m.Telemetry, "event": m.Event, "view": m.FleetView,
+                          "work": sm.Message}
+# family -> the drone a message speaks for (default: its ``uav`` field)
+_SENDER = {"work": sm.sender}
 
 
 @dataclass(frozen=True)
 class Accepted:
     family: str
     uav: int | None
-    msg: Any  # CompactState | Telemetry | Event | FleetView | Command
+    msg: Any  # CompactState | Telemetry | Event | FleetView | Command | sharing Message
 
 
 class Intake:
@@ -82,8 +89,9 @@ class Intake:
         except DecodeError as exc:
             self.drop(family, exc.kind, part, exc.detail)
             return None
-        if msg.uav != uav:
-            self.drop(family, "id_mismatch", part, f"message says uav {msg.uav}")
+        who = _SENDER[family](msg) if family in _SENDER else msg.uav
+        if who != uav:
+            self.drop(family, "id_mismatch", part, f"message says uav {who}")
             return None
         return Accepted(family, uav, msg)
 

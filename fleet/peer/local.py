@@ -17,10 +17,13 @@ Keys and messages (msgspec, :mod:`fleet.messages`):
 ``local/fleet/view``    daemon -> worker    ``FleetView`` at 2 Hz; also a queryable
 ``local/fleet/command`` daemon -> worker    ``Command`` from the ground station for this drone
 ``local/zone/...``      both ways           the drop-zone lease (see :mod:`fleet.consensus`)
+``local/worker/work``   worker -> daemon    a work-sharing ``Message`` to publish
+                                            (:mod:`fleet.peer.work`)
+``local/fleet/work``    daemon -> worker    a work-sharing ``Message`` from a peer
 ======================  ==================  =============================================
 
 :class:`LocalClient` is the worker's side.  Its callbacks only store the latest view and queue
-commands; the worker's own thread makes every zenoh call.
+commands and sharing messages; the worker's own thread makes every zenoh call.
 """
 
 from __future__ import annotations
@@ -35,9 +38,11 @@ import zenoh
 from fleet import messages as m
 from fleet.errors import DecodeError, LinkError
 from fleet.keys import LocalKeys
+from fleet.mission import sharing_messages as sm
 from fleet.peer import zconf
 
 T = TypeVar("T")
+WORK_QUEUE = 512  # sharing messages waiting for the worker's tick (a few a second come)
 
 
 class LocalClient:
@@ -49,9 +54,12 @@ class LocalClient:
         self._view: m.FleetView | None = None
         self.commands: collections.deque[m.Command] = collections.deque(maxlen=64)
         self.bad = 0
+        self._work: collections.deque[sm.Message] = collections.deque()
+        self.work_stats = {"received": 0, "dropped": 0, "bad": 0}
         self._subs = [
             self.session.declare_subscriber(LocalKeys.VIEW, self._on_view),
             self.session.declare_subscriber(LocalKeys.COMMAND, self._on_command),
+            self.session.declare_subscriber(LocalKeys.WORK_IN, self._on_work),
         ]
         self.daemon_alive = False
         self.daemon_lost_at: float | None = None
@@ -139,6 +147,37 @@ class LocalClient:
         cmd = self._decode(sample, m.Command)
         if cmd is not None:
             self.commands.append(cmd)
+
+    def _on_work(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = m.decode(sample.payload.to_bytes(), sm.Message)
+        except DecodeError:
+            with self._lock:
+                self.work_stats["bad"] += 1
+            return
+        with self._lock:
+            if len(self._work) >= WORK_QUEUE:
+                self.work_stats["dropped"] += 1  # the newest: the core heals a lost message
+                return
+            self._work.append(msg)
+            self.work_stats["received"] += 1
+
+    # -- work sharing ------------------------------------------------------------------------
+    def put_work(self, msg: sm.Message) -> None:
+        """Hand a message of this drone's sharing core to the daemon, which publishes it."""
+        self.session.put(LocalKeys.WORK_OUT, sm.encode(msg),
+                         congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def work_nowait(self) -> list[sm.Message]:
+        """Every peer message received since the last call, oldest first."""
+        with self._lock:
+            out = list(self._work)
+            self._work.clear()
+            return out
+
+    def statistics(self) -> dict[str, Any]:
+        with self._lock:
+            return {"bad": self.bad, "commands": len(self.commands), "work": dict(self.work_stats)}
 
     def latest_view(self) -> m.FleetView | None:
         with self._lock:

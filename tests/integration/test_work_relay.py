@@ -1,0 +1,128 @@
+"""Three daemons with the work relay on loopback, a LocalClient per drone: sharing messages go
+from worker to worker through the daemons, and a claim is answered across them."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import pytest
+import zenoh
+
+from fleet.keys import Keys
+from fleet.mission import sharing_messages as sm
+from fleet.mission.sharing import Send, SharingCore, Work
+from fleet.peer import zconf
+from fleet.peer.daemon import Daemon
+from fleet.peer.local import LocalClient
+from fleet.peer.work import WorkRelay
+from tests.conftest import wait_for
+from tests.fleetfile import make
+
+LANES_OF = {1: (0, 1, 2, 3), 2: (), 3: (4,)}
+ENDS = {i: ((0.0, 2.0 * i), (20.0, 2.0 * i)) for i in range(5)}
+
+
+@pytest.fixture
+def relayed(tmp_path):
+    cfg, _ = make(tmp_path, 3)
+    daemons = [Daemon(cfg, u, services=[WorkRelay(u, cfg.fleet)]) for u in cfg.roster]
+    threads = []
+    clients: dict[int, LocalClient] = {}
+    try:
+        for d in daemons:
+            d.open()
+            t = threading.Thread(target=d.run, daemon=True)
+            t.start()
+            threads.append(t)
+        for u in cfg.roster:
+            clients[u] = LocalClient(cfg.local_endpoint(u))
+        for d in daemons:
+            wait_for(lambda: all(d.view.status(o, time.monotonic()) == "alive"
+                                 for o in cfg.roster if o != d.uav), 10, f"{d.uav} to see all")
+        for u, c in clients.items():
+            c.wait_daemon(5)
+        yield cfg, daemons, clients
+    finally:
+        for c in clients.values():
+            c.close()
+        for d in daemons:
+            d.stop()
+        for t in threads:
+            t.join(5)
+        for d in daemons:
+            d.close()
+
+
+def test_progress_reaches_every_other_worker_and_nobody_else(relayed):
+    cfg, ds, cs = relayed
+    got: dict[int, list[sm.Message]] = {1: [], 2: [], 3: []}
+    msg = sm.Progress(1, 0, 2, 9, (0, 1))
+
+    def arrived():
+        cs[1].put_work(msg)  # at least once: the core re-sends its Progress, so does this
+        for u, c in cs.items():
+            got[u] += c.work_nowait()
+        return got[2] and got[3]
+
+    wait_for(arrived, 10, "workers 2 and 3 to get drone 1's Progress", every_s=0.1)
+    assert set(got[2]) == {msg} and set(got[3]) == {msg}
+    assert not got[1] and not cs[1].work_nowait()  # a daemon never echoes its own
+    assert ds[0].services[0].status()["work_out"] >= 1
+    assert not any(d.bad_input() for d in ds)
+
+
+def test_a_worker_speaking_for_another_drone_is_not_relayed(relayed):
+    cfg, ds, cs = relayed
+    cs[2].put_work(sm.Progress(3, 0, 0, 1, ()))
+    wait_for(lambda: ds[1].bad_input().get("local/wrong_sender"), 5, "the drop to be counted")
+    cs[2].put_work(sm.Progress(2, 0, 0, 1, ()))  # sent after the bad one on the same path
+    msgs = wait_for(lambda: cs[1].work_nowait(), 5, "the good one at worker 1", every_s=0.05)
+    assert msgs == [sm.Progress(2, 0, 0, 1, ())]  # the bad one never left drone 2
+    assert ds[0].bad_input() == {} and ds[2].bad_input() == {}
+
+
+def test_a_remote_impostor_on_a_drones_key_is_counted_there(relayed):
+    cfg, ds, cs = relayed
+    spy = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [cfg.uav[0].listen[0]]))
+    try:
+        def counted():
+            spy.put(Keys(cfg.fleet).uav(1, "work"), sm.encode(sm.Progress(1, 0, 0, 1, ())))
+            spy.put(Keys(cfg.fleet).uav(2, "work"), b"\xc1garbage")
+            return ds[0].bad_input().get("work/spoofed") and ds[0].bad_input().get(
+                "work/bad_payload")
+
+        wait_for(counted, 10, "daemon 1 to count the impostor and the garbage", every_s=0.1)
+    finally:
+        spy.close()
+    assert not cs[1].work_nowait()  # neither reached drone 1's worker
+
+
+def test_an_idle_drone_claims_lanes_and_the_victim_answers_across_daemons(relayed):
+    cfg, ds, cs = relayed
+    cores = {u: SharingCore(u, LANES_OF, ENDS) for u in cfg.roster}
+    works: dict[int, list[Work]] = {u: [] for u in cfg.roster}
+
+    def run(u, effects):
+        for e in effects:
+            if isinstance(e, Send):
+                cs[u].put_work(e.msg)
+            elif isinstance(e, Work):
+                works[u].append(e)
+
+    def pump():
+        now = time.monotonic()
+        for u, core in cores.items():
+            for msg in cs[u].work_nowait():
+                run(u, core.receive(msg, now))
+            run(u, core.report((0.0, 0.0), False, now))
+        return cores[2].own
+
+    wait_for(pump, 15, "drone 2 to be granted lanes by drone 1", every_s=0.1)
+    granted = set(cores[2].own)
+    assert granted and granted <= {1, 2, 3}  # never drone 1's current lane
+    assert not granted & set(cores[1].own), "a lane with two owners"
+    assert cores[1].stats["granted"] == 1 and works[1] and works[2]
+    wait_for(lambda: (pump(), cores[3].views[1].lanes == tuple(cores[1].own))[1], 5,
+             "drone 3 to see drone 1's shorter list")
+    assert not any(d.bad_input() for d in ds)
