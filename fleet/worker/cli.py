@@ -1,6 +1,7 @@
 """``fleet worker``: the worker process of one drone (vision, mission FSM, PX4 offboard).
 
     fleet worker --config FLEET.toml --uav N --field FIELD.toml --gripper PORT [--camera sim]
+                 [--strategy static|shared]
 
 It connects to its own peer daemon (the local interface of ``fleet peer``; it waits for it),
 to PX4 at the drone's ``mavlink`` address (``udpin:HOST:PORT`` with PX4 SITL's convention
@@ -41,6 +42,9 @@ def register(sub) -> None:
     p.add_argument("--camera-above-pad-m", type=float, default=0.2,
                    help="height of the camera's lens above the gripper's pad (the drone's feet)")
     p.add_argument("--mavlink", default=None, help="override the fleet file's mavlink address")
+    p.add_argument("--strategy", choices=["static", "shared"], default="shared",
+                   help="static: the paper's fixed partitions; shared: drones that finish take "
+                        "over work of the others and share out a lost drone's (fleet.worker.sharing)")
     p.add_argument("--wait-start", action="store_true",
                    help="arm and take off only on the operator's start command")
     p.add_argument("--ready-timeout-s", type=float, default=60.0)
@@ -125,14 +129,22 @@ def main(args: argparse.Namespace) -> int:
         from fleet.worker.frames import HomeFrame
 
         frame = HomeFrame.of(tel.home[0], tel.home[1], field.origin.lat_deg, field.origin.lon_deg)
-        _log.info("uav %d: PX4 ready, home at %.2f E %.2f N of the field; lanes %d", uav,
-                  frame.home_e_m, frame.home_n_m, len(up.lanes), extra=extra)
+        _log.info("uav %d: PX4 ready, home at %.2f E %.2f N of the field; lanes %d, strategy %s",
+                  uav, frame.home_e_m, frame.home_n_m, len(up.lanes), args.strategy, extra=extra)
         if hasattr(camera, "wait_world") and not camera.wait_world(10.0):
             _log.warning("uav %d: no world from the simulator yet", uav, extra=extra)
+        sharing = None
+        mine = _partition_test(up.partition, PARTITION_MARGIN_M)
+        if args.strategy == "shared":
+            from fleet.worker.sharing import WorkSharing
+
+            # a restarted worker speaks with a new epoch, so its peers take its fresh Progress
+            sharing = WorkSharing(uav, plan, roster, client, mission, epoch=int(time.time()))
+            mine = sharing.mine
         worker = Worker(uav, link, camera, detector, gripper, client, frame, mission,
                         fsm.initial(up.lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
                         args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m,
-                        mine=_partition_test(up.partition, PARTITION_MARGIN_M))
+                        mine=mine, sharing=sharing)
         if not _preflight(worker, link, mission.search_alt_m, args.wait_start, stop):
             return 0
         worker.emit("worker_started", f"in OFFBOARD at {mission.search_alt_m:g} m")

@@ -4,7 +4,9 @@ Per tick: PX4 telemetry and events (:class:`fleet.px4.Px4Link`), a camera frame,
 detector and localisation (:mod:`fleet.worker.perception`), the gripper's button, the lease
 updates and operator commands from the peer daemon (:class:`fleet.peer.local.LocalClient`), one
 step of the mission FSM (:func:`fleet.mission.fsm.step`), its commands executed
-(:mod:`fleet.worker.execute`), and the ``WorkerReport`` at the fleet's state rate.
+(:mod:`fleet.worker.execute`), and the ``WorkerReport`` at the fleet's state rate.  With work
+sharing (:mod:`fleet.worker.sharing`) the step also takes the protocol's work and feeds it the
+FSM's lane commands.
 
 Loss of OFFBOARD is an FSM input (it holds); loss of the daemon makes the shell ask the FSM to
 hold (after leaving the drop zone: the lease counts as lost at once) and to resume when the
@@ -45,13 +47,14 @@ class Worker:
     def __init__(self, uav: int, link, camera, detector, gripper, client, frame: HomeFrame,
                  mission: fsm.MissionConfig, state: fsm.MissionState, zone: str,
                  zone_box, object_height_m: float, state_hz: float,
-                 camera_above_pad_m: float = 0.2, mine=None) -> None:
+                 camera_above_pad_m: float = 0.2, mine=None, sharing=None) -> None:
         self.uav, self.link, self.camera, self.detector = uav, link, camera, detector
         self.gripper, self.client, self.frame = gripper, client, frame
         self.cfg, self.state, self.zone, self.zone_box = mission, state, zone, zone_box
         self.object_height_m = object_height_m
         self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
         self.mine = mine  # (e, n) -> is this object this drone's to pick (its partition)
+        self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()
         self.execute = Executor(uav, link, gripper, client, frame, zone, self.emit)
@@ -118,10 +121,15 @@ class Worker:
         self.lease.ends.clear()
         op = self._operator(alive, tel)
         battery = 1.0 if tel.battery_remaining is None else tel.battery_remaining
+        work, more, delegate = (self.sharing.inputs(self.state, pos, now) if self.sharing
+                                else (None, False, False))
         inp = Inputs(pos, vel, offboard=tel.mode == modes.OFFBOARD, landed=tel.landed,
                      battery_frac=battery, seen=sight.seen, object_xy=sight.object_xy,
-                     gripper_picked=self._held, lease=self.lease.status(now), operator=op)
+                     gripper_picked=self._held, lease=self.lease.status(now), operator=op,
+                     work=work, more_work_expected=more, delegate=delegate)
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
+        if self.sharing is not None:
+            self.sharing.commands(cmds, now)
         if self.state.mode == "picking" and now - self._traced_s >= 1.0:
             self._traced_s = now
             pk = self.state.pick
@@ -193,5 +201,8 @@ class Worker:
                       {"kind": ev.kind, "old": str(ev.old), "new": str(ev.new)})
 
     def statistics(self) -> dict[str, Any]:
-        return {**self.stats, **self.execute.counts, "camera": self.camera.statistics(),
-                "link": self.link.statistics()}
+        out = {**self.stats, **self.execute.counts, "camera": self.camera.statistics(),
+               "link": self.link.statistics()}
+        if self.sharing is not None:
+            out["sharing"] = self.sharing.statistics()
+        return out

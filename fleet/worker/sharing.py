@@ -1,0 +1,132 @@
+"""The worker's side of work sharing (``fleet worker --strategy shared``).
+
+Runs this drone's :class:`~fleet.mission.sharing.SharingCore` through the plan glue of
+:class:`~fleet.mission.shared_work.SharedWork` (the same the fast simulator uses) and does what
+the core asks of its shell, on the worker's one thread, once per tick:
+
+* before the FSM step (:meth:`WorkSharing.inputs`): the peers' messages the daemon relayed
+  (:meth:`fleet.peer.local.LocalClient.work_nowait`) into ``receive``; ``peer_lost`` once for
+  each roster drone the daemon's fleet view shows ``lost`` (liveliness: its daemon is gone);
+  ``report(pos, carrying, busy_s)`` once a second, else ``tick(now)``; the newest ``Work`` as the
+  FSM's ``WorkUpdate``, with ``more_work_expected`` and ``delegate`` (a peer is idle and the
+  disc is far from the drop zone: leave it as a spot lane for the peer to claim);
+* after it (:meth:`WorkSharing.commands`): the FSM's ``LaneDone`` and ``HandOver``.
+
+Every ``Send`` goes to the daemon with ``put_work`` (:mod:`fleet.peer.work` publishes it).  Once
+the FSM has left the search for good (going home, landing, landed, aborted) the core is
+*retired*: it still answers claims, so peers can take what it leaves, but claims nothing.
+
+:meth:`WorkSharing.mine` tells perception which discs are this drone's to pick: those nearest to
+a lane it owns or has flown (each lane has one owner at a time, so two drones never come down
+on one disc), and those near a spot lane or adopted spot it holds.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from fleet import log
+from fleet.mission import fsm
+from fleet.mission.commands import WorkUpdate
+from fleet.mission.plan import Plan
+from fleet.mission.shared_work import SharedWork, busy_s, sharing_inputs
+from fleet.mission.sharing import SPOT_BASE, Send, SharingCore, Work
+
+_log = log.get("fleet.worker")
+REPORT_PERIOD_S = 1.0
+HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
+SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
+RETIRED = ("go_home", "land", "done", "aborted")
+
+
+def _seg_dist(p, a, b) -> float:
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    L2 = dx * dx + dy * dy
+    t = 0.0 if L2 == 0 else max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / L2))
+    return math.dist(p, (ax + t * dx, ay + t * dy))
+
+
+class WorkSharing:
+    def __init__(self, uav: int, plan: Plan, roster: Sequence[int], client, cfg: fsm.MissionConfig,
+                 epoch: int = 0, hand_over_beyond_m: float = HAND_OVER_BEYOND_M) -> None:
+        lanes_of, ends = sharing_inputs(plan, sorted(roster))
+        self.uav, self.client, self.cfg = uav, client, cfg
+        self.core = SharingCore(uav, lanes_of, ends, epoch=epoch,
+                                speed_m_s=plan.field.mission.speed_m_s)
+        self.shared = SharedWork(plan, self.core)
+        self.drop_xy = plan.drop_xy
+        self.hand_over_beyond_m = hand_over_beyond_m
+        self._plan_lanes = [(ln.id, ln.start, ln.end) for u in plan.uavs for ln in u.lanes]
+        self._work: WorkUpdate | None = None
+        self._lost: set[int] = set()
+        self._next_report = -1e9
+        self.counts = {"sent": 0, "received": 0, "send_failed": 0, "work_updates": 0}
+
+    # -- once per tick ----------------------------------------------------------------------
+    def inputs(self, state: fsm.MissionState, pos, now: float
+               ) -> tuple[WorkUpdate | None, bool, bool]:
+        """(work, more_work_expected, delegate) for this tick's FSM inputs."""
+        core = self.core
+        for msg in self.client.work_nowait():
+            self.counts["received"] += 1
+            self._run(core.receive(msg, now))
+        self._check_lost(now)
+        core.retired = state.mode in RETIRED
+        xy = (pos[0], pos[1])
+        if now >= self._next_report:
+            self._next_report = now + REPORT_PERIOD_S
+            self._run(core.report(xy, state.carrying, now, busy_s(state, xy, self.cfg)))
+        else:
+            self._run(core.tick(now))
+        w, self._work = self._work, None
+        far = math.dist(xy, self.drop_xy) > self.hand_over_beyond_m
+        return w, core.more_work_expected(), far and core.idle_peers() > 0
+
+    def commands(self, cmds, now: float) -> None:
+        for c in cmds:
+            self._run(self.shared.command(c, now))
+
+    def _check_lost(self, now: float) -> None:
+        view = self.client.latest_view()
+        if view is None:
+            return
+        for mv in view.members:
+            if mv.uav == self.uav:
+                continue
+            if mv.status != "lost":
+                self._lost.discard(mv.uav)  # back (a new epoch): a later loss counts again
+            elif mv.uav not in self._lost:
+                self._lost.add(mv.uav)
+                _log.warning("uav %d: drone %d lost: sharing out its lanes", self.uav, mv.uav,
+                             extra={"uav": self.uav})
+                self._run(self.core.peer_lost(mv.uav, now))
+
+    def _run(self, effects) -> None:
+        for e in effects:
+            if isinstance(e, Send):
+                try:
+                    self.client.put_work(e.msg)
+                    self.counts["sent"] += 1
+                except Exception as exc:  # zenoh refusing a put must not stop the drone
+                    self.counts["send_failed"] += 1
+                    _log.warning("uav %d: sharing message not sent: %r", self.uav, exc)
+            elif isinstance(e, Work):
+                self._work = self.shared.update(e)
+                self.counts["work_updates"] += 1
+
+    # -- perception ---------------------------------------------------------------------------
+    def mine(self, e: float, n: float) -> bool:
+        core, p = self.core, (e, n)
+        for ln in core.own:
+            if ln >= SPOT_BASE and math.dist(p, core.lane_ends[ln][0]) <= SPOT_MINE_M:
+                return True
+        if any(math.dist(p, s) <= SPOT_MINE_M for s in core.spots):
+            return True
+        nearest = min(self._plan_lanes, key=lambda t: _seg_dist(p, t[1], t[2]))[0]
+        return nearest in core.own or nearest in core.done
+
+    def statistics(self) -> dict:
+        return {**self.counts, **self.core.stats, "own": len(self.core.own),
+                "lost": sorted(self._lost)}
