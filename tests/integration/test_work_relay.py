@@ -1,5 +1,6 @@
 """Three daemons with the work relay on loopback, a LocalClient per drone: sharing messages go
-from worker to worker through the daemons, and a claim is answered across them."""
+from worker to worker through the daemons, a claim is answered across them, and the workers'
+sharing glue shares out the lanes of a drone whose daemon dies."""
 
 from __future__ import annotations
 
@@ -10,12 +11,15 @@ import pytest
 import zenoh
 
 from fleet.keys import Keys
-from fleet.mission import sharing_messages as sm
+from fleet.mission import fsm, sharing_messages as sm
+from fleet.mission.field import field_from_enu, rectangle
+from fleet.mission.plan import build_plan, mission_config
 from fleet.mission.sharing import Send, SharingCore, Work
 from fleet.peer import zconf
 from fleet.peer.daemon import Daemon
 from fleet.peer.local import LocalClient
 from fleet.peer.work import WorkRelay
+from fleet.worker.sharing import WorkSharing
 from tests.conftest import wait_for
 from tests.fleetfile import make
 
@@ -29,6 +33,17 @@ def relayed(tmp_path):
     daemons = [Daemon(cfg, u, services=[WorkRelay(u, cfg.fleet)]) for u in cfg.roster]
     threads = []
     clients: dict[int, LocalClient] = {}
+    gone: set[int] = set()
+
+    def kill(u: int) -> None:
+        """Drone ``u`` goes down: its worker's session and its daemon close."""
+        gone.add(u)
+        clients[u].close()
+        d = daemons[cfg.roster.index(u)]
+        d.stop()
+        threads[cfg.roster.index(u)].join(5)
+        d.close()
+
     try:
         for d in daemons:
             d.open()
@@ -42,20 +57,22 @@ def relayed(tmp_path):
                                  for o in cfg.roster if o != d.uav), 10, f"{d.uav} to see all")
         for u, c in clients.items():
             c.wait_daemon(5)
-        yield cfg, daemons, clients
+        yield cfg, daemons, clients, kill
     finally:
-        for c in clients.values():
-            c.close()
-        for d in daemons:
+        live = [d for d in daemons if d.uav not in gone]
+        for u, c in clients.items():
+            if u not in gone:
+                c.close()
+        for d in live:
             d.stop()
         for t in threads:
             t.join(5)
-        for d in daemons:
+        for d in live:
             d.close()
 
 
 def test_progress_reaches_every_other_worker_and_nobody_else(relayed):
-    cfg, ds, cs = relayed
+    cfg, ds, cs, _kill = relayed
     got: dict[int, list[sm.Message]] = {1: [], 2: [], 3: []}
     msg = sm.Progress(1, 0, 2, 9, (0, 1))
 
@@ -73,7 +90,7 @@ def test_progress_reaches_every_other_worker_and_nobody_else(relayed):
 
 
 def test_a_worker_speaking_for_another_drone_is_not_relayed(relayed):
-    cfg, ds, cs = relayed
+    cfg, ds, cs, _kill = relayed
     cs[2].put_work(sm.Progress(3, 0, 0, 1, ()))
     wait_for(lambda: ds[1].bad_input().get("local/wrong_sender"), 5, "the drop to be counted")
     cs[2].put_work(sm.Progress(2, 0, 0, 1, ()))  # sent after the bad one on the same path
@@ -83,7 +100,7 @@ def test_a_worker_speaking_for_another_drone_is_not_relayed(relayed):
 
 
 def test_a_remote_impostor_on_a_drones_key_is_counted_there(relayed):
-    cfg, ds, cs = relayed
+    cfg, ds, cs, _kill = relayed
     spy = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [cfg.uav[0].listen[0]]))
     try:
         def counted():
@@ -99,7 +116,7 @@ def test_a_remote_impostor_on_a_drones_key_is_counted_there(relayed):
 
 
 def test_an_idle_drone_claims_lanes_and_the_victim_answers_across_daemons(relayed):
-    cfg, ds, cs = relayed
+    cfg, ds, cs, _kill = relayed
     cores = {u: SharingCore(u, LANES_OF, ENDS) for u in cfg.roster}
     works: dict[int, list[Work]] = {u: [] for u in cfg.roster}
 
@@ -126,3 +143,35 @@ def test_an_idle_drone_claims_lanes_and_the_victim_answers_across_daemons(relaye
     wait_for(lambda: (pump(), cores[3].views[1].lanes == tuple(cores[1].own))[1], 5,
              "drone 3 to see drone 1's shorter list")
     assert not any(d.bad_input() for d in ds)
+
+
+def test_a_dead_drones_lanes_are_shared_out_by_the_others_workers(relayed):
+    cfg, ds, cs, kill = relayed
+    plan = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)],
+                                     rectangle(15, 2.5, 4, 4)), 3)
+    ws = {u: WorkSharing(u, plan, cfg.roster, cs[u], mission_config(plan, i + 1), epoch=5)
+          for i, u in enumerate(cfg.roster)}
+    search = fsm.MissionState(mode="search")
+    works: dict[int, object] = {}
+
+    def pump(us):
+        now = time.monotonic()
+        for u in us:
+            w = ws[u].inputs(search, (15.0, 12.0, 3.0), now)[0]
+            works[u] = w or works.get(u)
+
+    wait_for(lambda: (pump(cfg.roster), ws[1].core.views[3].seq and ws[2].core.views[3].seq)[1],
+             10, "drones 1 and 2 to hear drone 3", every_s=0.1)
+    kill(3)
+    lanes3 = {ln.id for ln in plan.uavs[2].lanes}
+
+    def shared_out():
+        pump([1, 2])
+        got = {u: {ln.id for ln in works[u].lanes} & lanes3 if works.get(u) else set()
+               for u in (1, 2)}
+        return got if got[1] and got[2] else None
+
+    got = wait_for(shared_out, 10, "drones 1 and 2 to adopt drone 3's lanes", every_s=0.1)
+    assert got[1] | got[2] == lanes3 and not got[1] & got[2]
+    assert ws[1].statistics()["lost"] == [3] and ws[2].statistics()["lost"] == [3]
+    assert not any(d.bad_input() for d in ds[:2])
