@@ -65,7 +65,7 @@ class WorkRelay:
     def __init__(self, uav: int, fleet: str) -> None:
         self.uav = uav
         self.keys = Keys(fleet)
-        self.counts: Counter[str] = Counter()  # out, in (relayed), by message type
+        self.counts: Counter[str] = Counter()  # work.out, work.in: messages relayed each way
         self.d: Daemon | None = None
         self._decls: list[Any] = []
         self._pub: zenoh.Publisher | None = None
@@ -97,14 +97,14 @@ class WorkRelay:
                                f"{type(msg).__name__} speaks for uav {who}, not {self.uav}")
             return
         self._pub.put(item.payload)
-        self.counts["work_out"] += 1
+        self.counts["work.out"] += 1
 
     def from_peer(self, acc: Accepted, now: float) -> None:
         """A peer's message the intake accepted: hand it to the worker."""
         assert self.d is not None and self.d.local is not None
         self.d.local.put(LocalKeys.WORK_IN, sm.encode(acc.msg),
                          congestion_control=zenoh.CongestionControl.BLOCK)
-        self.counts["work_in"] += 1
+        self.counts["work.in"] += 1
 
     def tick(self, now: float) -> None:
         pass

@@ -12,7 +12,9 @@ the core asks of its shell, on the worker's one thread, once per tick:
   disc is far from the drop zone: leave it as a spot lane for the peer to claim);
 * after it (:meth:`WorkSharing.commands`): the FSM's ``LaneDone`` and ``HandOver``.
 
-Every ``Send`` goes to the daemon with ``put_work`` (:mod:`fleet.peer.work` publishes it).  Once
+Every ``Send`` goes to the daemon with ``put_work`` (:mod:`fleet.peer.work` publishes it).
+Lanes changing hands are logged and sent as events: ``work_taken``, ``work_given``,
+``work_adopted`` (data: the peer and the lanes).  Once
 the FSM has left the search for good (going home, landing, landed, aborted) the core is
 *retired*: it still answers claims, so peers can take what it leaves, but claims nothing.
 
@@ -31,7 +33,7 @@ from fleet.mission import fsm
 from fleet.mission.commands import WorkUpdate
 from fleet.mission.plan import Plan
 from fleet.mission.shared_work import SharedWork, busy_s, sharing_inputs
-from fleet.mission.sharing import SPOT_BASE, Send, SharingCore, Work
+from fleet.mission.sharing import SPOT_BASE, Claim, ClaimReply, Send, SharingCore, Work
 
 _log = log.get("fleet.worker")
 REPORT_PERIOD_S = 1.0
@@ -71,7 +73,15 @@ class WorkSharing:
         core = self.core
         for msg in self.client.work_nowait():
             self.counts["received"] += 1
+            granted = core.stats["granted"]
             self._run(core.receive(msg, now))
+            if isinstance(msg, ClaimReply) and msg.accepted and msg.claimer == self.uav \
+                    and set(msg.lanes) <= set(core.own):
+                self._event("work_taken", f"took lanes {list(msg.lanes)} from uav {msg.victim}",
+                            msg.victim, msg.lanes)
+            elif isinstance(msg, Claim) and core.stats["granted"] > granted:
+                self._event("work_given", f"gave lanes {list(msg.lanes)} to uav {msg.claimer}",
+                            msg.claimer, msg.lanes)
         self._check_lost(now)
         core.retired = state.mode in RETIRED
         xy = (pos[0], pos[1])
@@ -99,9 +109,18 @@ class WorkSharing:
                 self._lost.discard(mv.uav)  # back (a new epoch): a later loss counts again
             elif mv.uav not in self._lost:
                 self._lost.add(mv.uav)
-                _log.warning("uav %d: drone %d lost: sharing out its lanes", self.uav, mv.uav,
-                             extra={"uav": self.uav})
+                before = set(self.core.own)
                 self._run(self.core.peer_lost(mv.uav, now))
+                self._event("work_adopted", f"drone {mv.uav} lost: adopted lanes "
+                            f"{sorted(set(self.core.own) - before)}", mv.uav,
+                            sorted(set(self.core.own) - before))
+
+    def _event(self, kind: str, text: str, peer: int, lanes) -> None:
+        _log.info("uav %d: %s", self.uav, text, extra={"uav": self.uav})
+        try:
+            self.client.put_event(kind, text, {"peer": peer, "lanes": list(lanes)})
+        except Exception as exc:  # an event lost must not stop the drone
+            _log.warning("uav %d: event %s not sent: %r", self.uav, kind, exc)
 
     def _run(self, effects) -> None:
         for e in effects:

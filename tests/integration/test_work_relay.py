@@ -85,7 +85,7 @@ def test_progress_reaches_every_other_worker_and_nobody_else(relayed):
     wait_for(arrived, 10, "workers 2 and 3 to get drone 1's Progress", every_s=0.1)
     assert set(got[2]) == {msg} and set(got[3]) == {msg}
     assert not got[1] and not cs[1].work_nowait()  # a daemon never echoes its own
-    assert ds[0].services[0].status()["work_out"] >= 1
+    assert ds[0].services[0].status()["work.out"] >= 1
     assert not any(d.bad_input() for d in ds)
 
 

@@ -1,7 +1,9 @@
 """A whole simulated mission with real processes: ``fleet sim mission`` on a small field with two
 drones and two discs (the simulator, two ``fleet peer`` and two ``fleet worker`` processes, each
 in its own process group).  Every disc must be delivered, no two drones over the drop zone at
-once (the simulator's truth), every process exiting 0."""
+once (the simulator's truth), every process exiting 0.  The workers share the work (the default
+``--strategy shared``): with both discs in drone 2's area, drone 1 is done long before and takes
+over lanes of drone 2 through the daemons."""
 
 from __future__ import annotations
 
@@ -81,4 +83,6 @@ def test_two_drones_deliver_every_disc_without_sharing_the_zone(tmp_path):
     assert sum(report["deliveries_per_drone"].values()) == 2, why
     assert proc.returncode == 0, why
     assert "Traceback" not in logs, why
+    full = {n: Path(p).read_text(errors="replace") for n, p in report["logs"].items()}
+    assert "took lanes" in full["worker1"] and "gave lanes" in full["worker2"], why
     print(f"mission: {report['completion_s']} s, wall {time.monotonic() - t0:.0f} s")

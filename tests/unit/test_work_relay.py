@@ -86,7 +86,7 @@ def test_the_workers_messages_are_published_only_when_they_speak_for_this_drone(
     assert r._pub.puts == good  # as they came, and nothing else
     assert dict(r.d.intake.counts) == {kind: 2 for _p, kind in bad}
     assert len(caplog.records) == len(bad)
-    assert r.status() == {"work_out": 2}
+    assert r.status() == {"work.out": 2}
 
 
 def test_a_peer_message_goes_to_the_worker_on_the_local_key():
@@ -94,4 +94,4 @@ def test_a_peer_message_goes_to_the_worker_on_the_local_key():
     acc = intake().accept(K.uav(2, "work"), sm.encode(PROGRESS_2), 1.8e9)
     r.from_peer(acc, 0.0)
     assert r.d.local.puts == [("local/fleet/work", sm.encode(PROGRESS_2))]
-    assert r.status() == {"work_in": 1}
+    assert r.status() == {"work.in": 1}

@@ -19,6 +19,7 @@ class Bus:
     def __init__(self):
         self.clients: dict[int, "FakeClient"] = {}
         self.sent: list = []
+        self.events: list = []
 
 
 class FakeClient:
@@ -38,6 +39,9 @@ class FakeClient:
 
     def latest_view(self):
         return self.view
+
+    def put_event(self, kind, text="", data=None):
+        self.bus.events.append((self.uav, kind, data))
 
 
 def fleet():
@@ -77,6 +81,8 @@ def test_a_drone_that_finished_claims_lanes_and_flies_them():
     victim = 4 if any(ln.id in new for ln in PLAN.uavs[0].lanes) else 7
     assert new and set(new) <= {ln.id for ln in PLAN.for_uav(ROSTER.index(victim) + 1).lanes}
     assert not set(new) & {ln.id for ln in got[victim].lanes}, "a lane with two owners"
+    assert (9, "work_taken", {"peer": victim, "lanes": new}) in bus.events
+    assert (victim, "work_given", {"peer": 9, "lanes": new}) in bus.events
     mid = [(a + b) / 2 for a, b in zip(PLAN.lane(new[0]).start, PLAN.lane(new[0]).end)]
     assert ws[9].mine(*mid) and not ws[victim].mine(*mid)
 
@@ -97,6 +103,7 @@ def test_a_lost_drone_is_shared_out_once_and_a_retired_one_claims_nothing():
     work = {u: next(o[u][0] for o in out if o[u][0] is not None) for u in (4, 7)}
     taken = {u: {ln.id for ln in w.lanes} & lanes9 for u, w in work.items()}
     assert taken[4] | taken[7] == lanes9 and not taken[4] & taken[7]
+    assert {(u, k) for u, k, _d in bus.events} == {(4, "work_adopted"), (7, "work_adopted")}
     ws[7].core.own.clear()
     n = len(bus.sent)
     ws[7].inputs(fsm.MissionState(mode="go_home"), (0.0, 0.0, 3.0), 9.0)
