@@ -4,7 +4,8 @@
   waiting spots, drop spot, homes; ``plan.mission_config(plan, uav)`` for the FSM.
 - ``fsm.step(state, inputs, now, cfg)``: the mission state machine; ``picking``: the descending cone;
   ``commands``: its inputs and commands.
-- ``sharing``: the work-sharing protocol core; ``sharing_messages``: what its transport carries.
+- ``sharing``: the work-sharing protocol core; ``sharing_messages``: what its transport carries;
+  ``shared_work``: the core in the plan's terms (shared by the simulator and the worker).
 - ``strategy.Sim``: the fast strategy simulator (with ``simkin`` physics and the ``lease`` mutex);
   ``plot.draw``: a plan as a PNG; ``cli``: ``fleet mission plan|sim``.
 """
