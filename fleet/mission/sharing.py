@@ -16,7 +16,8 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   claim names the victim's version.  The victim accepts only if that version is still its own
   (and the lanes are still its, past the current one), then bumps its version; two drones
   claiming at the same moment are thus ordered by the victim: the first wins, the second is
-  refused and claims again from fresher views.
+  refused and claims again from fresher views.  A grant that arrives after the claimer gave up
+  waiting (``claim_timeout_s``) is still taken: the victim has let the lanes go.
 * **Lost drones** - when the transport reports a drone lost, every survivor splits that drone's
   last reported lanes, minus lanes it is known to have granted away since (accepted replies are
   broadcast), into contiguous chunks of equal length over the sorted survivor ids and takes its
@@ -71,7 +72,7 @@ class SharingCore:
         self.pos: Xy = (0.0, 0.0)
         self.carrying = False
         self.retired = False  # gone home (or landed): answers claims, never claims itself
-        self.stats = {"claims": 0, "granted": 0, "refused": 0, "stale": 0}
+        self.stats = {"claims": 0, "granted": 0, "refused": 0, "stale": 0, "late": 0}
 
     # ---- local side -------------------------------------------------------------------
     def length_m(self, lanes) -> float:
@@ -231,12 +232,15 @@ class SharingCore:
     def _on_reply(self, r: ClaimReply, now: float) -> list[Effect]:
         if r.accepted and r.victim in self.grants:
             self.grants[r.victim].add((r.version, r.lanes))
-        if r.claimer != self.me or self.pending is None:
+        if r.claimer != self.me:
             return []
-        claim = self.pending[0]
-        if claim.victim != r.victim or claim.lanes != r.lanes:
+        claim = self.pending[0] if self.pending is not None else None
+        if claim is not None and claim.victim == r.victim and claim.lanes == r.lanes:
+            self.pending = None
+        elif r.accepted:
+            return self._late_grant(r)
+        else:
             return []
-        self.pending = None
         if not r.accepted:
             return []
         lanes = list(r.lanes)
@@ -244,7 +248,22 @@ class SharingCore:
             first, last = self.lane_ends[lanes[0]][0], self.lane_ends[lanes[-1]][1]
             if math.dist(self.pos, last) < math.dist(self.pos, first):
                 lanes.reverse()  # start from the end nearest to me
-        self.own = lanes
+        # own is empty when claiming; lanes adopted meanwhile (a loss) stay, first
+        self.own = [ln for ln in self.own if ln not in lanes] + lanes
+        self.version += 1
+        return [self._progress(), Work(tuple(self.own), tuple(self.spots))]
+
+    def _late_grant(self, r: ClaimReply) -> list[Effect]:
+        """A grant that comes after its claim timed out (a slow link): the victim has given the
+        lanes away to me, so they are mine, or nobody would fly them.  Lanes done or granted on
+        by me since (a duplicate of an old reply) are not taken again."""
+        given = {ln for _v, lanes in self.grants[self.me] for ln in lanes}
+        new = [ln for ln in r.lanes if ln not in self.own and ln not in self.done
+               and ln not in given]
+        if not new:
+            return []
+        self.stats["late"] += 1
+        self.own += new
         self.version += 1
         return [self._progress(), Work(tuple(self.own), tuple(self.spots))]
 

@@ -52,6 +52,26 @@ def test_a_finished_drone_claims_the_tail_of_the_busiest_and_the_victim_grants_i
     assert not set(cs[1].own) & set(cs[2].own)
 
 
+def test_a_grant_that_comes_after_the_claim_timed_out_is_still_taken_once():
+    cs = cores()
+    for m in sends(cs[2].report((12.0, 0.0), False, 0.0, busy_s=50.0)):
+        cs[1].receive(m, 0.0)
+    claim = next(m for m in sends(finish_all(cs[1], 1.0)) if isinstance(m, Claim))
+    granted = sends(cs[2].receive(claim, 1.1))
+    reply = next(m for m in granted if isinstance(m, ClaimReply))
+    for m in granted:
+        if isinstance(m, Progress):
+            cs[1].receive(m, 1.2)  # the victim's shorter list comes, its reply does not (yet)
+    cs[1].tick(1.0 + cs[1].claim_timeout_s + 0.1)  # the claim times out; a new one may go out
+    assert cs[1].pending is None or cs[1].pending[0] != claim
+    got = cs[1].receive(reply, 6.0)  # late, but the victim has let the lanes go
+    assert set(claim.lanes) <= set(works(got)[0].lanes) and cs[1].stats["late"] == 1
+    assert not set(cs[1].own) & set(cs[2].own)
+    for ln in claim.lanes:
+        cs[1].lane_done(ln, 7.0)
+    assert not works(cs[1].receive(reply, 8.0)), "a duplicate of a flown grant is not taken again"
+
+
 def test_two_drones_claiming_at_the_same_moment_get_disjoint_work():
     cs = cores()
     busy = sends(cs[2].report((12.0, 0.0), False, 0.0, busy_s=80.0))[0]
