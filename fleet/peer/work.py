@@ -28,9 +28,9 @@ Guarantees relied on (what :mod:`fleet.mission.sharing` asks of a transport):
   The local hops are zenoh over a Unix socket on the same machine, same settings.  What is lost
   anyway (a peer not yet connected, a link that breaks) is healed by the core: ``Progress`` is
   re-sent about once a second with all the state that matters, and an unanswered ``Claim`` times
-  out (``claim_timeout_s``) and is claimed afresh.  A *granted* ``ClaimReply`` lost for good
-  would leave its lanes with nobody until that drone is reported lost; zenoh's reliable links
-  make this a link-failure case, not a congestion one.
+  out (``claim_timeout_s``) and is claimed afresh; a granted ``ClaimReply`` that comes after
+  that is still taken.  One lost for good would leave its lanes with nobody until the victim is
+  reported lost; zenoh's reliable links make this a link-failure case, not a congestion one.
 * *Duplicates, delays, reordering* are harmless: the core keeps the highest ``(epoch, seq)`` per
   drone and claims name the victim's version.
 * *Lost drones* are not this module's: the worker reads them from the fleet view (liveliness).
