@@ -18,18 +18,40 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   claiming at the same moment are thus ordered by the victim: the first wins, the second is
   refused and claims again from fresher views.  A grant that arrives after the claimer gave up
   waiting (``claim_timeout_s``) is still taken: the victim has let the lanes go.
-* **Lost drones** - when the transport reports a drone lost, every survivor splits that drone's
-  last reported lanes, minus lanes it is known to have granted away since (accepted replies are
-  broadcast), into contiguous chunks of equal length over the sorted survivor ids and takes its
-  own chunk; a disc the lost drone was carrying becomes a spot search at its last position for
-  the lowest survivor.  **Adopt** carries each survivor's knowledge (base version, grants) so that
-  all converge on the highest version and the union of the grants, and recompute the same split.
+* **Gone drones: lost or retired** - a drone is *lost* when the transport reports it so, and
+  *retired* when it says so itself (``Progress.retired``): it has left the search for good (going
+  home, landing, landed, aborted).  Retirement is final for an epoch: the mission FSM takes no
+  work once it heads home and a landed drone cannot fly, so instead of taking lanes back a retired
+  drone *hands back* what it holds.  From its retiring ``Progress`` on, its list is frozen (it
+  refuses every claim, adopts nothing and only ever grows, by a grant that arrives after it
+  retired), so that message is the authoritative list of what it leaves.  Every other drone keeps
+  a *record* of each gone drone (its last reported lanes and version, the grants it made after)
+  and the lanes of all records are owned by the *survivors*: live, not retired drones.  The owner
+  of each lane is a function of that knowledge alone, so survivors that know the same agree:
+  each record's lanes, minus the lanes it is known to have granted away since (accepted replies
+  are broadcast), are split into contiguous chunks of equal length over every roster drone but
+  the gone one (sorted ids), and the chunk of a drone that is not a survivor is split the same
+  way over the rest (:func:`route`); a lane in several records (a drone that adopted lanes and
+  went away too) goes with the record of the lowest uav.  Splitting over the whole roster first
+  keeps the split stable: when a survivor goes, only the lanes routed to it move, so the lanes
+  the others have flown stay theirs.  A disc a lost drone was carrying becomes a spot search at
+  its last position for the lowest survivor (a retired drone takes its disc home).
+  **Adopt** carries each drone's knowledge of one record (base version, grants) and the
+  ``(uav, epoch)`` of every drone it knows retired; receivers keep the highest version, the union
+  of the grants and the union of the retirements, and recompute every split on any change.  So
+  two survivors that detect a loss at the same moment, one knowing that a third drone retired and
+  one not, may own a chunk twice (or leave one unowned) for about one message delay, then
+  converge on the same split without the retired drone; the retired drone itself never takes a
+  share (it knows it is retired).  Known limits: lanes of a share that a drone flew before it
+  went away too, and a partly flown current lane, are flown again by whoever gets them (the
+  survivors cannot know); a drone that comes back with a new epoch is live again but is given no
+  lanes of the records (it starts from the plan).
 
 What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send``
 to all peers, deliver messages at least once (duplicates, delays, reordering are fine), report
 ``peer_lost(uav)`` from liveliness, feed ``lane_done`` for every ``LaneDone`` of the FSM,
-``hand_over`` for every ``HandOver``, ``report(pos, carrying, busy_s)`` about once a second, and
-call ``tick(now)``.  ``Work`` effects go to the mission FSM as a ``WorkUpdate``.
+``hand_over`` for every ``HandOver``, ``report(pos, carrying, busy_s)`` about once a second,
+``retire(now)`` once the drone has left the search for good, and call ``tick(now)``.  ``Work`` effects go to the mission FSM as a ``WorkUpdate``.
 """
 
 from __future__ import annotations
@@ -40,7 +62,7 @@ from fleet.mission.sharing_messages import (SPOT_BASE, Adopt, Claim, ClaimReply,
                                             Progress, Send, Work)
 
 __all__ = ["SPOT_BASE", "Adopt", "Claim", "ClaimReply", "Effect", "Message", "Progress", "Send",
-           "SharingCore", "Work", "split_by_length"]
+           "SharingCore", "Work", "route", "split_by_length"]
 
 Xy = tuple[float, float]
 
@@ -61,7 +83,11 @@ class SharingCore:
         self.seq = 0
         self.views = {u: Progress(u, 0, 0, 0, tuple(ls)) for u, ls in lanes_of.items()}
         self.live = set(lanes_of)
-        self.lost: dict[int, dict] = {}  # lost uav -> knowledge and my current share
+        self.gone: dict[int, dict] = {}  # lost or retired uav -> what it left (see the docstring)
+        self.retired_of: dict[int, int] = {}  # peers known retired -> the epoch they retired in
+        self.rejoined: set[int] = set()  # gone, then back with a new epoch: given no record lanes
+        self.adopted: tuple[int, ...] = ()  # my share of the records' lanes, as last computed
+        self.adopted_spots: tuple[Xy, ...] = ()
         self.grants: dict[int, set[tuple[int, tuple[int, ...]]]] = {u: set() for u in lanes_of}
         self.done: set[int] = set()
         self.pending: tuple[Claim, float] | None = None
@@ -71,7 +97,7 @@ class SharingCore:
         self.spot_seq = 0
         self.pos: Xy = (0.0, 0.0)
         self.carrying = False
-        self.retired = False  # gone home (or landed): answers claims, never claims itself
+        self.retired = False  # gone home (or landed): hands its lanes back, claims nothing
         self.stats = {"claims": 0, "granted": 0, "refused": 0, "stale": 0, "late": 0}
 
     # ---- local side -------------------------------------------------------------------
@@ -82,14 +108,14 @@ class SharingCore:
         self.seq += 1
         spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own if ln >= SPOT_BASE)
         p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
-                     self.pos[1], self.carrying, self.busy_s, spots)
+                     self.pos[1], self.carrying, self.busy_s, spots, self.retired)
         self.views[self.me] = p
         return Send(p)
 
     def lane_done(self, lane_id: int, now: float) -> list[Effect]:
         """The mission FSM reported ``LaneDone``."""
         self.done.add(lane_id)
-        if lane_id in self.own:
+        if lane_id in self.own and not self.retired:
             self.own.remove(lane_id)
             self.version += 1
         return [self._progress()] + self.tick(now)
@@ -100,6 +126,25 @@ class SharingCore:
         self.pos, self.carrying, self.busy_s = pos, carrying, busy_s
         return [self._progress()] + self.tick(now)
 
+    def retire(self, now: float) -> list[Effect]:
+        """The FSM has left the search for good (going home, landing, landed, aborted): hand the
+        lanes left back to the survivors.  Final for this epoch; calling it again does nothing."""
+        if self.retired:
+            return []
+        self.retired = True
+        self.pending = None
+        self.version += 1
+        return [self._progress()]
+
+    def survivors(self) -> list[int]:
+        """The drones the records' lanes go to: live, not retired, not back from the dead."""
+        return sorted(self.active() - self.rejoined)
+
+    def active(self) -> set[int]:
+        """Live drones that may still fly lanes (me included unless I retired)."""
+        out = self.live - set(self.retired_of)
+        return out - {self.me} if self.retired else out
+
     def spot_done(self, spot: Xy) -> None:
         if spot in self.spots:
             self.spots.remove(spot)
@@ -108,6 +153,8 @@ class SharingCore:
         """A disc this drone saw and leaves for later: a spot lane at the end of its own list,
         which an idle peer may claim first.  If nobody does, this drone collects it itself when
         its lanes are done."""
+        if self.retired:
+            return []
         self.spot_seq += 1
         sid = self.me * SPOT_BASE + self.spot_seq
         self.lane_ends[sid] = (xy, xy)
@@ -119,14 +166,17 @@ class SharingCore:
     def idle_peers(self) -> int:
         """Live peers with nothing to do, less the spots already waiting for one: a disc seen now
         is worth handing over when this is positive."""
-        idle = sum(1 for u in self.live if u != self.me and not self.views[u].lanes
+        active = self.active()
+        idle = sum(1 for u in active if u != self.me and not self.views[u].lanes
                    and not self.views[u].carrying and self.views[u].busy_s == 0.0)
-        waiting = sum(len(self.views[u].spots) for u in self.live)
+        waiting = sum(len(self.views[u].spots) for u in active | {self.me})
         return idle - waiting
 
     def more_work_expected(self) -> bool:
-        """True while some other live drone still has lanes (so work may still come to me)."""
-        return any(self.views[u].lanes for u in self.live if u != self.me) or self.pending is not None
+        """True while some other active drone still has lanes (so work may still come to me); the
+        frozen list of a retired drone is not its work but the survivors'."""
+        return any(self.views[u].lanes for u in self.active() if u != self.me) \
+            or self.pending is not None
 
     def tick(self, now: float) -> list[Effect]:
         if self.pending is not None and now - self.pending[1] > self.claim_timeout_s:
@@ -145,7 +195,8 @@ class SharingCore:
 
     def _choose_claim(self) -> Claim | None:
         spot = None
-        for u in sorted(self.live - {self.me}):
+        peers = sorted(self.active() - {self.me})
+        for u in peers:
             v = self.views[u]
             for sid, x, y in v.spots:
                 if sid in v.lanes[1:]:
@@ -155,7 +206,7 @@ class SharingCore:
         if spot is not None:
             return Claim(self.me, self.epoch, spot[1].uav, spot[1].version, (spot[2],))
         best = None
-        for u in sorted(self.live - {self.me}):
+        for u in peers:
             v = self.views[u]
             if len(v.lanes) < 2:
                 continue
@@ -203,21 +254,33 @@ class SharingCore:
         if (p.epoch, p.seq) <= (old.epoch, old.seq):
             self.stats["stale"] += 1
             return []
-        if p.uav in self.lost:
-            if p.epoch <= self.lost[p.uav]["epoch"]:
-                return []
-            del self.lost[p.uav]  # restarted with a new epoch: live again, its old work stays adopted
-            self.live.add(p.uav)
+        k = self.gone.get(p.uav)
+        news: set[int] = set()
+        if k is not None and p.epoch > k["epoch"]:
+            self.live.add(p.uav)  # restarted with a new epoch: live again, its old work stays adopted
+            self.rejoined.add(p.uav)
+            self.retired_of.pop(p.uav, None)
+        elif k is not None and p.uav not in self.live:
+            return []  # lost: what it says now is not heard by all, its record stands
         self.views[p.uav] = p
         for sid, x, y in p.spots:
             self.lane_ends[sid] = ((x, y), (x, y))
+        if p.retired and p.uav not in self.rejoined:
+            if self._mark_retired(p.uav, p.epoch):
+                news.add(p.uav)
+            k = self.gone.get(p.uav)
+            if k is not None and k["retired"] and p.epoch == k["epoch"] and p.version > k["base_version"]:
+                k["base_version"], k["base"] = p.version, p.lanes  # a late grant, handed back
+                news.add(p.uav)
+        if news:
+            return self._reassign(news) + self.tick(now)
         return self.tick(now)
 
     def _on_claim(self, c: Claim, now: float) -> list[Effect]:
         if c.victim != self.me:
             return []
         rest = set(self.own[1:])
-        ok = (c.victim_version == self.version and c.claimer in self.live
+        ok = (not self.retired and c.victim_version == self.version and c.claimer in self.active()
               and len(c.lanes) > 0 and all(ln in rest for ln in c.lanes))
         if not ok:
             self.stats["refused"] += 1
@@ -267,54 +330,111 @@ class SharingCore:
         self.version += 1
         return [self._progress(), Work(tuple(self.own), tuple(self.spots))]
 
-    # ---- lost drones -------------------------------------------------------------------
+    # ---- gone drones: lost or retired ------------------------------------------------------
+    def _record(self, uav: int, spot: Xy | None, retired: bool) -> dict:
+        v = self.views[uav]
+        return {"epoch": v.epoch, "base_version": v.version, "base": v.lanes,
+                "grants": set(self.grants[uav]), "spot": spot, "retired": retired}
+
+    def _mark_retired(self, uav: int, epoch: int) -> bool:
+        """``uav`` said it retired in ``epoch`` (itself or through a peer's Adopt)."""
+        if uav == self.me or uav not in self.live or uav in self.rejoined \
+                or self.retired_of.get(uav, -1) >= epoch or epoch < self.views[uav].epoch:
+            return False
+        self.retired_of[uav] = epoch
+        if uav not in self.gone:
+            self.gone[uav] = self._record(uav, None, retired=True)
+        return True
+
     def peer_lost(self, uav: int, now: float) -> list[Effect]:
         if uav == self.me or uav not in self.live:
             return []
         self.live.discard(uav)
         if self.pending is not None and self.pending[0].victim == uav:
             self.pending = None
+        if uav in self.gone:
+            return self.tick(now)  # retired before: its record stands, the survivors are the same
         v = self.views[uav]
-        spot = (v.x_m, v.y_m) if v.carrying else None
-        self.lost[uav] = {"epoch": v.epoch, "base_version": v.version, "base": v.lanes,
-                          "grants": set(self.grants[uav]), "spot": spot, "share": (), "spots": ()}
-        return self._reshare(uav, announce=True) + self.tick(now)
+        self.gone[uav] = self._record(uav, (v.x_m, v.y_m) if v.carrying else None, retired=False)
+        return self._reassign({uav}) + self.tick(now)
 
     def _on_adopt(self, a: Adopt, now: float) -> list[Effect]:
-        k = self.lost.get(a.lost)
         if a.lost in self.grants:
             self.grants[a.lost] |= set(a.grants)
-        if k is None:
-            return []
-        changed = False
-        if a.base_version > k["base_version"]:
-            k["base_version"], k["base"], k["spot"] = a.base_version, a.base, a.spot
-            changed = True
-        new_grants = set(a.grants) - k["grants"]
-        if new_grants:
-            k["grants"] |= new_grants
-            changed = True
-        return self._reshare(a.lost, announce=True) if changed else []
+        news = {u for u, epoch in a.retired if self._mark_retired(u, epoch)}
+        k = self.gone.get(a.lost)
+        if k is not None:
+            if a.base_version > k["base_version"]:
+                k["base_version"], k["base"] = a.base_version, a.base
+                if not k["retired"]:
+                    k["spot"] = a.spot
+                news.add(a.lost)
+            new_grants = set(a.grants) - k["grants"]
+            if new_grants:
+                k["grants"] |= new_grants
+                news.add(a.lost)
+        return self._reassign(news) if news else []
 
-    def _reshare(self, lost: int, announce: bool) -> list[Effect]:
-        k = self.lost[lost]
-        granted = {ln for ver, lanes in k["grants"] if ver > k["base_version"] for ln in lanes}
-        todo = [ln for ln in k["base"] if ln not in granted]
-        survivors = sorted(self.live)
-        share = split_by_length(todo, survivors, self.length_m).get(self.me, ())
-        spots = (k["spot"],) if k["spot"] is not None and survivors and survivors[0] == self.me else ()
-        old, old_spots = set(k["share"]), set(k["spots"])
+    def _adopt(self, uav: int) -> Adopt:
+        k = self.gone[uav]
+        retired = dict(self.retired_of)
+        if self.retired:
+            retired[self.me] = self.epoch
+        return Adopt(self.me, uav, k["base_version"], tuple(k["base"]), tuple(sorted(k["grants"])),
+                     k["spot"], tuple(sorted(retired.items())))
+
+    def shares(self) -> tuple[dict[int, tuple[int, ...]], list[tuple[int, Xy]]]:
+        """Who owns the lanes of the records (survivor -> lanes) and their spots (survivor, spot),
+        from this drone's knowledge alone."""
+        survivors = self.survivors()
+        roster = sorted(self.views)
+        owners: dict[int, tuple[int, ...]] = {}
+        spots: list[tuple[int, Xy]] = []
+        taken: set[int] = set()
+        for g in sorted(self.gone):
+            k = self.gone[g]
+            granted = {ln for ver, lanes in k["grants"] if ver > k["base_version"] for ln in lanes}
+            todo = [ln for ln in k["base"] if ln not in granted]
+            for u, lanes in route(todo, [u for u in roster if u != g], survivors, self.length_m).items():
+                owners[u] = owners.get(u, ()) + tuple(ln for ln in lanes if ln not in taken)
+            taken |= set(todo)
+            if k["spot"] is not None and survivors:
+                spots.append((survivors[0], k["spot"]))
+        return owners, spots
+
+    def _reassign(self, news: set[int]) -> list[Effect]:
+        """Announce the records in ``news`` and take my share of all records' lanes (a retired
+        drone takes none: its list stays frozen, the others route it)."""
+        out: list[Effect] = [Send(self._adopt(g)) for g in sorted(news)]
+        if self.retired:
+            return out
+        owners, spot_list = self.shares()
+        share = owners.get(self.me, ())
+        spots = tuple(s for u, s in spot_list if u == self.me)
+        old, old_spots = set(self.adopted), set(self.adopted_spots)
         kept = [ln for ln in self.own if ln not in old or ln in share]
         self.own = kept + [ln for ln in share if ln not in old and ln not in self.done and ln not in kept]
         self.spots = [s for s in self.spots if s not in old_spots or s in spots] + \
             [s for s in spots if s not in old_spots]
-        k["share"], k["spots"] = tuple(share), spots
+        self.adopted, self.adopted_spots = tuple(share), spots
         self.version += 1
-        out: list[Effect] = [self._progress(), Work(tuple(self.own), tuple(self.spots))]
-        if announce:
-            out.insert(0, Send(Adopt(self.me, lost, k["base_version"], tuple(k["base"]),
-                                     tuple(sorted(k["grants"])), k["spot"])))
-        return out
+        return out + [self._progress(), Work(tuple(self.own), tuple(self.spots))]
+
+
+def route(lanes: list[int], cands: list[int], survivors, length_m) -> dict[int, tuple[int, ...]]:
+    """Split ``lanes`` over ``cands`` (sorted) with :func:`split_by_length`; the chunk of a
+    candidate that is not in ``survivors`` is routed the same way over the other candidates."""
+    if not any(c in survivors for c in cands):
+        return {}
+    out: dict[int, tuple[int, ...]] = {}
+    for c, chunk in split_by_length(lanes, cands, length_m).items():
+        if not chunk:
+            continue
+        sub = {c: chunk} if c in survivors else route(list(chunk), [x for x in cands if x != c],
+                                                       survivors, length_m)
+        for u, ls in sub.items():
+            out[u] = out.get(u, ()) + ls
+    return out
 
 
 def split_by_length(lanes: list[int], owners: list[int], length_m) -> dict[int, tuple[int, ...]]:

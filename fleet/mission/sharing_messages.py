@@ -25,6 +25,7 @@ class Progress(msgspec.Struct, frozen=True, tag=True):
     carrying: bool = False
     busy_s: float = 0.0  # time it expects to spend off its lanes first (a disc to deliver)
     spots: tuple[tuple[int, float, float], ...] = ()  # (id, x_m, y_m) of spot lanes in ``lanes``
+    retired: bool = False  # gone home for good (this epoch): ``lanes`` are handed back, not flown
 
 
 class Claim(msgspec.Struct, frozen=True, tag=True):
@@ -50,6 +51,7 @@ class Adopt(msgspec.Struct, frozen=True, tag=True):
     base: tuple[int, ...]
     grants: tuple[tuple[int, tuple[int, ...]], ...] = ()  # (victim version after, lanes)
     spot: Xy | None = None
+    retired: tuple[tuple[int, int], ...] = ()  # (uav, epoch) of the drones the sender knows retired
 
 
 Message = Progress | Claim | ClaimReply | Adopt
