@@ -7,7 +7,9 @@ The glue that the fast simulator (:mod:`fleet.mission.strategy`) and the worker
   by the drones' real ids (plan uav ``i`` is the ``i``-th drone of the sorted roster);
 * :class:`SharedWork` - the mission FSM's ``LaneDone`` and ``HandOver`` into the core, the core's
   ``Work`` into the FSM's ``WorkUpdate`` (spot lanes and adopted spots become hovering spot
-  searches), and :func:`busy_s`, the time a drone expects to spend off its lanes.
+  searches), and :func:`busy_s`, the time a drone expects to spend off its lanes;
+* :data:`RETIRED` - the FSM modes after which the core is told to ``retire`` (the FSM takes no
+  work in them, so the drone hands its lanes back).
 
 No clock, no I/O: every call takes ``now`` and returns the core's effects.
 """
@@ -24,6 +26,7 @@ from fleet.mission.plan import Plan
 from fleet.mission.sharing import SPOT_BASE, Effect, SharingCore, Work
 
 Xy = tuple[float, float]
+RETIRED = ("go_home", "land", "done", "aborted")
 SPOT_DWELL_S = 3.0  # a spot search hovers this long over the disc's last known position
 
 

@@ -10,7 +10,9 @@ takes well under a second.  Strategies:
 * ``shared``: :mod:`fleet.mission.sharing` over an in-process bus.  A disc seen further than
   ``pick_now_within_m`` from the drop zone becomes a spot lane at the end of the finder's list
   (closer ones are picked at once); drones with nothing left claim spots first, then the tail of
-  the lanes of the drone expected to finish last; a lost drone's lanes are adopted.
+  the lanes of the drone expected to finish last; a lost drone's lanes are adopted, and a drone
+  that heads home (``go_home_at_s``: an operator's go-home, or its area done) retires and hands
+  back what it holds.  :meth:`Sim.settle` delivers what is still on the bus (for tests).
 
 The lease is the in-process first-come-first-served :class:`~fleet.mission.lease.FcfsMutex`.
 """
@@ -27,7 +29,7 @@ from fleet.mission.commands import (Delivered, GotoEnu, HandOver, Inputs, Land, 
 from fleet.mission.errors import MissionError
 from fleet.mission.lease import FcfsMutex
 from fleet.mission.plan import Plan, mission_config
-from fleet.mission.shared_work import SharedWork, busy_s, sharing_inputs, spot_lane
+from fleet.mission.shared_work import RETIRED, SharedWork, busy_s, sharing_inputs, spot_lane
 from fleet.mission.sharing import Send, SharingCore, Work
 
 STRATEGIES = ("riscuer", "scan-first", "shared")
@@ -68,7 +70,8 @@ class Sim:
                  lose_at_s: float | None = None, lose_uav: int | None = None,
                  params: simkin.SimParams = simkin.SimParams(), max_time_s: float = 2400.0,
                  bus_delay_s: float = 0.05, lost_after_s: float = 3.0, hand_over: bool = True,
-                 pick_now_within_m: float = 20.0) -> None:
+                 pick_now_within_m: float = 20.0, go_home_at_s: float | None = None,
+                 go_home_uav: int | None = None) -> None:
         if strategy not in STRATEGIES:
             raise MissionError(f"unknown strategy {strategy!r}; expected one of {', '.join(STRATEGIES)}")
         self.plan, self.strategy, self.p = plan, strategy, params
@@ -79,6 +82,7 @@ class Sim:
         self.mutex = FcfsMutex()
         self.max_time_s = max_time_s
         self.lose_at_s, self.lose_uav = lose_at_s, lose_uav
+        self.go_home_at_s, self.go_home_uav = go_home_at_s, go_home_uav
         self.bus: list[tuple[float, int, object]] = []
         self.bus_delay_s, self.lost_after_s = bus_delay_s, lost_after_s
         self.hand_over = hand_over  # shared: leave discs seen as spot lanes (claimable) ...
@@ -120,6 +124,16 @@ class Sim:
         delivered = sum(d.delivered for d in self.discs)
         return Result(min(self.now, self.max_time_s), delivered, len(self.discs), done,
                       self.overlap_s, self.ungranted_s, self.mutex.grants, self.steps)
+
+    def settle(self) -> None:
+        """Deliver everything still on the bus, in time order, to every drone still up (its
+        FSM is not stepped), until nothing is left: the state the protocol converges to."""
+        while self.bus:
+            self.now = max(self.now, min(m[0] for m in self.bus))
+            for a in self.agents:
+                if a.drone.alive and a.core is not None:
+                    self._deliver(a)
+            self.bus = [m for m in self.bus if any(a.uav == m[1] and a.drone.alive for a in self.agents)]
 
     def _lose(self, uav: int | None) -> None:
         for a in self.agents:
@@ -165,11 +179,12 @@ class Sim:
             more = not self.assigned
         w, a.work = a.work, None
         battery = 1.0 - d.flown_s / self.p.battery_s
+        home = self.go_home_at_s is not None and a.uav == self.go_home_uav and self.now >= self.go_home_at_s
         return Inputs((d.pos[0], d.pos[1], d.pos[2]), (d.vel[0], d.vel[1], d.vel[2]),
                       landed=d.landed, battery_frac=battery, seen=obj is not None, object_xy=obj,
                       gripper_picked=d.holding is not None,
                       lease=self.mutex.status(a.uav, self.now), work=w, more_work_expected=more,
-                      delegate=delegate)
+                      delegate=delegate, operator="go_home" if home else None)
 
     def _step(self, a: Agent) -> None:
         self.steps += 1
@@ -177,6 +192,8 @@ class Sim:
         a.state, cmds = fsm.step(a.state, self._inputs(a), self.now, a.cfg)
         for c in cmds:
             self._apply(a, c)
+        if a.core is not None and a.state.mode in RETIRED and not a.core.retired:
+            self._effects(a, a.core.retire(self.now))
         if a.core is not None and self.now - a.last_report_s >= 1.0:
             a.last_report_s = self.now
             self._effects(a, a.core.report((d.pos[0], d.pos[1]), d.holding is not None, self.now,

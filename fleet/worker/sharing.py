@@ -16,7 +16,8 @@ Every ``Send`` goes to the daemon with ``put_work`` (:mod:`fleet.peer.work` publ
 Lanes changing hands are logged and sent as events: ``work_taken``, ``work_given``,
 ``work_adopted`` (data: the peer and the lanes).  Once
 the FSM has left the search for good (going home, landing, landed, aborted) the core is
-*retired*: it still answers claims, so peers can take what it leaves, but claims nothing.
+*retired* (``retire``): it broadcasts so, hands what it holds back to the survivors (they split
+it), refuses claims, claims nothing and is never given a lost drone's lanes.
 
 :meth:`WorkSharing.mine` tells perception which discs are this drone's to pick: those nearest to
 a lane it owns or has flown (each lane has one owner at a time, so two drones never come down
@@ -32,14 +33,13 @@ from fleet import log
 from fleet.mission import fsm
 from fleet.mission.commands import WorkUpdate
 from fleet.mission.plan import Plan
-from fleet.mission.shared_work import SharedWork, busy_s, sharing_inputs
+from fleet.mission.shared_work import RETIRED, SharedWork, busy_s, sharing_inputs
 from fleet.mission.sharing import SPOT_BASE, Claim, ClaimReply, Send, SharingCore, Work
 
 _log = log.get("fleet.worker")
 REPORT_PERIOD_S = 1.0
 HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
-RETIRED = ("go_home", "land", "done", "aborted")
 
 
 def _seg_dist(p, a, b) -> float:
@@ -83,7 +83,11 @@ class WorkSharing:
                 self._event("work_given", f"gave lanes {list(msg.lanes)} to uav {msg.claimer}",
                             msg.claimer, msg.lanes)
         self._check_lost(now)
-        core.retired = state.mode in RETIRED
+        if state.mode in RETIRED and not core.retired:
+            self._run(core.retire(now))
+            if core.own:
+                self._event("work_handed_back", f"retired: handed back lanes {list(core.own)}",
+                            self.uav, core.own)
         xy = (pos[0], pos[1])
         if now >= self._next_report:
             self._next_report = now + REPORT_PERIOD_S
