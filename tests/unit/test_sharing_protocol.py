@@ -7,10 +7,15 @@ import random
 
 import pytest
 
+from fleet.mission.field import load
+from fleet.mission.plan import build_plan
 from fleet.mission.sharing import (SPOT_BASE, Adopt, Claim, ClaimReply, Progress, Send, SharingCore,
                                    Work, split_by_length)
+from fleet.mission.strategy import Sim
+from tests.conftest import ROOT
 
-LANES = {1: tuple(range(0, 10)), 2: tuple(range(10, 20)), 3: tuple(range(20, 30))}
+LANES = {1: tuple(range(0, 10)), 2: tuple(range(10, 20)), 3: tuple(range(20, 30)),
+         4: tuple(range(30, 40))}
 ENDS = {ln: ((float(ln), 0.0), (float(ln), 20.0)) for u in LANES for ln in LANES[u]}
 
 
@@ -233,3 +238,111 @@ def test_random_schedules_cover_every_lane_and_no_live_drone_flies_one_twice(see
     assert all_lanes <= set(done_by), f"seed {seed}: lanes never flown {sorted(all_lanes - set(done_by))}"
     twice = {ln: us for ln, us in done_by.items() if len([u for u in us if u != lose]) > 1}
     assert not twice, f"seed {seed}: lanes flown twice by live drones {twice}"
+
+
+def flood(cs: dict[int, SharingCore], out: list[tuple[int, object]], now: float, up=None,
+          drop=lambda src, dst, msg: False) -> None:
+    """Deliver ``(sender, effects)`` to every drone in ``up`` (default all) but the sender, and
+    what they send in turn, until nothing is left; ``drop`` says which messages never arrive."""
+    up = set(cs) if up is None else set(up)
+    queue = [(src, m) for src, effects in out for m in sends(effects)]
+    while queue:
+        src, msg = queue.pop(0)
+        for dst in sorted(up - {src}):
+            if not drop(src, dst, msg):
+                queue += [(dst, m) for m in sends(cs[dst].receive(msg, now))]
+
+
+def owners(cs: dict[int, SharingCore], lanes, among) -> dict[int, list[int]]:
+    return {ln: [u for u in among if ln in cs[u].own] for ln in lanes}
+
+
+def test_a_retired_drone_hands_its_lanes_back_and_gets_none_of_a_later_loss():
+    cs = cores(4)
+    for ln in LANES[3][:8]:
+        cs[3].lane_done(ln, 1.0)
+    flood(cs, [(2, cs[2].report((12.0, 0.0), False, 1.0))], 1.0)
+    flood(cs, [(3, cs[3].retire(2.0))], 2.0)  # battery low with 28, 29 left
+    assert cs[3].retired and cs[3].retire(2.1) == []
+    assert all(cs[u].retired_of == {3: 0} for u in (1, 2, 4))
+    assert [u for ln in (28, 29) for u in (1, 2, 4) if ln in cs[u].own] != [], "handed back"
+    frozen = list(cs[3].own)
+    flood(cs, [(u, cs[u].peer_lost(2, 5.0)) for u in (1, 3, 4)], 5.0, up=(1, 3, 4))
+    assert cs[3].own == frozen, "a retired drone takes nothing"
+    left = set(LANES[2]) | {28, 29}
+    got = owners(cs, left, (1, 4))
+    assert all(len(us) == 1 for us in got.values()), f"each lane one live, not retired owner: {got}"
+    assert not cs[1].more_work_expected() or cs[4].own, "a retired drone's list is not work"
+
+
+def test_survivors_that_disagree_about_who_retired_converge_through_adopt():
+    cs = cores(4)
+    for ln in LANES[3]:
+        cs[3].lane_done(ln, 1.0)
+    flood(cs, [(3, cs[3].retire(2.0))], 2.0, drop=lambda src, dst, msg: dst == 2)  # 2 never hears it
+    assert 3 in cs[1].retired_of and 3 not in cs[2].retired_of
+    e1, e2 = cs[1].peer_lost(4, 5.0), cs[2].peer_lost(4, 5.0)  # the same moment
+    before = owners(cs, LANES[4], (1, 2))
+    assert any(len(us) != 1 for us in before.values()), "2 left a chunk to the retired drone"
+    flood(cs, [(1, e1), (2, e2)], 5.1, up=(1, 2, 3), drop=lambda src, dst, msg: src == 3 and dst == 2)
+    assert 3 in cs[2].retired_of, "learnt from uav 1's Adopt, not from uav 3"
+    assert not cs[3].own, "the retired drone adopted nothing"
+    got = owners(cs, LANES[4], (1, 2))
+    assert all(len(us) == 1 for us in got.values()), got
+    assert cs[1].shares() == cs[2].shares()
+
+
+def test_a_drone_that_retires_with_adopted_lanes_hands_them_back_and_the_others_keep_theirs():
+    cs = cores(4)
+    flood(cs, [(u, cs[u].peer_lost(4, 1.0)) for u in (1, 2, 3)], 1.0, up=(1, 2, 3))
+    first = {u: set(cs[u].own) & set(LANES[4]) for u in (1, 2, 3)}
+    assert all(first.values())
+    flood(cs, [(3, cs[3].retire(2.0))], 2.0, up=(1, 2, 3))
+    for u in (1, 2):
+        assert first[u] <= set(cs[u].own), "a survivor's share stays its own"
+    got = owners(cs, set(LANES[4]) | set(LANES[3]), (1, 2))
+    assert all(len(us) == 1 for us in got.values()), got
+
+
+def test_a_grant_that_reaches_a_retired_drone_is_handed_back():
+    cs = cores(3)
+    for m in sends(cs[2].report((12.0, 0.0), False, 0.0, busy_s=50.0)):
+        cs[1].receive(m, 0.0)
+    claim = next(m for m in sends(finish_all(cs[1], 1.0)) if isinstance(m, Claim))
+    granted = cs[2].receive(claim, 1.1)
+    reply = next(m for m in sends(granted) if isinstance(m, ClaimReply))
+    flood(cs, [(1, cs[1].retire(1.2))], 1.2)  # gone home before the grant came
+    flood(cs, [(2, granted)], 1.3)
+    assert set(claim.lanes) <= set(cs[1].own), "the late grant grows the frozen list"
+    got = owners(cs, claim.lanes, (2, 3))
+    assert all(len(us) == 1 for us in got.values()), got
+    assert reply.accepted
+
+
+FIELD_90X60 = build_plan(load(ROOT / "deploy/field-90x60.toml"), 3)
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_random_losses_and_retirements_in_the_simulator_leave_no_lane_unflown_or_owned_twice(seed):
+    rng = random.Random(seed)
+    lose_uav, home_uav = rng.sample([1, 2, 3], 2)
+    lose_at, home_at = rng.uniform(10.0, 300.0), rng.uniform(10.0, 300.0)
+    cut_s = rng.choice([2400.0, rng.uniform(min(lose_at, home_at), 600.0)])
+    sim = Sim(FIELD_90X60, "shared", seed, lose_at_s=lose_at, lose_uav=lose_uav, go_home_at_s=home_at,
+              go_home_uav=home_uav, max_time_s=cut_s)
+    res = sim.run()
+    sim.settle()
+    up = {a.uav: a.core for a in sim.agents if a.drone.alive}
+    flying = [u for u, c in up.items() if not c.retired]
+    flown = set().union(*(a.core.done for a in sim.agents))
+    every = {ln.id for u in FIELD_90X60.uavs for ln in u.lanes}
+    where = (f"seed {seed}: lose uav {lose_uav} at {lose_at:.0f} s, uav {home_uav} home at "
+             f"{home_at:.0f} s, cut at {cut_s:.0f} s")
+    twice = {ln: us for ln in every if len(us := [u for u in flying if ln in up[u].own]) > 1}
+    assert not twice, f"{where}: lanes owned twice {twice}"
+    left = {ln for ln in every - flown if not any(ln in up[u].own for u in flying)}
+    assert not left, f"{where}: lanes neither flown nor owned by a live, not retired drone {sorted(left)}"
+    if home_uav in up and cut_s > home_at + 1.0:
+        assert up[home_uav].retired, f"{where}: sent home, not retired"
+    if cut_s == 2400.0:
+        assert res.completed, where

@@ -7,7 +7,7 @@ from fleet.mission import fsm
 from fleet.mission.commands import LaneDone
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
-from fleet.mission.sharing_messages import Adopt, Claim
+from fleet.mission.sharing_messages import Adopt, Claim, Progress
 from fleet.worker.sharing import WorkSharing
 
 PLAN = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)],
@@ -108,3 +108,5 @@ def test_a_lost_drone_is_shared_out_once_and_a_retired_one_claims_nothing():
     n = len(bus.sent)
     ws[7].inputs(fsm.MissionState(mode="go_home"), (0.0, 0.0, 3.0), 9.0)
     assert not [x for x in bus.sent[n:] if isinstance(x, Claim)]
+    assert [x for x in bus.sent[n:] if isinstance(x, Progress) and x.uav == 7 and x.retired]
+    assert ws[7].core.retired, "retired once, for good"
