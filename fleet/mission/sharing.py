@@ -38,7 +38,8 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   its last position for the lowest survivor (a retired drone takes its disc home).
   **Adopt** carries each drone's knowledge of one record (base version, grants) and the
   ``(uav, epoch)`` of every drone it knows retired; receivers keep the highest version, the union
-  of the grants and the union of the retirements, and recompute every split on any change.  So
+  of the grants and the union of the retirements, recompute every split on any change, and
+  answer an Adopt that knows less than they do with their own.  So
   two survivors that detect a loss at the same moment, one knowing that a third drone retired and
   one not, may own a chunk twice (or leave one unowned) for about one message delay, then
   converge on the same split without the retired drone; the retired drone itself never takes a
@@ -373,7 +374,13 @@ class SharingCore:
             if new_grants:
                 k["grants"] |= new_grants
                 news.add(a.lost)
-        return self._reassign(news) if news else []
+        if news:
+            return self._reassign(news)
+        behind = k is not None and (a.base_version < k["base_version"] or not k["grants"] <= set(a.grants))
+        if behind or not set(self.retired_of.items()) <= set(a.retired):
+            if a.lost in self.gone:
+                return [Send(self._adopt(a.lost))]  # the sender knows less: tell it what I know
+        return []
 
     def _adopt(self, uav: int) -> Adopt:
         k = self.gone[uav]
