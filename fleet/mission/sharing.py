@@ -32,9 +32,11 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   are broadcast), are split into contiguous chunks of equal length over every roster drone but
   the gone one (sorted ids), and the chunk of a drone that is not a survivor is split the same
   way over the rest (:func:`route`); a lane in several records (a drone that adopted lanes and
-  went away too) goes with the record of the lowest uav.  Splitting over the whole roster first
-  keeps the split stable: when a survivor goes, only the lanes routed to it move, so the lanes
-  the others have flown stay theirs.  A disc a lost drone was carrying becomes a spot search at
+  went away too) goes with the record of the lowest uav, and a lane known flown goes to nobody
+  (``Progress.flown``: the lanes a drone flew that were not its own in the plan, the only ones
+  that can be in a record).  Splitting over the whole roster first, and dropping flown lanes
+  only after the split, keeps it stable: when a survivor goes, only the lanes routed to it move,
+  and of those only the ones it had not flown are flown again.  A disc a lost drone was carrying becomes a spot search at
   its last position for the lowest survivor (a retired drone takes its disc home).
   **Adopt** carries each drone's knowledge of one record (base version, grants) and the
   ``(uav, epoch)`` of every drone it knows retired; receivers keep the highest version, the union
@@ -43,9 +45,8 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   two survivors that detect a loss at the same moment, one knowing that a third drone retired and
   one not, may own a chunk twice (or leave one unowned) for about one message delay, then
   converge on the same split without the retired drone; the retired drone itself never takes a
-  share (it knows it is retired).  Known limits: lanes of a share that a drone flew before it
-  went away too, and a partly flown current lane, are flown again by whoever gets them (the
-  survivors cannot know); a drone that comes back with a new epoch is live again but is given no
+  share (it knows it is retired).  Known limits: a partly flown current lane, and a lane flown
+  by a drone lost before its next ``Progress``, are flown again; a drone that comes back with a new epoch is live again but is given no
   lanes of the records (it starts from the plan).
 
 What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send``
@@ -87,6 +88,7 @@ class SharingCore:
         self.gone: dict[int, dict] = {}  # lost or retired uav -> what it left (see the docstring)
         self.retired_of: dict[int, int] = {}  # peers known retired -> the epoch they retired in
         self.rejoined: set[int] = set()  # gone, then back with a new epoch: given no record lanes
+        self.planned = frozenset(lanes_of[me])
         self.adopted: tuple[int, ...] = ()  # my share of the records' lanes, as last computed
         self.adopted_spots: tuple[Xy, ...] = ()
         self.grants: dict[int, set[tuple[int, tuple[int, ...]]]] = {u: set() for u in lanes_of}
@@ -109,7 +111,8 @@ class SharingCore:
         self.seq += 1
         spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own if ln >= SPOT_BASE)
         p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
-                     self.pos[1], self.carrying, self.busy_s, spots, self.retired)
+                     self.pos[1], self.carrying, self.busy_s, spots, self.retired,
+                     tuple(sorted(self.done - self.planned)))
         self.views[self.me] = p
         return Send(p)
 
@@ -397,7 +400,7 @@ class SharingCore:
         roster = sorted(self.views)
         owners: dict[int, tuple[int, ...]] = {}
         spots: list[tuple[int, Xy]] = []
-        taken: set[int] = set()
+        taken: set[int] = set(self.done).union(*(v.flown for v in self.views.values()))
         for g in sorted(self.gone):
             k = self.gone[g]
             granted = {ln for ver, lanes in k["grants"] if ver > k["base_version"] for ln in lanes}

@@ -26,6 +26,7 @@ class Progress(msgspec.Struct, frozen=True, tag=True):
     busy_s: float = 0.0  # time it expects to spend off its lanes first (a disc to deliver)
     spots: tuple[tuple[int, float, float], ...] = ()  # (id, x_m, y_m) of spot lanes in ``lanes``
     retired: bool = False  # gone home for good (this epoch): ``lanes`` are handed back, not flown
+    flown: tuple[int, ...] = ()  # lanes flown that were not this drone's in the plan (sorted)
 
 
 class Claim(msgspec.Struct, frozen=True, tag=True):

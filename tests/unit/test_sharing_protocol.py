@@ -322,10 +322,11 @@ def test_a_grant_that_reaches_a_retired_drone_is_handed_back():
 FIELD_90X60 = build_plan(load(ROOT / "deploy/field-90x60.toml"), 3)
 
 
-@pytest.mark.parametrize("seed", range(16))
+@pytest.mark.parametrize("seed", range(24))
 def test_random_losses_and_retirements_in_the_simulator_leave_no_lane_unflown_or_owned_twice(seed):
     rng = random.Random(seed)
     lose_uav, home_uav = rng.sample([1, 2, 3], 2)
+    home_uav = home_uav if rng.random() < 0.5 else None  # else it retires when its area is done
     lose_at, home_at = rng.uniform(10.0, 300.0), rng.uniform(10.0, 300.0)
     cut_s = rng.choice([2400.0, rng.uniform(min(lose_at, home_at), 600.0)])
     sim = Sim(FIELD_90X60, "shared", seed, lose_at_s=lose_at, lose_uav=lose_uav, go_home_at_s=home_at,
@@ -342,6 +343,8 @@ def test_random_losses_and_retirements_in_the_simulator_leave_no_lane_unflown_or
     assert not twice, f"{where}: lanes owned twice {twice}"
     left = {ln for ln in every - flown if not any(ln in up[u].own for u in flying)}
     assert not left, f"{where}: lanes neither flown nor owned by a live, not retired drone {sorted(left)}"
+    again = {ln: us for ln in every if len(us := [u for u in up if ln in up[u].done]) > 1}
+    assert not again, f"{where}: lanes flown twice by drones still up {again}"
     if home_uav in up and cut_s > home_at + 1.0:
         assert up[home_uav].retired, f"{where}: sent home, not retired"
     if cut_s == 2400.0:
