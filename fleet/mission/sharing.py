@@ -27,33 +27,34 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   retired), so that message is the authoritative list of what it leaves.  Every other drone keeps
   a *record* of each gone drone (its last reported lanes and version, the grants it made after)
   and the lanes of all records are owned by the *survivors*: live, not retired drones.  The owner
-  of each lane is a function of that knowledge alone, so survivors that know the same agree:
-  each record's lanes, minus the lanes it is known to have granted away since (accepted replies
-  are broadcast), are split into contiguous chunks of equal length over every roster drone but
-  the gone one (sorted ids), and the chunk of a drone that is not a survivor is split the same
-  way over the rest (:func:`route`); a lane in several records (a drone that adopted lanes and
-  went away too) goes with the record of the lowest uav, and a lane known flown goes to nobody
+  of each lane is a function of that knowledge alone, so survivors that know the same agree: each
+  record's lanes, minus the lanes it is known to have granted away since (accepted replies are
+  broadcast), are split into contiguous chunks of equal length over every roster drone but the
+  gone one (sorted ids), and the chunk of a drone that is not a survivor is split the same way
+  over the rest (:func:`route`); a lane in several records (a drone that adopted lanes and went
+  away too) goes with the record of the lowest uav, and a lane known flown goes to nobody
   (``Progress.flown``: the lanes a drone flew that were not its own in the plan, the only ones
-  that can be in a record).  Splitting over the whole roster first, and dropping flown lanes
-  only after the split, keeps it stable: when a survivor goes, only the lanes routed to it move,
-  and of those only the ones it had not flown are flown again.  A disc a lost drone was carrying becomes a spot search at
-  its last position for the lowest survivor (a retired drone takes its disc home).
-  **Adopt** carries each drone's knowledge of one record (base version, grants) and the
+  that can be in a record).  Splitting over the whole roster first, and dropping flown lanes only
+  after the split, keeps it stable: when a survivor goes, only the lanes routed to it move, and of
+  those only the ones it had not flown are flown again.  A disc a lost drone was carrying becomes
+  a spot search at its last position for the lowest survivor (a retired drone takes its disc
+  home). **Adopt** carries each drone's knowledge of one record (base version, grants) and the
   ``(uav, epoch)`` of every drone it knows retired; receivers keep the highest version, the union
-  of the grants and the union of the retirements, recompute every split on any change, and
-  answer an Adopt that knows less than they do with their own.  So
-  two survivors that detect a loss at the same moment, one knowing that a third drone retired and
-  one not, may own a chunk twice (or leave one unowned) for about one message delay, then
-  converge on the same split without the retired drone; the retired drone itself never takes a
-  share (it knows it is retired).  Known limits: a partly flown current lane, and a lane flown
-  by a drone lost before its next ``Progress``, are flown again; a drone that comes back with a new epoch is live again but is given no
-  lanes of the records (it starts from the plan).
+  of the grants and the union of the retirements, recompute every split on any change, and answer
+  an Adopt that knows less than they do with their own.  So two survivors that detect a loss at
+  the same moment, one knowing that a third drone retired and one not, may own a chunk twice (or
+  leave one unowned) for about one message delay, then converge on the same split without the
+  retired drone; the retired drone itself never takes a share (it knows it is retired).  Known
+  limits: a partly flown current lane, and a lane flown by a drone lost before its next
+  ``Progress``, are flown again; a drone that comes back with a new epoch is live again but is
+  given no lanes of the records (it starts from the plan).
 
-What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send``
-to all peers, deliver messages at least once (duplicates, delays, reordering are fine), report
+What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send`` to
+all peers, deliver messages at least once (duplicates, delays, reordering are fine), report
 ``peer_lost(uav)`` from liveliness, feed ``lane_done`` for every ``LaneDone`` of the FSM,
 ``hand_over`` for every ``HandOver``, ``report(pos, carrying, busy_s)`` about once a second,
-``retire(now)`` once the drone has left the search for good, and call ``tick(now)``.  ``Work`` effects go to the mission FSM as a ``WorkUpdate``.
+``retire(now)`` once the drone has left the search for good, and call ``tick(now)``.  ``Work``
+effects go to the mission FSM as a ``WorkUpdate``.
 """
 
 from __future__ import annotations
@@ -261,7 +262,7 @@ class SharingCore:
         k = self.gone.get(p.uav)
         news: set[int] = set()
         if k is not None and p.epoch > k["epoch"]:
-            self.live.add(p.uav)  # restarted with a new epoch: live again, its old work stays adopted
+            self.live.add(p.uav)  # restarted (a new epoch): live again, its old work stays adopted
             self.rejoined.add(p.uav)
             self.retired_of.pop(p.uav, None)
         elif k is not None and p.uav not in self.live:
@@ -273,7 +274,8 @@ class SharingCore:
             if self._mark_retired(p.uav, p.epoch):
                 news.add(p.uav)
             k = self.gone.get(p.uav)
-            if k is not None and k["retired"] and p.epoch == k["epoch"] and p.version > k["base_version"]:
+            if k is not None and k["retired"] and p.epoch == k["epoch"] \
+                    and p.version > k["base_version"]:
                 k["base_version"], k["base"] = p.version, p.lanes  # a late grant, handed back
                 news.add(p.uav)
         if news:
@@ -379,7 +381,8 @@ class SharingCore:
                 news.add(a.lost)
         if news:
             return self._reassign(news)
-        behind = k is not None and (a.base_version < k["base_version"] or not k["grants"] <= set(a.grants))
+        behind = k is not None and (a.base_version < k["base_version"]
+                                    or not k["grants"] <= set(a.grants))
         if behind or not set(self.retired_of.items()) <= set(a.retired):
             if a.lost in self.gone:
                 return [Send(self._adopt(a.lost))]  # the sender knows less: tell it what I know
@@ -405,7 +408,8 @@ class SharingCore:
             k = self.gone[g]
             granted = {ln for ver, lanes in k["grants"] if ver > k["base_version"] for ln in lanes}
             todo = [ln for ln in k["base"] if ln not in granted]
-            for u, lanes in route(todo, [u for u in roster if u != g], survivors, self.length_m).items():
+            cands = [u for u in roster if u != g]
+            for u, lanes in route(todo, cands, survivors, self.length_m).items():
                 owners[u] = owners.get(u, ()) + tuple(ln for ln in lanes if ln not in taken)
             taken |= set(todo)
             if k["spot"] is not None and survivors:
