@@ -189,18 +189,16 @@ def local_acquire(cfg, cycles: int = 20) -> list[float]:
             c.request_lease(zone)
             got = None
             while got is None and time.monotonic() - t0 < 5:
-                for t_rx, upd in c.lease_updates_nowait(zone):
+                for t_rx, upd in c.wait_lease_updates(zone, 1.0):
                     if upd.holding and got is None:
                         got = t_rx
-                time.sleep(0.0005)
             if got is not None:
                 out.append((got - t0) * 1000)
             c.release_lease(zone)
             deadline = time.monotonic() + 2
             while time.monotonic() < deadline:  # until the daemon confirms the release
-                if any(u.phase == "idle" for _, u in c.lease_updates_nowait(zone)):
+                if any(u.phase == "idle" for _, u in c.wait_lease_updates(zone, 0.5)):
                     break
-                time.sleep(0.001)
     return out[1:]
 
 
@@ -213,7 +211,7 @@ def bare_queryable(port: int, connect: list[int], index: int) -> int:
     s = zenoh.open(zconf.fleet_config(ZenohOptions(), [f"tcp/127.0.0.1:{port}"],
                                       [f"tcp/127.0.0.1:{p}" for p in connect]))
     q = s.declare_queryable(f"bench/q/{index}", lambda query: query.reply(
-        f"bench/q/{index}", b"ok"))
+        f"bench/q/{index}", b"ok", **zconf.URGENT))
     print("ready", flush=True)
     signal.sigwait({signal.SIGTERM, signal.SIGINT})
     q.undeclare()
@@ -236,7 +234,8 @@ def bare_phase(n: int, tmp: Path) -> dict[str, object]:
                                 "--index", str(i), "--connect",
                                 ",".join(str(p) for p in ports[:i - 1])], tmp / f"bare{i}.log"))
         s = zenoh.open(zconf.fleet_config(ZenohOptions(), [f"tcp/127.0.0.1:{ports[0]}"], []))
-        q = s.declare_queryable("bench/q/1", lambda query: query.reply("bench/q/1", b"ok"))
+        q = s.declare_queryable("bench/q/1", lambda query: query.reply("bench/q/1", b"ok",
+                                                                        **zconf.URGENT))
         deadline = time.monotonic() + 60
         while True:  # until one get reaches all N
             got = sum(1 for r in s.get("bench/q/*", target=zenoh.QueryTarget.ALL,
@@ -251,7 +250,8 @@ def bare_phase(n: int, tmp: Path) -> dict[str, object]:
         for _ in range(BARE_GETS):
             t0 = time.monotonic()
             got = sum(1 for r in s.get("bench/q/*", target=zenoh.QueryTarget.ALL,
-                                       consolidation=zenoh.ConsolidationMode.NONE, timeout=2.0)
+                                       consolidation=zenoh.ConsolidationMode.NONE, timeout=2.0,
+                                       **zconf.URGENT)
                       if r.ok is not None)
             if got == n:
                 rtt.append((time.monotonic() - t0) * 1000)

@@ -7,7 +7,10 @@ zenoh call here happens on that one thread.  The contract it fulfils is the one 
 
 fleet network
     ``fleet/<f>/zone/<zone>/vote/<uav>``    this drone's voter (queryable, concrete key)
-    ``fleet/<f>/zone/<zone>/vote/*``        asks: get with QueryTarget.ALL, ConsolidationMode.NONE
+    ``fleet/<f>/zone/<zone>/vote/*``        asks: get with QueryTarget.ALL, ConsolidationMode.NONE,
+                                            to the other drones' voters (allowed destination
+                                            REMOTE); this drone's own voter answers the same
+                                            Ask in-process, with no zenoh round trip
     ``fleet/<f>/zone/<zone>/lease/<uav>``   Released / Yielded (every daemon subscribes)
     ``fleet/<f>/zone/<zone>/held/<uav>``    Held, for observers (ground station, tools) only
     ``fleet/<f>/gcs/command/zone/clear``    operator Clear (ends a lost holder's claim)
@@ -43,6 +46,7 @@ from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.mavlink.state import CompactState
 from fleet.peer.inbox import Inbox, Item
+from fleet.peer.zconf import URGENT
 
 if TYPE_CHECKING:
     from fleet.peer.daemon import Daemon
@@ -59,6 +63,9 @@ def lease_config(cfg: FleetConfig) -> LeaseConfig:
 
 def local_key(zone: str, topic: str) -> str:
     return f"local/zone/{zone}/{topic}"
+
+
+OWN_QUERY = 0  # the query id of this drone's own Ask to its own voter (zenoh queries count from 1)
 
 
 def _reply_offer(inbox: Inbox):
@@ -84,6 +91,7 @@ class ZoneService:
         self._ids = itertools.count(1)
         self._decls: list[Any] = []
         self._next_status = 0.0
+        self._own_votes: list[bytes] = []
         self.d: Daemon | None = None
 
     # -- Service ------------------------------------------------------------------------------
@@ -149,7 +157,7 @@ class ZoneService:
             q = item.payload
             if zone in self.zones:
                 q.reply(local_key(zone, "status"),
-                        m.encode(self._update(zone, "status", now)))
+                        m.encode(self._update(zone, "status", now)), **URGENT)
             q.drop()
 
     def tick(self, now_mono: float) -> None:
@@ -200,10 +208,10 @@ class ZoneService:
             self.d.intake.drop("local", "bad_lease_request", "worker",
                                f"zone {zone!r}, action {req.action!r}")
             return
-        _log.info("worker asks to %s zone %s", req.action, zone, extra={"uav": self.uav})
         fx = self.core.request(zone, now) if req.action == "request" else self.core.release(zone, now)
         self._run(fx)
         self._to_worker(self._update(zone, "status", now))
+        _log.debug("worker asks to %s zone %s", req.action, zone, extra={"uav": self.uav})
 
     def _sender(self, key: str, family: str) -> int | None:
         assert self.d is not None
@@ -220,26 +228,38 @@ class ZoneService:
     def _run(self, effects: list) -> None:
         assert self.d is not None and self.d.fleet is not None
         f, k = self.d.fleet, self.keys
+        own_asks: list[bytes] = []
         for fx in effects:
             if isinstance(fx, QueryVoters):
                 f.get(f"{k.base}/zone/{fx.zone}/vote/*", _reply_offer(self.d.inbox),
                       payload=fx.payload, target=zenoh.QueryTarget.ALL,
-                      consolidation=zenoh.ConsolidationMode.NONE, timeout=fx.timeout_s)
+                      consolidation=zenoh.ConsolidationMode.NONE, timeout=fx.timeout_s,
+                      allowed_destination=zenoh.Locality.REMOTE, **URGENT)
+                own_asks.append(fx.payload)
             elif isinstance(fx, Reply):
+                if fx.query_id == OWN_QUERY:
+                    self._own_votes.append(fx.payload)
+                    continue
                 q = self._queries.pop(fx.query_id, None)
                 if q is not None:
-                    q.reply(k.vote(fx.zone, self.uav), fx.payload)
+                    q.reply(k.vote(fx.zone, self.uav), fx.payload, **URGENT)
                     q.drop()
             elif isinstance(fx, Publish):
-                f.put(f"{k.base}/zone/{fx.zone}/{fx.key_suffix}", fx.payload)
+                f.put(f"{k.base}/zone/{fx.zone}/{fx.key_suffix}", fx.payload, **URGENT)
             elif isinstance(fx, (Entered, Renewed, MustExit)):
                 event = {Entered: "entered", Renewed: "renewed", MustExit: "must_exit"}[type(fx)]
                 upd = self._update(fx.zone, event, self._now(), fx.deadline_mono_s,
                                    getattr(fx, "reason", ""))
+                self._to_worker(upd)  # first: the worker waits on it; the log line can wait
                 if event != "renewed":
                     _log.info("zone %s: %s (epoch %d)", fx.zone, event, fx.epoch,
                               extra={"uav": self.uav})
-                self._to_worker(upd)
+        assert self.core is not None
+        for payload in own_asks:  # the same Ask to this drone's own voter, in-process
+            self._run(self.core.handle(AskReceived(OWN_QUERY, None, payload), self._now()))
+        while self._own_votes:
+            vote = self._own_votes.pop(0)
+            self._run(self.core.handle(VoteReceived(self.uav, vote), self._now()))
 
     def _update(self, zone: str, event: str, now: Now, deadline: float = 0.0,
                 reason: str = "") -> m.LeaseUpdate:
@@ -254,7 +274,7 @@ class ZoneService:
 
     def _to_worker(self, upd: m.LeaseUpdate) -> None:
         assert self.d is not None and self.d.local is not None
-        self.d.local.put(local_key(upd.zone, "status"), m.encode(upd))
+        self.d.local.put(local_key(upd.zone, "status"), m.encode(upd), **URGENT)
 
     def zone_views(self, now_mono: float) -> list[m.ZoneView]:
         if self.core is None:

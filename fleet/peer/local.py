@@ -100,11 +100,13 @@ class LocalClient:
     # -- the drop-zone lease -----------------------------------------------------------------
     def request_lease(self, zone: str) -> None:
         self.session.put(LocalKeys.zone(zone, "request"),
-                         m.encode(m.LeaseRequest(action="request", stamp_s=time.time())))
+                         m.encode(m.LeaseRequest(action="request", stamp_s=time.time())),
+                         **zconf.URGENT)
 
     def release_lease(self, zone: str) -> None:
         self.session.put(LocalKeys.zone(zone, "request"),
-                         m.encode(m.LeaseRequest(action="release", stamp_s=time.time())))
+                         m.encode(m.LeaseRequest(action="release", stamp_s=time.time())),
+                         **zconf.URGENT)
 
     def lease_updates_nowait(self, zone: str) -> list[tuple[float, m.LeaseUpdate]]:
         """Every lease update received since the last call, with its arrival time."""
