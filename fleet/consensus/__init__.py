@@ -44,7 +44,9 @@ Time, ``core.tick(now) -> list[Effect]``
 Effects the shell executes, in list order:
     ``QueryVoters(zone, ask, timeout_s)``: ``session.get("fleet/<fleet>/zone/<zone>/vote/*",
         payload=effect.payload, target=QueryTarget.ALL, consolidation=ConsolidationMode.NONE,
-        timeout=effect.timeout_s)``; every reply becomes a ``VoteReceived``.
+        timeout=effect.timeout_s, allowed_destination=Locality.REMOTE)``; every reply becomes
+        a ``VoteReceived``.  The same Ask goes to this drone's own voter in-process
+        (``AskReceived``), and its ``Reply`` straight back as ``VoteReceived(own uav)``.
     ``Reply(query_id, zone, vote)``: ``query.reply("fleet/<fleet>/zone/<zone>/vote/<own uav>",
         effect.payload)`` then finalise the query.
     ``Publish(zone, key_suffix, msg)``: ``session.put(f"fleet/<fleet>/zone/<zone>/{key_suffix}",
