@@ -4,7 +4,8 @@ It declares the drone's liveliness token, publishes the compact state (10 Hz) an
 (2 Hz), keeps the fleet view, answers view queries, mirrors its worker's liveliness, hosts the
 services that plug into it (the drop-zone lease) and serves the worker over the local interface
 (:mod:`fleet.peer.local`).  One owner thread (the caller of :meth:`Daemon.run`) does every zenoh
-call; callbacks only offer to the inbox.
+call; callbacks only offer to the inbox, except the compact states, a latest-value stream whose
+callback verifies each frame and keeps it per drone (:mod:`fleet.peer.latest`).
 """
 
 from __future__ import annotations
