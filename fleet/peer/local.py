@@ -166,9 +166,11 @@ class LocalClient:
 
     # -- work sharing ------------------------------------------------------------------------
     def put_work(self, msg: sm.Message) -> None:
-        """Hand a message of this drone's sharing core to the daemon, which publishes it."""
+        """Hand a message of this drone's sharing core to the daemon, which publishes it.  Never
+        blocks (congestion control DROP: the worker's loop streams PX4 setpoints and must not
+        wait on a hung daemon; the sharing core heals a lost message)."""
         self.session.put(LocalKeys.WORK_OUT, sm.encode(msg),
-                         congestion_control=zenoh.CongestionControl.BLOCK)
+                         congestion_control=zenoh.CongestionControl.DROP)
 
     def work_nowait(self) -> list[sm.Message]:
         """Every peer message received since the last call, oldest first."""

@@ -23,8 +23,10 @@ Guarantees relied on (what :mod:`fleet.mission.sharing` asks of a transport):
 * *Broadcast*: a put on this drone's key reaches every peer daemon that is connected (zenoh
   peer-to-peer, each daemon subscribes ``uav/*``); the daemon never hears its own puts.
 * *At least once while both drones are up*: zenoh's links are TCP and its default reliability
-  is RELIABLE; the publisher uses ``CongestionControl.BLOCK`` so that a full transmission queue
-  delays a message rather than dropping it (sharing traffic is a few small messages a second).
+  is RELIABLE.  Congestion control is DROP, not BLOCK: these puts run on the daemon's owner
+  thread, which also runs the drop-zone voter, and a put that blocks on a full queue (a peer
+  whose link is dying, a worker that is hung and reads nothing) would stall the whole daemon
+  for seconds; a queue is full only then (sharing traffic is a few small messages a second).
   The local hops are zenoh over a Unix socket on the same machine, same settings.  What is lost
   anyway (a peer not yet connected, a link that breaks) is healed by the core: ``Progress`` is
   re-sent about once a second with all the state that matters, and an unanswered ``Claim`` times
@@ -77,7 +79,7 @@ class WorkRelay:
         self.d = d
         assert d.fleet is not None and d.local is not None
         self._pub = d.fleet.declare_publisher(self.keys.uav(self.uav, FAMILY),
-                                              congestion_control=zenoh.CongestionControl.BLOCK)
+                                              congestion_control=zenoh.CongestionControl.DROP)
         self._decls += [self._pub,
                         d.local.declare_subscriber(LocalKeys.WORK_OUT,
                                                    sample_offer(d.inbox, "work_local"))]
@@ -103,7 +105,7 @@ class WorkRelay:
         """A peer's message the intake accepted: hand it to the worker."""
         assert self.d is not None and self.d.local is not None
         self.d.local.put(LocalKeys.WORK_IN, sm.encode(acc.msg),
-                         congestion_control=zenoh.CongestionControl.BLOCK)
+                         congestion_control=zenoh.CongestionControl.DROP)
         self.counts["work.in"] += 1
 
     def tick(self, now: float) -> None:
