@@ -9,6 +9,9 @@ Prints one JSON object, for each N::
 
 - acquire: `fleet zone hold --cycles K` for drone 1 alone, request -> enter (its own JSON
   times), first cycle dropped as warm-up;
+- acquire_daemon: the protocol's part of the same acquisitions, measured by drone 1's daemon
+  from receiving the request to the lease being held (``daemon_acquire_ms`` of each "enter");
+  ``ratio_daemon`` = its p50 over the bare get's;
 - acquire_local: the same from an in-process worker on drone 1's local interface (request
   put -> the "entered" update arriving), without the CLI's polling loop; ``ratio_local``;
 - contended: ``contenders`` drones hold in turn (short holds, asking again at once); request ->
@@ -139,6 +142,8 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
         req = {e["cycle"]: e["t"] for e in evs if e["event"] == "request"}
         acq = [(e["t"] - req[e["cycle"]]) * 1000 for e in evs
                if e["event"] == "enter" and e["cycle"] > 1]
+        acq_daemon = [e["daemon_acquire_ms"] for e in evs
+                      if e["event"] == "enter" and e["cycle"] > 1 and "daemon_acquire_ms" in e]
         cycles = sum(1 for e in evs if e["event"] == "enter")
         asks = after.get("requester.asks", 0) - before.get("requester.asks", 0)
         answers = sum(after.get(k, 0) - before.get(k, 0) for k in ("voter.granted",
@@ -158,6 +163,8 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
         sub.undeclare()
         return {
             "acquire_p50_ms": pct(acq, 0.5), "acquire_p99_ms": pct(acq, 0.99),
+            "acquire_daemon_p50_ms": pct(acq_daemon, 0.5),
+            "acquire_daemon_p99_ms": pct(acq_daemon, 0.99),
             "contended_p50_ms": pct([w * 1000 for w in rep.waits_s], 0.5),
             "contended_p99_ms": pct([w * 1000 for w in rep.waits_s], 0.99),
             "handoff_p50_ms": pct([h * 1000 for h in rep.handoffs_s], 0.5),
@@ -282,6 +289,8 @@ def main() -> int:
             row.update(bare_phase(n, tmp))
         a, b = row["acquire_p50_ms"], row["bare_get_p50_ms"]
         row["ratio"] = round(a / b, 2) if a and b else None
+        a_daemon = row["acquire_daemon_p50_ms"]
+        row["ratio_daemon"] = round(a_daemon / b, 2) if a_daemon and b else None
         a_local = row["acquire_local_p50_ms"]
         row["ratio_local"] = round(a_local / b, 2) if a_local and b else None
         out[str(n)] = row

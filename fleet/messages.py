@@ -99,6 +99,9 @@ class LeaseUpdate(Msg, tag="lease_update"):
     votes: int = 0
     deadline_mono_s: float = 0.0
     reason: str = ""
+    # on "entered": seconds from the daemon receiving the worker's request to the lease being
+    # held (the protocol's part of an acquisition, without the local interface's two hops)
+    acquire_s: float | None = None
 
 
 class ZoneView(Msg, tag="zone_view"):

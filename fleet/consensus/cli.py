@@ -5,7 +5,9 @@ interface) and prints, with ``--json``, one object per line:
 ``{"event": "request"|"enter"|"exit"|"abort"|"timeout", "t": time.time(), ...}``.  "enter" comes
 only once the lease is held with margin, "exit" before the release is sent, and "abort" at the
 moment it stops counting itself inside: on a MustExit, a lost daemon, or its own deadline
-coming up without a renewal (it fences itself on this host's monotonic clock).
+coming up without a renewal (it fences itself on this host's monotonic clock).  "enter" also
+says ``daemon_acquire_ms``: the protocol's part, from the daemon receiving the request to the
+lease being held (the rest is the local interface's two hops).
 """
 
 from __future__ import annotations
@@ -101,6 +103,7 @@ def _one_cycle(client, zone: str, args, out: Printer, stop: threading.Event,
     client.request_lease(zone)
     give_up = time.monotonic() + args.timeout
     deadline = epoch = None
+    protocol: dict[str, float] = {}
     while deadline is None:
         if stop.is_set() or time.monotonic() > give_up:
             client.release_lease(zone)
@@ -113,7 +116,9 @@ def _one_cycle(client, zone: str, args, out: Printer, stop: threading.Event,
             if upd.holding and upd.event in ("entered", "status", "renewed"):
                 deadline = min(upd.deadline_mono_s, t_rx + upd.remaining_s)
                 epoch = upd.epoch
-    out("enter", epoch=epoch, **tag)
+                if upd.acquire_s is not None:
+                    protocol = {"daemon_acquire_ms": round(upd.acquire_s * 1000, 3)}
+    out("enter", epoch=epoch, **protocol, **tag)
     end = time.monotonic() + args.seconds
     while True:
         now = time.monotonic()

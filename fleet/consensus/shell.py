@@ -33,6 +33,7 @@ from __future__ import annotations
 import itertools
 from typing import TYPE_CHECKING, Any
 
+import msgspec
 import pymap3d
 import zenoh
 
@@ -92,6 +93,7 @@ class ZoneService:
         self._decls: list[Any] = []
         self._next_status = 0.0
         self._own_votes: list[bytes] = []
+        self._asked_at: dict[str, float] = {}
         self.d: Daemon | None = None
 
     # -- Service ------------------------------------------------------------------------------
@@ -208,7 +210,12 @@ class ZoneService:
             self.d.intake.drop("local", "bad_lease_request", "worker",
                                f"zone {zone!r}, action {req.action!r}")
             return
-        fx = self.core.request(zone, now) if req.action == "request" else self.core.release(zone, now)
+        if req.action == "request":
+            self._asked_at[zone] = item.t_mono  # when the request reached this daemon
+            fx = self.core.request(zone, now)
+        else:
+            self._asked_at.pop(zone, None)
+            fx = self.core.release(zone, now)
         self._run(fx)
         self._to_worker(self._update(zone, "status", now))
         _log.debug("worker asks to %s zone %s", req.action, zone, extra={"uav": self.uav})
@@ -250,6 +257,9 @@ class ZoneService:
                 event = {Entered: "entered", Renewed: "renewed", MustExit: "must_exit"}[type(fx)]
                 upd = self._update(fx.zone, event, self._now(), fx.deadline_mono_s,
                                    getattr(fx, "reason", ""))
+                if event == "entered" and fx.zone in self._asked_at:
+                    upd = msgspec.structs.replace(upd, acquire_s=round(
+                        self._now().mono_s - self._asked_at.pop(fx.zone), 6))
                 self._to_worker(upd)  # first: the worker waits on it; the log line can wait
                 if event != "renewed":
                     _log.info("zone %s: %s (epoch %d)", fx.zone, event, fx.epoch,
