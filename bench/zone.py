@@ -3,17 +3,21 @@ bare zenoh get to N bare queryables measured in the same run.
 
 Prints one JSON object, for each N::
 
-    {"3": {"acquire_p50_ms", "acquire_p99_ms", "contended_p50_ms", "contended_p99_ms",
+    {"3": {"acquire_p50_ms", "acquire_p99_ms", "acquire_cli_p50_ms", "acquire_daemon_p50_ms",
+           "contended_p50_ms", "contended_p99_ms",
            "handoff_p50_ms", "bare_get_p50_ms", "bare_get_p99_ms", "ratio",
            "messages_per_acquire", "target_messages", "contenders", ...}, "5": ..., ...}
 
-- acquire: `fleet zone hold --cycles K` for drone 1 alone, request -> enter (its own JSON
-  times), first cycle dropped as warm-up;
-- acquire_daemon: the protocol's part of the same acquisitions, measured by drone 1's daemon
+- acquire: what a worker sees on drone 1's local interface (an in-process LocalClient: request
+  put -> arrival of the "entered" update), taking turns with the bare get below so that both
+  meet the same load on this shared machine; ``ratio`` = acquire_p50 / bare_get_p50 (target:
+  at most 2 at N = 3);
+- acquire_cli: `fleet zone hold --cycles K` for drone 1 alone, request -> enter (its own JSON
+  times), first cycle dropped as warm-up; ``ratio_cli`` (a separate phase, so its load may
+  differ from the bare get's);
+- acquire_daemon: the protocol's part of the CLI's acquisitions, measured by drone 1's daemon
   from receiving the request to the lease being held (``daemon_acquire_ms`` of each "enter");
-  ``ratio_daemon`` = its p50 over the bare get's;
-- acquire_local: the same from an in-process worker on drone 1's local interface (request
-  put -> the "entered" update arriving), without the CLI's polling loop; ``ratio_local``;
+  ``ratio_daemon``;
 - contended: ``contenders`` drones hold in turn (short holds, asking again at once); request ->
   enter, and hand-off from one holder's exit to the next holder's enter;
 - messages per acquisition, in the uncontended phase: asks (each a query to N-1 remote
@@ -21,8 +25,8 @@ Prints one JSON object, for each N::
   the asker's own) and lease announcements (a spy session on ``fleet/<f>/zone/*/lease/*``,
   the daemons' own subscription, counts each put once; each reaches N-1 daemons);
 - bare get: this process hosts queryable 1 and gets ``bench/q/*`` (QueryTarget.ALL,
-  ConsolidationMode.NONE) from N-1 other processes each with one queryable, like a requester
-  asking its N voters; ``ratio`` = acquire_p50 / bare_get_p50 (target: at most 2 at N = 3).
+  ConsolidationMode.NONE, the lease's QoS) from N-1 other processes each with one queryable,
+  like a requester asking its N voters; the bare queryables run during the acquire phase only.
 
 Daemons start with a short stagger; measuring starts once every daemon sees every other and
 their voters are past the recovery wait.
@@ -47,7 +51,6 @@ SIZES = [3, 5, 9, 24]
 UNCONTENDED_CYCLES = 25
 CONTENDERS = 6
 CONTENDED_CYCLES = 5
-BARE_GETS = 200
 FLEET = [sys.executable, "-m", "fleet.cli_main"]
 
 
@@ -150,7 +153,11 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
                                                                     "voter.refused"))
         msgs = asks * (n - 1) + (answers - asks) + (puts1 - puts0) * (n - 1)
 
-        local = local_acquire(cfg)
+        bare = BareFleet(n, tmp)
+        try:
+            local, bare_rtt = local_acquire(cfg, bare)
+        finally:
+            bare.close()
 
         k = min(CONTENDERS, n)
         logs = [tmp / f"contended{u}.log" for u in range(1, k + 1)]
@@ -162,14 +169,15 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
         rep = lc.check(streams)
         sub.undeclare()
         return {
-            "acquire_p50_ms": pct(acq, 0.5), "acquire_p99_ms": pct(acq, 0.99),
+            "acquire_p50_ms": pct(local, 0.5), "acquire_p99_ms": pct(local, 0.99),
+            "acquire_cli_p50_ms": pct(acq, 0.5), "acquire_cli_p99_ms": pct(acq, 0.99),
             "acquire_daemon_p50_ms": pct(acq_daemon, 0.5),
             "acquire_daemon_p99_ms": pct(acq_daemon, 0.99),
             "contended_p50_ms": pct([w * 1000 for w in rep.waits_s], 0.5),
             "contended_p99_ms": pct([w * 1000 for w in rep.waits_s], 0.99),
             "handoff_p50_ms": pct([h * 1000 for h in rep.handoffs_s], 0.5),
             "handoff_p99_ms": pct([h * 1000 for h in rep.handoffs_s], 0.99),
-            "acquire_local_p50_ms": pct(local, 0.5), "acquire_local_p99_ms": pct(local, 0.99),
+            "bare_get_p50_ms": pct(bare_rtt, 0.5), "bare_get_p99_ms": pct(bare_rtt, 0.99),
             "messages_per_acquire": round(msgs / max(1, cycles), 1),
             "target_messages": 3 * (n - 1),
             "asks_per_acquire": round(asks / max(1, cycles), 2),
@@ -181,16 +189,20 @@ def lease_phase(n: int, tmp: Path) -> dict[str, object]:
         stop(daemons)
 
 
-def local_acquire(cfg, cycles: int = 20) -> list[float]:
-    """Acquisition seen by an in-process worker on drone 1's local interface: request put ->
-    arrival of the "entered" update (no CLI polling loop in between)."""
+def local_acquire(cfg, bare: "BareFleet", cycles: int = 30) -> tuple[list[float], list[float]]:
+    """Acquisition seen by an in-process worker on drone 1's local interface (request put ->
+    arrival of the "entered" update), taking turns with a bare get to the bare queryables, so
+    that both see the same load on this shared machine.  Returns (acquire_ms, bare_get_ms)."""
     from fleet.peer.local import LocalClient
 
     zone = cfg.zone[0].name
-    out = []
+    out, rtts = [], []
     with LocalClient(cfg.local_endpoint(1)) as c:
         c.wait_daemon(10)
         for _ in range(cycles):
+            rtt = bare.get_ms()
+            if rtt is not None:
+                rtts.append(rtt)
             c.lease_updates_nowait(zone)
             t0 = time.monotonic()
             c.request_lease(zone)
@@ -206,7 +218,8 @@ def local_acquire(cfg, cycles: int = 20) -> list[float]:
             while time.monotonic() < deadline:  # until the daemon confirms the release
                 if any(u.phase == "idle" for _, u in c.wait_lease_updates(zone, 0.5)):
                     break
-    return out[1:]
+            time.sleep(0.005)
+    return out[1:], rtts[1:]
 
 
 def bare_queryable(port: int, connect: list[int], index: int) -> int:
@@ -218,7 +231,7 @@ def bare_queryable(port: int, connect: list[int], index: int) -> int:
     s = zenoh.open(zconf.fleet_config(ZenohOptions(), [f"tcp/127.0.0.1:{port}"],
                                       [f"tcp/127.0.0.1:{p}" for p in connect]))
     q = s.declare_queryable(f"bench/q/{index}", lambda query: query.reply(
-        f"bench/q/{index}", b"ok", **zconf.URGENT))
+        f"bench/q/{index}", b"ok", express=True))
     print("ready", flush=True)
     signal.sigwait({signal.SIGTERM, signal.SIGINT})
     q.undeclare()
@@ -226,48 +239,50 @@ def bare_queryable(port: int, connect: list[int], index: int) -> int:
     return 0
 
 
-def bare_phase(n: int, tmp: Path) -> dict[str, object]:
-    import zenoh
+class BareFleet:
+    """N bare queryables (this process hosts number 1, N-1 other processes one each) and a bare
+    get to all of them, with the lease's QoS, like a requester asking its N voters."""
 
-    from fleet.config import ZenohOptions
-    from fleet.peer import zconf
-    from tests.fleetfile import free_ports
+    def __init__(self, n: int, tmp: Path) -> None:
+        import zenoh
 
-    ports = free_ports(n)
-    procs = []
-    try:
-        for i in range(2, n + 1):
-            procs.append(spawn([sys.executable, __file__, "--bare-queryable", str(ports[i - 1]),
-                                "--index", str(i), "--connect",
-                                ",".join(str(p) for p in ports[:i - 1])], tmp / f"bare{i}.log"))
-        s = zenoh.open(zconf.fleet_config(ZenohOptions(), [f"tcp/127.0.0.1:{ports[0]}"], []))
-        q = s.declare_queryable("bench/q/1", lambda query: query.reply("bench/q/1", b"ok",
-                                                                        **zconf.URGENT))
+        from fleet.config import ZenohOptions
+        from fleet.peer import zconf
+        from tests.fleetfile import free_ports
+
+        self.n = n
+        ports = free_ports(n)
+        self.procs = [spawn([sys.executable, __file__, "--bare-queryable", str(ports[i - 1]),
+                             "--index", str(i), "--connect",
+                             ",".join(str(p) for p in ports[:i - 1])], tmp / f"bare{i}.log")
+                      for i in range(2, n + 1)]
+        self.s = zenoh.open(zconf.fleet_config(ZenohOptions(), [f"tcp/127.0.0.1:{ports[0]}"],
+                                               []))
+        self.q = self.s.declare_queryable("bench/q/1", lambda query: query.reply(
+            "bench/q/1", b"ok", express=True))
         deadline = time.monotonic() + 60
-        while True:  # until one get reaches all N
-            got = sum(1 for r in s.get("bench/q/*", target=zenoh.QueryTarget.ALL,
-                                       consolidation=zenoh.ConsolidationMode.NONE, timeout=1.0)
-                      if r.ok is not None)
-            if got == n:
-                break
+        while self.get_ms(timeout_s=1.0) is None:  # until one get reaches all N
             if time.monotonic() > deadline:
-                raise RuntimeError(f"bare queryables: only {got} of {n} answer")
+                self.close()
+                raise RuntimeError(f"bare queryables: not all {n} answer")
             time.sleep(0.1)
-        rtt = []
-        for _ in range(BARE_GETS):
-            t0 = time.monotonic()
-            got = sum(1 for r in s.get("bench/q/*", target=zenoh.QueryTarget.ALL,
-                                       consolidation=zenoh.ConsolidationMode.NONE, timeout=2.0,
-                                       **zconf.URGENT)
-                      if r.ok is not None)
-            if got == n:
-                rtt.append((time.monotonic() - t0) * 1000)
-            time.sleep(0.005)
-        q.undeclare()
-        s.close()
-        return {"bare_get_p50_ms": pct(rtt, 0.5), "bare_get_p99_ms": pct(rtt, 0.99)}
-    finally:
-        stop(procs)
+
+    def get_ms(self, timeout_s: float = 2.0) -> float | None:
+        """One get to all N; its round trip in ms, or None if not all N answered."""
+        import zenoh
+
+        from fleet.peer import zconf
+
+        t0 = time.monotonic()
+        got = sum(1 for r in self.s.get("bench/q/*", target=zenoh.QueryTarget.ALL,
+                                        consolidation=zenoh.ConsolidationMode.NONE,
+                                        timeout=timeout_s, **zconf.URGENT) if r.ok is not None)
+        return (time.monotonic() - t0) * 1000 if got == self.n else None
+
+    def close(self) -> None:
+        self.q.undeclare()
+        self.s.close()
+        stop(self.procs)
 
 
 def main() -> int:
@@ -286,13 +301,11 @@ def main() -> int:
         with tempfile.TemporaryDirectory(prefix=f"zone-bench-{n}-") as d:
             tmp = Path(d)
             row = lease_phase(n, tmp)
-            row.update(bare_phase(n, tmp))
-        a, b = row["acquire_p50_ms"], row["bare_get_p50_ms"]
-        row["ratio"] = round(a / b, 2) if a and b else None
-        a_daemon = row["acquire_daemon_p50_ms"]
-        row["ratio_daemon"] = round(a_daemon / b, 2) if a_daemon and b else None
-        a_local = row["acquire_local_p50_ms"]
-        row["ratio_local"] = round(a_local / b, 2) if a_local and b else None
+        b = row["bare_get_p50_ms"]
+        for key, fig in (("ratio", "acquire_p50_ms"), ("ratio_cli", "acquire_cli_p50_ms"),
+                         ("ratio_daemon", "acquire_daemon_p50_ms")):
+            a = row[fig]
+            row[key] = round(a / b, 2) if a and b else None
         out[str(n)] = row
         print(f"N={n} done after {time.monotonic() - t0:.0f} s", file=sys.stderr)
     out["seconds"] = round(time.monotonic() - t0, 1)  # type: ignore[assignment]

@@ -67,8 +67,9 @@ class Printer:
         self.as_json = as_json
         self.uav = uav
 
-    def __call__(self, event: str, **fields: Any) -> None:
-        rec = {"event": event, "t": time.time(), "uav": self.uav, **fields}
+    def __call__(self, event: str, t: float | None = None, **fields: Any) -> None:
+        """Print one event; ``t`` (default: now) is when it happened, by ``time.time()``."""
+        rec = {"event": event, "t": time.time() if t is None else t, "uav": self.uav, **fields}
         if self.as_json:
             print(json.dumps(rec), flush=True)
         else:
@@ -99,8 +100,9 @@ def hold_main(args: argparse.Namespace) -> int:
 def _one_cycle(client, zone: str, args, out: Printer, stop: threading.Event,
                tag: dict[str, int]) -> int:
     client.lease_updates_nowait(zone)  # forget what an earlier cycle left
-    out("request", **tag)
+    t_request = time.time()
     client.request_lease(zone)
+    out("request", t=t_request, **tag)  # printed after sending: the write is not in the wait
     give_up = time.monotonic() + args.timeout
     deadline = epoch = None
     protocol: dict[str, float] = {}

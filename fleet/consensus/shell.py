@@ -159,7 +159,7 @@ class ZoneService:
             q = item.payload
             if zone in self.zones:
                 q.reply(local_key(zone, "status"),
-                        m.encode(self._update(zone, "status", now)), **URGENT)
+                        m.encode(self._update(zone, "status", now)), express=True)
             q.drop()
 
     def tick(self, now_mono: float) -> None:
@@ -249,7 +249,7 @@ class ZoneService:
                     continue
                 q = self._queries.pop(fx.query_id, None)
                 if q is not None:
-                    q.reply(k.vote(fx.zone, self.uav), fx.payload, **URGENT)
+                    q.reply(k.vote(fx.zone, self.uav), fx.payload, express=True)
                     q.drop()
             elif isinstance(fx, Publish):
                 f.put(f"{k.base}/zone/{fx.zone}/{fx.key_suffix}", fx.payload, **URGENT)

@@ -19,7 +19,8 @@ from fleet.errors import ConfigError
 # Quality of service of the drop-zone lease's messages (asks, votes, notes, the worker's requests
 # and updates): sent at once instead of waiting to be batched with others (zenoh batches up to a
 # time limit otherwise, which costs a lease round trip up to a millisecond per hop), ahead of
-# the telemetry streams.  Used for the bare baseline of ``bench/zone.py`` too.
+# the telemetry streams (replies take ``express`` only: zenoh ignores a reply's priority).  Used
+# for the bare baseline of ``bench/zone.py`` too.
 URGENT: dict = {"express": True, "priority": zenoh.Priority.INTERACTIVE_HIGH}
 
 
