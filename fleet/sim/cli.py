@@ -101,7 +101,9 @@ def main_vehicles(args) -> int:
                                 args.base_port_out, args.seed, args.gps_warmup_s, weather,
                                 magnet.MagnetSpec(success_rate=args.grip_success),
                                 args.gripper_pty_dir)
-            vehicles.append(SimVehicle(cfg, now, world))
+            v = SimVehicle(cfg, now, world)
+            v.place_in_world(k * args.spacing_m, 0.0)  # --disc is from vehicle 0's home
+            vehicles.append(v)
         for v in vehicles:
             if v.gripper_path:
                 _log.info("vehicle instance %d: gripper on %s", v.cfg.instance, v.gripper_path,

@@ -113,10 +113,9 @@ def main(args: argparse.Namespace) -> int:
                            args.seed, 1.0, weather, magnet.MagnetSpec(success_rate=args.grip_success),
                            args.gripper_pty_dir)
         v = SimVehicle(vc, now, world)
-        pose = (lambda v=v, he=he, hn=hn: (he + v.s.e_m, hn + v.s.n_m, v.s.u_m))
-        v.magnet.pose_enu = pose  # the magnet acts on the world, in the world's frame
+        v.place_in_world(he, hn)
         vehicles.append(v)
-        poses[k + 1] = pose
+        poses[k + 1] = v.world_pose
         _log.info("vehicle instance %d (uav %d): home %.1f E %.1f N, sends to 127.0.0.1:%d, "
                   "gripper on %s", k, u.id, he, hn, port, v.gripper_path, extra={"uav": u.id})
     server = WorldServer(world, {cfg.uav[k].id: poses[k + 1] for k in range(len(cfg.uav))},

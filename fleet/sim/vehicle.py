@@ -93,6 +93,15 @@ class SimVehicle:
         if cfg.gripper_pty_dir:
             self._open_gripper_pty(cfg.gripper_pty_dir)
 
+    def place_in_world(self, home_e_m: float, home_n_m: float) -> None:
+        """This vehicle's home is at (``home_e_m``, ``home_n_m``) in the world's ENU frame: its
+        physics runs in metres from its home, the magnet acts on discs in the world frame."""
+        self.magnet.pose_enu = lambda: (home_e_m + self.s.e_m, home_n_m + self.s.n_m, self.s.u_m)
+
+    def world_pose(self) -> tuple[float, float, float]:
+        """Where the pad is in the world frame (ENU metres)."""
+        return self.magnet.pose_enu()
+
     def _open_gripper_pty(self, directory: str) -> None:
         """The simulated gripper Arduino on a pty; DIR/gripper-<instance> links to it."""
         self.gripper, self._slave_fd = GripperDevice.on_new_pty(self.magnet)

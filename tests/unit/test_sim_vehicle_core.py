@@ -326,3 +326,20 @@ def test_mission_download_is_empty_and_timesync_is_answered():
     v.deliver(mav.MAVLink_timesync_message(0, 123456789))
     [ts] = v.out
     assert ts.ts1 == 123456789 and ts.tc1 >= 0
+
+
+def test_a_vehicle_away_from_the_world_origin_grabs_the_disc_under_it():
+    """`fleet sim vehicles --spacing-m`: discs are placed from vehicle 0's home, so vehicle k's
+    magnet must see itself at its own home in that frame (it once used its own frame)."""
+    from fleet.sim import magnet
+    from fleet.sim.world import Disc, World
+
+    world = World(discs=[Disc(0, "red", 6.0, 0.0, 0.0)])
+    v = SimVehicle(VehicleConfig(instance=2, base_port_in=0, base_port_out=9,
+                                 magnet=magnet.MagnetSpec(success_rate=1.0)), now=0.0,
+                   world=world)
+    _open.append(v)
+    v.place_in_world(6.0, 0.0)  # two vehicles along east at 3 m spacing
+    assert v.world_pose()[:2] == (6.0 + v.s.e_m, v.s.n_m)
+    v.magnet.grab()
+    assert v.magnet.state.held == 0 and world.discs[0].held_by == v.sysid
