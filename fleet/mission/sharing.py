@@ -75,11 +75,13 @@ class SharingCore:
 
     def __init__(self, me: int, lanes_of: dict[int, tuple[int, ...]],
                  lane_ends: dict[int, tuple[Xy, Xy]], epoch: int = 0,
-                 claim_timeout_s: float = 3.0, speed_m_s: float = 2.0) -> None:
+                 claim_timeout_s: float = 3.0, speed_m_s: float = 2.0,
+                 rejoin: bool = False) -> None:
         self.me = me
         self.epoch = epoch
         self.version = 0
-        self.own: list[int] = list(lanes_of[me])
+        self.rejoin = rejoin  # a restart: no lanes of my own, my previous epoch's are the others'
+        self.own: list[int] = [] if rejoin else list(lanes_of[me])
         self.spots: list[Xy] = []
         self.lane_ends = dict(lane_ends)
         self.spot_cost_s = 40.0  # what a handed-over disc costs its courier, for the estimates
@@ -88,8 +90,9 @@ class SharingCore:
         self.live = set(lanes_of)
         self.gone: dict[int, dict] = {}  # lost or retired uav -> what it left (see the docstring)
         self.retired_of: dict[int, int] = {}  # peers known retired -> the epoch they retired in
-        self.rejoined: set[int] = set()  # gone, then back with a new epoch: given no record lanes
-        self.planned = frozenset(lanes_of[me])
+        # gone, then back with a new epoch: given no record lanes (me too, when I am a restart)
+        self.rejoined: set[int] = {me} if rejoin else set()
+        self.planned = frozenset() if rejoin else frozenset(lanes_of[me])
         self.adopted: tuple[int, ...] = ()  # my share of the records' lanes, as last computed
         self.adopted_spots: tuple[Xy, ...] = ()
         self.grants: dict[int, set[tuple[int, tuple[int, ...]]]] = {u: set() for u in lanes_of}
@@ -113,7 +116,7 @@ class SharingCore:
         spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own if ln >= SPOT_BASE)
         p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
                      self.pos[1], self.carrying, self.busy_s, spots, self.retired,
-                     tuple(sorted(self.done - self.planned)))
+                     tuple(sorted(self.done - self.planned)), self.rejoin)
         self.views[self.me] = p
         return Send(p)
 
@@ -259,6 +262,9 @@ class SharingCore:
         if (p.epoch, p.seq) <= (old.epoch, old.seq):
             self.stats["stale"] += 1
             return []
+        out: list[Effect] = []
+        if p.rejoined and p.epoch > old.epoch and p.uav not in self.gone:
+            out = self.peer_lost(p.uav, now)  # its previous epoch is gone: a record, as if lost
         k = self.gone.get(p.uav)
         news: set[int] = set()
         if k is not None and p.epoch > k["epoch"]:
@@ -279,8 +285,8 @@ class SharingCore:
                 k["base_version"], k["base"] = p.version, p.lanes  # a late grant, handed back
                 news.add(p.uav)
         if news:
-            return self._reassign(news) + self.tick(now)
-        return self.tick(now)
+            return out + self._reassign(news) + self.tick(now)
+        return out + self.tick(now)
 
     def _on_claim(self, c: Claim, now: float) -> list[Effect]:
         if c.victim != self.me:

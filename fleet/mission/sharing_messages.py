@@ -27,6 +27,9 @@ class Progress(msgspec.Struct, frozen=True, tag=True):
     spots: tuple[tuple[int, float, float], ...] = ()  # (id, x_m, y_m) of spot lanes in ``lanes``
     retired: bool = False  # gone home for good (this epoch): ``lanes`` are handed back, not flown
     flown: tuple[int, ...] = ()  # lanes flown that were not this drone's in the plan (sorted)
+    # a restarted drone (a new epoch that starts with no lanes): what its previous epoch held is
+    # a record for the others, as if it had been lost
+    rejoined: bool = False
 
 
 class Claim(msgspec.Struct, frozen=True, tag=True):
