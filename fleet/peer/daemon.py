@@ -110,6 +110,8 @@ class Daemon:
         self._encoder = StateEncoder(uav, cfg.signing_key(), self.clock.wall())
         self.report: m.WorkerReport | None = None
         self.worker_alive = False
+        self.worker_attaches = 0  # since the daemon started; more than one: a worker restarted
+        self.worker_attached_mono = 0.0
         self.started_mono = self.clock.monotonic()
         self._stop = threading.Event()
         self._decls: list[Any] = []
@@ -300,9 +302,12 @@ class Daemon:
         self.worker_alive = alive
         assert self.fleet is not None
         if alive:
+            self.worker_attaches += 1
+            self.worker_attached_mono = self.clock.monotonic()
             self._worker_token = self.fleet.liveliness().declare_token(
                 self.keys.worker_alive(self.uav))
-            self.publish_event("worker_up", "worker attached")
+            self.publish_event("worker_up", "worker attached" if self.worker_attaches == 1 else
+                               f"worker attached again ({self.worker_attaches} times)")
         else:
             if self._worker_token is not None:
                 self._worker_token.undeclare()
@@ -353,7 +358,8 @@ class Daemon:
         stats = {k: v for svc in self.services for k, v in svc.status().items()}
         return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
-                           zones=zones, zone_stats=stats)
+                           zones=zones, zone_stats=stats, worker_attaches=self.worker_attaches,
+                           worker_attached_mono_s=self.worker_attached_mono)
 
 
 # what a worker report carries over into the telemetry as it is

@@ -119,6 +119,7 @@ def main(args: argparse.Namespace) -> int:
     detector = FastDetector(th)
     camera = open_camera(args.camera, args.world_port, _size(args.camera_size), seed=uav)
     gripper = SerialGripper(args.gripper)
+    started_mono = time.monotonic()  # before the local session declares this worker alive
     client = LocalClient(cfg.local_endpoint(uav))
     link = open_link(address, uav)
     try:
@@ -134,15 +135,24 @@ def main(args: argparse.Namespace) -> int:
         if hasattr(camera, "wait_world") and not camera.wait_world(10.0):
             _log.warning("uav %d: no world from the simulator yet", uav, extra=extra)
         sharing = None
+        lanes = up.lanes
         mine = _partition_test(up.partition, PARTITION_MARGIN_M)
         if args.strategy == "shared":
-            from fleet.worker.sharing import WorkSharing
+            from fleet.worker.sharing import WorkSharing, wait_restart
 
-            # a restarted worker speaks with a new epoch, so its peers take its fresh Progress
-            sharing = WorkSharing(uav, plan, roster, client, mission, epoch=int(time.time()))
+            # a restarted worker speaks with a new epoch (milliseconds: a restart within the
+            # second still gets a higher one), so its peers take its fresh Progress;
+            # it starts with no lanes (its peers may have adopted them) and claims work
+            rejoin = wait_restart(client, started_mono)
+            if rejoin:
+                lanes = ()
+                _log.info("uav %d: a restarted worker: no lanes of its own, claims work", uav,
+                          extra=extra)
+            sharing = WorkSharing(uav, plan, roster, client, mission, epoch=int(time.time() * 1000),
+                                  rejoin=rejoin)
             mine = sharing.mine
         worker = Worker(uav, link, camera, detector, gripper, client, frame, mission,
-                        fsm.initial(up.lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
+                        fsm.initial(lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
                         args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m,
                         mine=mine, sharing=sharing)
         if not _preflight(worker, link, mission.search_alt_m, args.wait_start, stop):

@@ -27,9 +27,11 @@ on one disc), and those near a spot lane or adopted spot it holds.
 from __future__ import annotations
 
 import math
+import time
 from typing import Sequence
 
 from fleet import log
+from fleet.errors import LinkError
 from fleet.mission import fsm
 from fleet.mission.commands import WorkUpdate
 from fleet.mission.plan import Plan
@@ -38,6 +40,7 @@ from fleet.mission.sharing import SPOT_BASE, Claim, ClaimReply, Send, SharingCor
 
 _log = log.get("fleet.worker")
 REPORT_PERIOD_S = 1.0
+WORKER_GRACE_S = 5.0  # a peer's worker gone this long (its daemon up) counts as the drone lost
 HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
 
@@ -52,11 +55,15 @@ def _seg_dist(p, a, b) -> float:
 
 class WorkSharing:
     def __init__(self, uav: int, plan: Plan, roster: Sequence[int], client, cfg: fsm.MissionConfig,
-                 epoch: int = 0, hand_over_beyond_m: float = HAND_OVER_BEYOND_M) -> None:
+                 epoch: int = 0, hand_over_beyond_m: float = HAND_OVER_BEYOND_M,
+                 rejoin: bool = False, worker_grace_s: float = WORKER_GRACE_S) -> None:
         lanes_of, ends = sharing_inputs(plan, sorted(roster))
         self.uav, self.client, self.cfg = uav, client, cfg
         self.core = SharingCore(uav, lanes_of, ends, epoch=epoch,
-                                speed_m_s=plan.field.mission.speed_m_s)
+                                speed_m_s=plan.field.mission.speed_m_s, rejoin=rejoin)
+        self.worker_grace_s = worker_grace_s
+        self._worker_seen: set[int] = set()  # peers whose worker has been seen alive
+        self._worker_down: dict[int, float] = {}  # peer -> since when its worker is not seen
         self.shared = SharedWork(plan, self.core)
         self.drop_xy = plan.drop_xy
         self.hand_over_beyond_m = hand_over_beyond_m
@@ -109,15 +116,32 @@ class WorkSharing:
         for mv in view.members:
             if mv.uav == self.uav:
                 continue
-            if mv.status != "lost":
+            why = self._gone_why(mv, now)
+            if why is None:
                 self._lost.discard(mv.uav)  # back (a new epoch): a later loss counts again
             elif mv.uav not in self._lost:
                 self._lost.add(mv.uav)
                 before = set(self.core.own)
                 self._run(self.core.peer_lost(mv.uav, now))
-                self._event("work_adopted", f"drone {mv.uav} lost: adopted lanes "
+                self._event("work_adopted", f"drone {mv.uav} {why}: adopted lanes "
                             f"{sorted(set(self.core.own) - before)}", mv.uav,
                             sorted(set(self.core.own) - before))
+
+    def _gone_why(self, mv, now: float) -> str | None:
+        """Why a peer counts as gone for sharing (None: it does not): its daemon is lost, or its
+        worker, once seen alive, has not been for ``worker_grace_s`` (the drone streams no
+        setpoints: PX4 has left OFFBOARD and holds, returns or lands)."""
+        if mv.worker_alive:
+            self._worker_seen.add(mv.uav)
+            self._worker_down.pop(mv.uav, None)
+        elif mv.uav in self._worker_seen:
+            self._worker_down.setdefault(mv.uav, now)
+        if mv.status == "lost":
+            return "lost"
+        down = self._worker_down.get(mv.uav)
+        if down is not None and now - down >= self.worker_grace_s:
+            return f"without its worker for {now - down:.0f} s"
+        return None
 
     def _event(self, kind: str, text: str, peer: int, lanes) -> None:
         _log.info("uav %d: %s", self.uav, text, extra={"uav": self.uav})
@@ -153,3 +177,28 @@ class WorkSharing:
     def statistics(self) -> dict:
         return {**self.counts, **self.core.stats, "own": len(self.core.own),
                 "lost": sorted(self._lost)}
+
+
+def wait_restart(client, started_mono_s: float, timeout_s: float = 10.0) -> bool:
+    """Whether this worker is a restart: its daemon has seen a worker attach before it since the
+    daemon started.  Blocks until the daemon's view shows an attachment at or after
+    ``started_mono_s`` (this worker's; ``time.monotonic()`` taken before the local session that
+    declares it), at most ``timeout_s``; then it answers True (a restart is always safe: the
+    peers cover what this drone leaves, see the module docstring), as it does for a daemon too old
+    to count attachments."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            view = client.wait_view(max(0.1, min(2.0, left)))
+        except LinkError as exc:  # the daemon not answering is a timeout like any other
+            view, err = None, exc
+        else:
+            err = None
+        if view is not None and view.worker_attached_mono_s >= started_mono_s:
+            return view.worker_attaches > 1
+        if time.monotonic() >= deadline:
+            _log.warning("daemon did not show this worker attached in %.0f s (%s): starting as a "
+                         "restart, with no lanes of its own", timeout_s, err or "no attachment")
+            return True
+        time.sleep(0.1)  # the daemon has not seen this worker's token yet

@@ -113,3 +113,23 @@ def test_operator_command_reaches_only_the_addressed_worker(fleet3):
             assert not w3.commands
     finally:
         gcs.close()
+
+
+def test_the_daemon_counts_worker_attachments_so_a_restarted_worker_knows_it(fleet3):
+    from fleet.worker.sharing import wait_restart
+
+    cfg, ds = fleet3
+    started = time.monotonic()
+    with LocalClient(cfg.local_endpoint(1)) as w:
+        assert wait_restart(w, started, 5.0) is False, "the first worker since the daemon started"
+        view = w.wait_view(3)
+        assert view.worker_attaches == 1 and view.worker_attached_mono_s >= started
+        wait_for(lambda: ds[1].view.members[1].worker_token, 5, "worker token mirrored")
+    wait_for(lambda: not ds[0].worker_alive, 5, "daemon 1 to notice its worker left")
+    wait_for(lambda: not ds[1].view.members[1].worker_token, 5, "worker token withdrawn")
+    assert [mv.worker_alive for mv in ds[1].fleet_view(time.monotonic()).members
+            if mv.uav == 1] == [False]
+    again = time.monotonic()
+    with LocalClient(cfg.local_endpoint(1)) as w:
+        assert wait_restart(w, again, 5.0) is True, "a worker restarted under the same daemon"
+        assert w.wait_view(3).worker_attaches == 2

@@ -110,3 +110,122 @@ def test_a_lost_drone_is_shared_out_once_and_a_retired_one_claims_nothing():
     assert not [x for x in bus.sent[n:] if isinstance(x, Claim)]
     assert [x for x in bus.sent[n:] if isinstance(x, Progress) and x.uav == 7 and x.retired]
     assert ws[7].core.retired, "retired once, for good"
+
+
+def worker_view(down: set[int]) -> m.FleetView:
+    """Every daemon up; the workers of ``down`` not alive."""
+    return m.FleetView(uav=0, stamp_s=0.0, members=[
+        m.MemberView(uav=u, status="alive", worker_alive=u not in down) for u in ROSTER])
+
+
+def run(ws, states, views, t0: float, t1: float, dt: float = 0.5):
+    """Step the drones of ``ws`` from t0 to t1 with ``views(t)`` as every daemon's fleet view;
+    the newest WorkUpdate per drone."""
+    got, t = {}, t0
+    while t <= t1 + 1e-9:
+        for w in ws.values():
+            w.client.view = views(t)
+        for u, (work, _more, _d) in step_all(ws, states, t).items():
+            got[u] = work or got.get(u)
+        t += dt
+    return got
+
+
+def test_a_worker_gone_for_less_than_the_grace_period_is_not_lost():
+    bus, ws = fleet()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    survivors = {u: ws[u] for u in (4, 7)}
+    # 9's worker seen, then gone for 4.5 s (a restart by the service manager), then back
+    run(survivors, states, lambda t: worker_view({9} if 1.0 <= t < 5.5 else set()), 0.0, 12.0)
+    assert not [x for x in bus.sent if isinstance(x, Adopt)]
+    assert all(9 in w.core.live for w in survivors.values())
+    assert not bus.events
+
+
+def test_a_worker_gone_past_the_grace_period_is_lost_once():
+    bus, ws = fleet()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    survivors = {u: ws[u] for u in (4, 7)}
+    got = run(survivors, states, lambda t: worker_view({9} if t >= 1.0 else set()), 0.0, 15.0)
+    adopts = [x for x in bus.sent if isinstance(x, Adopt)]
+    assert sorted(a.uav for a in adopts) == [4, 7] and all(a.lost == 9 for a in adopts)
+    assert all(9 not in survivors[u].core.live for u in (4, 7))
+    lanes9 = {ln.id for ln in PLAN.uavs[2].lanes}
+    taken = {u: {ln.id for ln in got[u].lanes} & lanes9 for u in (4, 7)}
+    assert taken[4] | taken[7] == lanes9 and not taken[4] & taken[7]
+    assert [(u, k) for u, k, _d in bus.events] in ([(4, "work_adopted"), (7, "work_adopted")],
+                                                   [(7, "work_adopted"), (4, "work_adopted")])
+
+
+def test_the_grace_period_counts_from_the_first_view_without_the_worker():
+    bus, ws = fleet()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    w4 = {4: ws[4]}
+    run(w4, states, lambda t: worker_view({9} if t >= 1.0 else set()), 0.0, 5.5)
+    assert 9 in ws[4].core.live, "4.5 s without its worker"
+    run(w4, states, lambda t: worker_view({9}), 6.0, 6.0)
+    assert 9 not in ws[4].core.live
+
+
+def test_a_worker_never_seen_alive_is_not_lost():
+    bus, ws = fleet()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    run({4: ws[4]}, states, lambda t: worker_view({9}), 0.0, 20.0)
+    assert 9 in ws[4].core.live and not [x for x in bus.sent if isinstance(x, Adopt)]
+
+
+def restart(bus, ws, uav: int, epoch: int) -> WorkSharing:
+    i = ROSTER.index(uav)
+    bus.clients.pop(uav)
+    ws[uav] = WorkSharing(uav, PLAN, ROSTER, FakeClient(bus, uav), mission_config(PLAN, i + 1),
+                          epoch=epoch, rejoin=True)
+    return ws[uav]
+
+
+def owners(ws) -> dict[int, list[int]]:
+    out: dict[int, list[int]] = {}
+    for u, w in ws.items():
+        for ln in w.core.own:
+            out.setdefault(ln, []).append(u)
+    return out
+
+
+def check_restart(slow: bool):
+    """9's worker restarts (slow: past the grace period, so the others adopted its lanes first);
+    it starts empty with a new epoch, its plan lanes end with exactly one owner each."""
+    bus, ws = fleet()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    for w in ws.values():
+        w.client.view = worker_view(set())
+    step_all(ws, states, 0.0)
+    old = ws.pop(9)
+    back_at = 9.0 if slow else 3.0
+    run(ws, states, lambda t: worker_view({9}), 1.0, back_at - 0.5)
+    assert (9 in ws[4].core.live) is not slow
+    new = restart(bus, ws, 9, epoch=old.core.epoch + 1)
+    assert new.core.own == [] and new.core.epoch > old.core.epoch
+    run(ws, states, lambda t: worker_view(set()), back_at, back_at + 6.0)
+    lanes9 = [ln.id for ln in PLAN.uavs[2].lanes]
+    own = owners(ws)
+    assert all(len(own.get(ln, [])) == 1 for ln in lanes9), own
+    assert all(len(v) == 1 for v in own.values()), "a lane with two owners"
+    plan_lanes = {ln.id for u in PLAN.uavs for ln in u.lanes}
+    assert set(own) == plan_lanes, "a lane nobody owns"
+    assert all(9 in w.core.live and 9 in w.core.rejoined for u, w in ws.items() if u != 9)
+    return bus, ws
+
+
+def test_a_worker_restarted_within_the_grace_period_starts_empty_and_its_lanes_are_covered():
+    bus, ws = check_restart(slow=False)
+    assert [x for x in bus.sent if isinstance(x, Progress) and x.uav == 9 and x.rejoined]
+
+
+def test_a_worker_restarted_past_the_grace_period_starts_empty_and_its_lanes_are_covered():
+    check_restart(slow=True)
+
+
+def test_a_restarted_worker_claims_work_from_the_busiest_peer():
+    bus, ws = check_restart(slow=False)
+    claims = [x for x in bus.sent if isinstance(x, Claim) and x.claimer == 9]
+    assert claims and ws[9].core.own, "it took work like a drone that finished its area"
+    assert not set(ws[9].core.own) & {ln for u in (4, 7) for ln in ws[u].core.own}
