@@ -46,8 +46,17 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   leave one unowned) for about one message delay, then converge on the same split without the
   retired drone; the retired drone itself never takes a share (it knows it is retired).  Known
   limits: a partly flown current lane, and a lane flown by a drone lost before its next
-  ``Progress``, are flown again; a drone that comes back with a new epoch is live again but is
-  given no lanes of the records (it starts from the plan).
+  ``Progress``, are flown again; a drone lost a second time after rejoining leaves the lanes it
+  claimed since with nobody (one record per drone).
+* **Restarts** - a drone whose process restarts mid-mission (its worker, under the same daemon)
+  comes back with a new epoch and ``rejoin``: no lanes of its own, like a drone that finished its
+  area, so it claims work from the busiest peer; it is never given lanes of the records (nor of
+  its own record: it is in ``rejoined`` for itself too).  Its ``Progress`` says ``rejoined``; a
+  peer that had not yet taken it for lost makes its last view of the previous epoch a record
+  then, exactly as ``peer_lost`` would, so the previous epoch's lanes are covered whether the
+  restart was quick (nobody noticed) or slow (everybody had adopted them), and peers that saw it
+  differently converge through ``Adopt`` as for any loss.  A peer that had taken it for lost
+  makes it live again without a share.
 
 What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send`` to
 all peers, deliver messages at least once (duplicates, delays, reordering are fine), report

@@ -6,7 +6,10 @@ the core asks of its shell, on the worker's one thread, once per tick:
 
 * before the FSM step (:meth:`WorkSharing.inputs`): the peers' messages the daemon relayed
   (:meth:`fleet.peer.local.LocalClient.work_nowait`) into ``receive``; ``peer_lost`` once for
-  each roster drone the daemon's fleet view shows ``lost`` (liveliness: its daemon is gone);
+  each roster drone that is gone: the daemon's fleet view shows it ``lost`` (liveliness: its
+  daemon is gone), or its ``worker_alive``, once seen True, False for ``WORKER_GRACE_S`` (5 s) in
+  a row (a drone without its worker streams no setpoints: PX4 leaves OFFBOARD and holds, returns
+  or lands, it flies none of its lanes);
   ``report(pos, carrying, busy_s)`` once a second, else ``tick(now)``; the newest ``Work`` as the
   FSM's ``WorkUpdate``, with ``more_work_expected`` and ``delegate`` (a peer is idle and the
   disc is far from the drop zone: leave it as a spot lane for the peer to claim);
@@ -22,6 +25,19 @@ it), refuses claims, claims nothing and is never given a lost drone's lanes.
 :meth:`WorkSharing.mine` tells perception which discs are this drone's to pick: those nearest to
 a lane it owns or has flown (each lane has one owner at a time, so two drones never come down
 on one disc), and those near a spot lane or adopted spot it holds.
+
+**A restarted worker** (:func:`wait_restart`: its daemon has counted an attachment before it)
+starts with ``rejoin``: a new epoch and no lanes, and claims work like a drone that finished its
+area.  It cannot know whether its peers adopted its lanes (they did if it was gone longer than
+the grace period on their clocks, each at its own moment), so it never flies them on its own
+account: its ``Progress.rejoined`` makes every peer that had not taken it for lost do so then,
+and the lanes of its previous epoch are split over the others as for a loss, once.  So a quick
+restart (a service manager within the grace period) and a slow one end the same way; the grace
+period only decides whether the others start on its lanes before it is back.  A rejoin is always
+safe, so when the daemon does not show the attachment in time (or predates the count) the
+worker starts as one.  A daemon that restarts too counts from zero, and its worker starts from
+the plan: a drone back after a whole restart may fly lanes already adopted (the core's
+"a drone back with a new epoch", known limit).
 """
 
 from __future__ import annotations
