@@ -6,7 +6,10 @@ the core asks of its shell, on the worker's one thread, once per tick:
 
 * before the FSM step (:meth:`WorkSharing.inputs`): the peers' messages the daemon relayed
   (:meth:`fleet.peer.local.LocalClient.work_nowait`) into ``receive``; ``peer_lost`` once for
-  each roster drone the daemon's fleet view shows ``lost`` (liveliness: its daemon is gone);
+  each roster drone that is gone: the daemon's fleet view shows it ``lost`` (liveliness: its
+  daemon is gone), or its ``worker_alive``, once seen True, False for ``WORKER_GRACE_S`` (5 s) in
+  a row (a drone without its worker streams no setpoints: PX4 leaves OFFBOARD and holds, returns
+  or lands, it flies none of its lanes);
   ``report(pos, carrying, busy_s)`` once a second, else ``tick(now)``; the newest ``Work`` as the
   FSM's ``WorkUpdate``, with ``more_work_expected`` and ``delegate`` (a peer is idle and the
   disc is far from the drop zone: leave it as a spot lane for the peer to claim);
@@ -22,14 +25,29 @@ it), refuses claims, claims nothing and is never given a lost drone's lanes.
 :meth:`WorkSharing.mine` tells perception which discs are this drone's to pick: those nearest to
 a lane it owns or has flown (each lane has one owner at a time, so two drones never come down
 on one disc), and those near a spot lane or adopted spot it holds.
+
+**A restarted worker** (:func:`wait_restart`: its daemon has counted an attachment before it)
+starts with ``rejoin``: a new epoch and no lanes, and claims work like a drone that finished its
+area.  It cannot know whether its peers adopted its lanes (they did if it was gone longer than
+the grace period on their clocks, each at its own moment), so it never flies them on its own
+account: its ``Progress.rejoined`` makes every peer that had not taken it for lost do so then,
+and the lanes of its previous epoch are split over the others as for a loss, once.  So a quick
+restart (a service manager within the grace period) and a slow one end the same way; the grace
+period only decides whether the others start on its lanes before it is back.  A rejoin is always
+safe, so when the daemon does not show the attachment in time (or predates the count) the
+worker starts as one.  A daemon that restarts too counts from zero, and its worker starts from
+the plan: a drone back after a whole restart may fly lanes already adopted (the core's
+"a drone back with a new epoch", known limit).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Sequence
 
 from fleet import log
+from fleet.errors import LinkError
 from fleet.mission import fsm
 from fleet.mission.commands import WorkUpdate
 from fleet.mission.plan import Plan
@@ -38,6 +56,7 @@ from fleet.mission.sharing import SPOT_BASE, Claim, ClaimReply, Send, SharingCor
 
 _log = log.get("fleet.worker")
 REPORT_PERIOD_S = 1.0
+WORKER_GRACE_S = 5.0  # a peer's worker gone this long (its daemon up) counts as the drone lost
 HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
 
@@ -52,11 +71,15 @@ def _seg_dist(p, a, b) -> float:
 
 class WorkSharing:
     def __init__(self, uav: int, plan: Plan, roster: Sequence[int], client, cfg: fsm.MissionConfig,
-                 epoch: int = 0, hand_over_beyond_m: float = HAND_OVER_BEYOND_M) -> None:
+                 epoch: int = 0, hand_over_beyond_m: float = HAND_OVER_BEYOND_M,
+                 rejoin: bool = False, worker_grace_s: float = WORKER_GRACE_S) -> None:
         lanes_of, ends = sharing_inputs(plan, sorted(roster))
         self.uav, self.client, self.cfg = uav, client, cfg
         self.core = SharingCore(uav, lanes_of, ends, epoch=epoch,
-                                speed_m_s=plan.field.mission.speed_m_s)
+                                speed_m_s=plan.field.mission.speed_m_s, rejoin=rejoin)
+        self.worker_grace_s = worker_grace_s
+        self._worker_seen: set[int] = set()  # peers whose worker has been seen alive
+        self._worker_down: dict[int, float] = {}  # peer -> since when its worker is not seen
         self.shared = SharedWork(plan, self.core)
         self.drop_xy = plan.drop_xy
         self.hand_over_beyond_m = hand_over_beyond_m
@@ -109,15 +132,32 @@ class WorkSharing:
         for mv in view.members:
             if mv.uav == self.uav:
                 continue
-            if mv.status != "lost":
+            why = self._gone_why(mv, now)
+            if why is None:
                 self._lost.discard(mv.uav)  # back (a new epoch): a later loss counts again
             elif mv.uav not in self._lost:
                 self._lost.add(mv.uav)
                 before = set(self.core.own)
                 self._run(self.core.peer_lost(mv.uav, now))
-                self._event("work_adopted", f"drone {mv.uav} lost: adopted lanes "
+                self._event("work_adopted", f"drone {mv.uav} {why}: adopted lanes "
                             f"{sorted(set(self.core.own) - before)}", mv.uav,
                             sorted(set(self.core.own) - before))
+
+    def _gone_why(self, mv, now: float) -> str | None:
+        """Why a peer counts as gone for sharing (None: it does not): its daemon is lost, or its
+        worker, once seen alive, has not been for ``worker_grace_s`` (the drone streams no
+        setpoints: PX4 has left OFFBOARD and holds, returns or lands)."""
+        if mv.worker_alive:
+            self._worker_seen.add(mv.uav)
+            self._worker_down.pop(mv.uav, None)
+        elif mv.uav in self._worker_seen:
+            self._worker_down.setdefault(mv.uav, now)
+        if mv.status == "lost":
+            return "lost"
+        down = self._worker_down.get(mv.uav)
+        if down is not None and now - down >= self.worker_grace_s:
+            return f"without its worker for {now - down:.0f} s"
+        return None
 
     def _event(self, kind: str, text: str, peer: int, lanes) -> None:
         _log.info("uav %d: %s", self.uav, text, extra={"uav": self.uav})
@@ -153,3 +193,28 @@ class WorkSharing:
     def statistics(self) -> dict:
         return {**self.counts, **self.core.stats, "own": len(self.core.own),
                 "lost": sorted(self._lost)}
+
+
+def wait_restart(client, started_mono_s: float, timeout_s: float = 10.0) -> bool:
+    """Whether this worker is a restart: its daemon has seen a worker attach before it since the
+    daemon started.  Blocks until the daemon's view shows an attachment at or after
+    ``started_mono_s`` (this worker's; ``time.monotonic()`` taken before the local session that
+    declares it), at most ``timeout_s``; then it answers True (a restart is always safe: the
+    peers cover what this drone leaves, see the module docstring), as it does for a daemon too old
+    to count attachments."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        left = deadline - time.monotonic()
+        try:
+            view = client.wait_view(max(0.1, min(2.0, left)))
+        except LinkError as exc:  # the daemon not answering is a timeout like any other
+            view, err = None, exc
+        else:
+            err = None
+        if view is not None and view.worker_attached_mono_s >= started_mono_s:
+            return view.worker_attaches > 1
+        if time.monotonic() >= deadline:
+            _log.warning("daemon did not show this worker attached in %.0f s (%s): starting as a "
+                         "restart, with no lanes of its own", timeout_s, err or "no attachment")
+            return True
+        time.sleep(0.1)  # the daemon has not seen this worker's token yet
