@@ -33,9 +33,11 @@ the grace period on their clocks, each at its own moment), so it never flies the
 account: its ``Progress.rejoined`` makes every peer that had not taken it for lost do so then,
 and the lanes of its previous epoch are split over the others as for a loss, once.  So a quick
 restart (a service manager within the grace period) and a slow one end the same way; the grace
-period only decides whether the others start on its lanes before it is back.  A rejoin is always
-safe, so when the daemon does not show the attachment in time (or predates the count) the
-worker starts as one.  A daemon that restarts too counts from zero, and its worker starts from
+period only decides whether the others start on its lanes before it is back.  When the daemon
+does not show the attachment in time (or predates the count) the worker starts from the plan,
+not as a rejoin: a rejoined drone takes no share of the gone drones' lanes, so if every worker
+of a slow fleet took itself for a restart nobody would fly anything, while a wrong "first
+start" can at worst fly some lanes twice.  A daemon that restarts too counts from zero, and its worker starts from
 the plan: a drone back after a whole restart may fly lanes already adopted (the core's
 "a drone back with a new epoch", known limit).
 """
@@ -199,9 +201,8 @@ def wait_restart(client, started_mono_s: float, timeout_s: float = 10.0) -> bool
     """Whether this worker is a restart: its daemon has seen a worker attach before it since the
     daemon started.  Blocks until the daemon's view shows an attachment at or after
     ``started_mono_s`` (this worker's; ``time.monotonic()`` taken before the local session that
-    declares it), at most ``timeout_s``; then it answers True (a restart is always safe: the
-    peers cover what this drone leaves, see the module docstring), as it does for a daemon too old
-    to count attachments."""
+    declares it), at most ``timeout_s``; then it answers False (start from the plan: see the
+    module docstring), as it does for a daemon too old to count attachments."""
     deadline = time.monotonic() + timeout_s
     while True:
         left = deadline - time.monotonic()
@@ -214,7 +215,7 @@ def wait_restart(client, started_mono_s: float, timeout_s: float = 10.0) -> bool
         if view is not None and view.worker_attached_mono_s >= started_mono_s:
             return view.worker_attaches > 1
         if time.monotonic() >= deadline:
-            _log.warning("daemon did not show this worker attached in %.0f s (%s): starting as a "
-                         "restart, with no lanes of its own", timeout_s, err or "no attachment")
-            return True
+            _log.warning("daemon did not show this worker attached in %.0f s (%s): starting from "
+                         "the plan, as a first start", timeout_s, err or "no attachment")
+            return False
         time.sleep(0.1)  # the daemon has not seen this worker's token yet
