@@ -62,10 +62,6 @@ def mavlink_time(wall_s: float) -> int:
     return int((wall_s - _EPOCH_2015) * 100_000)
 
 
-def _f(v: int, scale: float) -> float | None:
-    return None if v == UNKNOWN_I32 else v / scale
-
-
 class StateEncoder:
     """Packs FLEET_STATE frames for one drone, signed with the fleet key (link id = uav id).
 
@@ -182,4 +178,7 @@ class StateDecoder:
             raise DecodeError(
                 "id_mismatch", f"uav_id {uav_id}, system {sysid}, key says {key_uav}")
         self._streams[stream] = stamp
-        return CompactState(uav_id, state, _f(lat, 1e7), _f(lon, 1e7), _f(alt, 1e3))
+        return CompactState(uav_id, state,  # (inlined: this runs for every frame of the fleet)
+                            None if lat == UNKNOWN_I32 else lat / 1e7,
+                            None if lon == UNKNOWN_I32 else lon / 1e7,
+                            None if alt == UNKNOWN_I32 else alt / 1e3)
