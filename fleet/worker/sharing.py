@@ -39,7 +39,10 @@ not as a rejoin: a rejoined drone takes no share of the gone drones' lanes, so i
 of a slow fleet took itself for a restart nobody would fly anything, while a wrong "first
 start" can at worst fly some lanes twice.  A daemon that restarts too counts from zero, and its worker starts from
 the plan: a drone back after a whole restart may fly lanes already adopted (the core's
-"a drone back with a new epoch", known limit).
+"a drone back with a new epoch", known limit).  Likewise a worker that hangs (SIGSTOP) past the
+grace period and then resumes does not learn that its peers took it for lost: it keeps flying
+its lanes, which they have adopted (flown twice, not lost).  A worker restarted while its drone
+is in the air runs the same preflight as at the start, untested against PX4 mid-failsafe.
 """
 
 from __future__ import annotations
