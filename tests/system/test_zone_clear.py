@@ -59,3 +59,9 @@ def test_lost_drone_inside_blocks_the_zone_until_cleared(tmp_path, fleet):
     assert cleared.returncode == 0, cleared.stderr
     served = hold(path, 2, timeout_s=10)
     assert served.returncode == 0 and events(served) == ["request", "enter", "exit"], served.stdout
+    # the "enter" line says how long the protocol took inside the daemon: the daemon got the
+    # request after "request" was stamped and saw the lease held before "enter" was printed
+    recs = {r["event"]: r for r in (json.loads(line) for line in served.stdout.splitlines()
+                                     if line.startswith("{"))}
+    took_ms = (recs["enter"]["t"] - recs["request"]["t"]) * 1000
+    assert 0 < recs["enter"]["daemon_acquire_ms"] <= took_ms + 1.0, recs
