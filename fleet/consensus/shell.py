@@ -92,7 +92,6 @@ class ZoneService:
         self._ids = itertools.count(1)
         self._decls: list[Any] = []
         self._next_status = 0.0
-        self._own_votes: list[bytes] = []
         self._asked_at: dict[str, float] = {}
         self.d: Daemon | None = None
 
@@ -236,6 +235,7 @@ class ZoneService:
         assert self.d is not None and self.d.fleet is not None
         f, k = self.d.fleet, self.keys
         own_asks: list[bytes] = []
+        own_votes: list[bytes] = []
         for fx in effects:
             if isinstance(fx, QueryVoters):
                 f.get(f"{k.base}/zone/{fx.zone}/vote/*", _reply_offer(self.d.inbox),
@@ -245,7 +245,7 @@ class ZoneService:
                 own_asks.append(fx.payload)
             elif isinstance(fx, Reply):
                 if fx.query_id == OWN_QUERY:
-                    self._own_votes.append(fx.payload)
+                    own_votes.append(fx.payload)
                     continue
                 q = self._queries.pop(fx.query_id, None)
                 if q is not None:
@@ -267,8 +267,7 @@ class ZoneService:
         assert self.core is not None
         for payload in own_asks:  # the same Ask to this drone's own voter, in-process
             self._run(self.core.handle(AskReceived(OWN_QUERY, None, payload), self._now()))
-        while self._own_votes:
-            vote = self._own_votes.pop(0)
+        for vote in own_votes:  # and its vote straight back to the requester
             self._run(self.core.handle(VoteReceived(self.uav, vote), self._now()))
 
     def _update(self, zone: str, event: str, now: Now, deadline: float = 0.0,

@@ -99,24 +99,20 @@ class LocalClient:
 
     # -- the drop-zone lease -----------------------------------------------------------------
     def request_lease(self, zone: str) -> None:
-        self.session.put(LocalKeys.zone(zone, "request"),
-                         m.encode(m.LeaseRequest(action="request", stamp_s=time.time())),
-                         **zconf.URGENT)
+        self._lease_request(zone, "request")
 
     def release_lease(self, zone: str) -> None:
+        self._lease_request(zone, "release")
+
+    def _lease_request(self, zone: str, action: str) -> None:
         self.session.put(LocalKeys.zone(zone, "request"),
-                         m.encode(m.LeaseRequest(action="release", stamp_s=time.time())),
+                         m.encode(m.LeaseRequest(action=action, stamp_s=time.time())),
                          **zconf.URGENT)
 
     def lease_updates_nowait(self, zone: str) -> list[tuple[float, m.LeaseUpdate]]:
         """Every lease update received since the last call, with its arrival time."""
         with self._lock:
-            q = self._leases.get(zone)
-            if not q:
-                return []
-            out = list(q)
-            q.clear()
-            return out
+            return self._take_leases(zone)
 
     def wait_lease_updates(self, zone: str, timeout_s: float) -> list[tuple[float, m.LeaseUpdate]]:
         """Like :meth:`lease_updates_nowait`, but waits up to ``timeout_s`` for one to come
@@ -124,12 +120,16 @@ class LocalClient:
         with self._lock:
             self._lease_cv.wait_for(lambda: self._leases.get(zone) or not self.daemon_alive,
                                     timeout=max(0.0, timeout_s))
-            q = self._leases.get(zone)
-            if not q:
-                return []
-            out = list(q)
-            q.clear()
-            return out
+            return self._take_leases(zone)
+
+    def _take_leases(self, zone: str) -> list[tuple[float, m.LeaseUpdate]]:
+        """Drain the zone's queued updates (the caller holds ``self._lock``)."""
+        q = self._leases.get(zone)
+        if not q:
+            return []
+        out = list(q)
+        q.clear()
+        return out
 
     def wait_daemon(self, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s

@@ -120,11 +120,5 @@ def main_vehicles(args) -> int:
         _log.info("vehicle instance %d: sysid %d, listening on 127.0.0.1:%d, sending to %s:%d",
                   v.cfg.instance, v.sysid, v.sock.getsockname()[1], *v.dest,
                   extra={"uav": v.sysid})
-    try:
-        runner.run(stop, args.duration_s)
-    finally:
-        st = runner.statistics()
-        _log.info("stopped: %d ticks, %d late, %d dropped, max lag %.1f ms", st.ticks,
-                  st.late_ticks, st.dropped_ticks, st.max_lag_s * 1000)
-        runner.close()
+    runner.run_then_close(stop, args.duration_s)
     return 0

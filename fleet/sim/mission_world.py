@@ -128,11 +128,5 @@ def main(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     runner = Runner([*vehicles, server])  # the world server is stepped like a vehicle
-    try:
-        runner.run(stop)
-    finally:
-        st = runner.statistics()
-        _log.info("stopped: %d ticks, %d late, %d dropped, max lag %.1f ms", st.ticks,
-                  st.late_ticks, st.dropped_ticks, st.max_lag_s * 1000)
-        runner.close()
+    runner.run_then_close(stop)
     return 0

@@ -79,6 +79,16 @@ class Runner:
             for v in self.vehicles:
                 v.send_due(now)
 
+    def run_then_close(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        """:meth:`run`, then log the statistics and :meth:`close`, whatever ended the run."""
+        try:
+            self.run(stop, duration_s)
+        finally:
+            st = self.stats
+            _log.info("stopped: %d ticks, %d late, %d dropped, max lag %.1f ms", st.ticks,
+                      st.late_ticks, st.dropped_ticks, st.max_lag_s * 1000)
+            self.close()
+
     def close(self) -> None:
         self._sel.close()
         for v in self.vehicles:
