@@ -230,8 +230,8 @@ def bare_queryable(port: int, connect: list[int], index: int) -> int:
 
     s = zenoh.open(zconf.fleet_config(ZenohOptions(), [f"tcp/127.0.0.1:{port}"],
                                       [f"tcp/127.0.0.1:{p}" for p in connect]))
-    q = s.declare_queryable(f"bench/q/{index}", lambda query: query.reply(
-        f"bench/q/{index}", b"ok", express=True))
+    q = s.declare_queryable(f"bench/q/{index}", zconf.direct(lambda query: query.reply(
+        f"bench/q/{index}", b"ok", express=True)))
     print("ready", flush=True)
     signal.sigwait({signal.SIGTERM, signal.SIGINT})
     q.undeclare()
@@ -258,8 +258,8 @@ class BareFleet:
                       for i in range(2, n + 1)]
         self.s = zenoh.open(zconf.fleet_config(ZenohOptions(), [f"tcp/127.0.0.1:{ports[0]}"],
                                                []))
-        self.q = self.s.declare_queryable("bench/q/1", lambda query: query.reply(
-            "bench/q/1", b"ok", express=True))
+        self.q = self.s.declare_queryable("bench/q/1", zconf.direct(lambda query: query.reply(
+            "bench/q/1", b"ok", express=True)))
         deadline = time.monotonic() + 60
         while self.get_ms(timeout_s=1.0) is None:  # until one get reaches all N
             if time.monotonic() > deadline:

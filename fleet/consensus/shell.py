@@ -1,9 +1,22 @@
 """The zenoh shell of the drop-zone lease: runs a :class:`DroneCore` inside the peer daemon.
 
-It is a daemon *service* (see :class:`fleet.peer.daemon.Service`): its callbacks only offer to
-the daemon's inbox and the daemon's owner thread calls :meth:`handle` and :meth:`tick`, so every
-zenoh call here happens on that one thread.  The contract it fulfils is the one written in
-:mod:`fleet.consensus`; the key expressions are:
+It is a daemon *service* (see :class:`fleet.peer.daemon.Service`) and a monitor: every entry
+into the core, from a zenoh callback (asks, votes, notes, the worker's requests, status
+queries) or from the daemon's owner thread (ticks, occupancy, views), holds the service's lock
+and runs the core's effects (replies, gets, puts) before letting go, so the core sees one event
+at a time and effects leave in the order the core made them.
+
+Why not the inbox (STYLE.md point 3): an acquisition crosses three event hops (the worker's
+request, a remote voter's ask, the vote back), and queueing each for an owner thread costs a
+thread wake-up each, about 0.1 ms on a busy 2-core board, a quarter of the whole protocol's own
+time (docs/zone-lease.md, "Latency").  The callbacks run on zenoh's receiving threads
+(:func:`fleet.peer.zconf.direct`) and return within ~0.1 ms; the zenoh calls they make never
+wait (gets with a callback, express puts, replies), which is how zenoh's own queryable examples
+answer.  A bug raised in a callback stops the daemon (:meth:`fleet.peer.daemon.Daemon.fail`).
+
+Occupancy comes from the owner thread as it takes the compact states (at least every 20 ms);
+a voter answers with what it has taken so far, as states come at 10 Hz anyway.  The contract it
+fulfils is the one written in :mod:`fleet.consensus`; the key expressions are:
 
 fleet network
     ``fleet/<f>/zone/<zone>/vote/<uav>``    this drone's voter (queryable, concrete key)
@@ -18,8 +31,11 @@ fleet network
 local interface (worker <-> this daemon)
     ``local/zone/<zone>/request``           worker -> daemon: LeaseRequest(action=request|release)
     ``local/zone/<zone>/status``            daemon -> worker: LeaseUpdate on every Entered,
-                                            Renewed, MustExit, and at 5 Hz while not idle;
-                                            also a queryable for the current status
+                                            Renewed, MustExit, release, and at 5 Hz while not
+                                            idle (none at once for a request: it would reach
+                                            the worker as the votes come back and compete with
+                                            them for the CPU); also a queryable for the
+                                            current status
 
 Occupancy: when a zone has geometry in the fleet file, every compact state with a position
 (this drone's own worker reports included) tells the voters whether that drone is inside.
@@ -31,6 +47,8 @@ a Released: the voters' promises run out on their own (the drone may still be in
 from __future__ import annotations
 
 import itertools
+import threading
+from collections import Counter
 from typing import TYPE_CHECKING, Any
 
 import msgspec
@@ -46,7 +64,9 @@ from fleet.consensus import (
 from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.mavlink.state import CompactState
-from fleet.peer.inbox import Inbox, Item
+from fleet.peer import zconf
+from fleet.peer.inbox import Item
+from fleet.peer.intake import Intake
 from fleet.peer.zconf import URGENT
 
 if TYPE_CHECKING:
@@ -69,18 +89,8 @@ def local_key(zone: str, topic: str) -> str:
 OWN_QUERY = 0  # the query id of this drone's own Ask to its own voter (zenoh queries count from 1)
 
 
-def _reply_offer(inbox: Inbox):
-    def cb(reply: zenoh.Reply) -> None:
-        ok = reply.ok
-        if ok is not None:
-            inbox.offer("zone_vote", str(ok.key_expr), ok.payload.to_bytes())
-
-    return cb
-
-
 class ZoneService:
-    tags = frozenset({"zone_ask", "zone_vote", "zone_note", "zone_clear", "zone_local",
-                      "zone_status_query"})
+    tags: frozenset[str] = frozenset()  # nothing through the inbox: see the module docstring
 
     def __init__(self, cfg: FleetConfig, uav: int) -> None:
         self.cfg, self.uav = cfg, uav
@@ -88,80 +98,112 @@ class ZoneService:
         self.zones = {z.name: z for z in cfg.zone}
         self.lease_cfg = lease_config(cfg)
         self.core: DroneCore | None = None
+        self._lock = threading.RLock()  # re-entrant: a reply could come back inside a get
+        self._open = False
         self._queries: dict[int, zenoh.Query] = {}
         self._ids = itertools.count(1)
         self._decls: list[Any] = []
         self._next_status = 0.0
         self._asked_at: dict[str, float] = {}
+        self._intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
         self.d: Daemon | None = None
 
     # -- Service ------------------------------------------------------------------------------
     def start(self, d: "Daemon") -> None:
-        from fleet.peer.daemon import query_offer, sample_offer
-
         self.d = d
         self.core = DroneCore(self.uav, self.cfg.roster, list(self.zones), self._now(),
                               self.lease_cfg)
         assert d.fleet is not None and d.local is not None
-        f, loc, k, inbox = d.fleet, d.local, self.keys, d.inbox
+        f, loc, k = d.fleet, d.local, self.keys
+        self._on_vote = self._entry(self._vote)  # one handler for the replies of every get
+        self._open = True
         for z in self.zones:
-            self._decls.append(f.declare_queryable(k.vote(z, self.uav),
-                                                   query_offer(inbox, "zone_ask")))
+            self._decls.append(f.declare_queryable(k.vote(z, self.uav), self._entry(self._ask)))
             self._decls.append(loc.declare_queryable(local_key(z, "status"),
-                                                     query_offer(inbox, "zone_status_query")))
+                                                     self._entry(self._status_query)))
         self._decls += [
-            f.declare_subscriber(f"{k.base}/zone/*/lease/*", sample_offer(inbox, "zone_note")),
-            f.declare_subscriber(k.command("zone/clear"), sample_offer(inbox, "zone_clear")),
-            loc.declare_subscriber("local/zone/*/request", sample_offer(inbox, "zone_local")),
+            f.declare_subscriber(f"{k.base}/zone/*/lease/*", self._entry(self._note)),
+            f.declare_subscriber(k.command("zone/clear"), self._entry(self._clear)),
+            loc.declare_subscriber("local/zone/*/request", self._entry(self._local)),
         ]
 
     def close(self) -> None:
-        for q in self._queries.values():
-            q.drop()
-        self._queries.clear()
+        with self._lock:
+            self._open = False  # callbacks still in flight return at once
         for dcl in reversed(self._decls):
             dcl.undeclare()
         self._decls.clear()
+        with self._lock:
+            for q in self._queries.values():
+                q.drop()
+            self._queries.clear()
+
+    def _entry(self, fn):
+        """A zenoh callback that runs ``fn`` under the lock on zenoh's thread; a bug in it
+        stops the daemon."""
+        def cb(arg: Any) -> None:
+            try:
+                with self._lock:
+                    if self._open:
+                        fn(arg)
+            except Exception as exc:  # noqa: BLE001 (reaches the owner thread, which raises)
+                assert self.d is not None
+                self.d.fail(exc)
+
+        return zconf.direct(cb)
 
     def _now(self) -> Now:
         assert self.d is not None
         return Now(self.d.clock.monotonic(), self.d.clock.wall())
 
     def handle(self, item: Item, now_mono: float) -> None:
-        assert self.core is not None
-        now = self._now()
-        tag = item.tag
-        if tag == "zone_ask":
-            qid = next(self._ids)
-            q: zenoh.Query = item.payload
-            self._queries[qid] = q
-            payload = q.payload.to_bytes() if q.payload is not None else b""
-            self._run(self.core.handle(AskReceived(qid, None, payload), now))
-            left = self._queries.pop(qid, None)
-            if left is not None:
-                left.drop()  # no vote for it: finalise the query at once
-        elif tag == "zone_vote":
-            sender = self._sender(item.key, "vote")
-            if sender is not None:
-                self._run(self.core.handle(VoteReceived(sender, item.payload), now))
-        elif tag == "zone_note":
-            sender = self._sender(item.key, "lease")
-            if sender is not None:
-                self._run(self.core.handle(NoteReceived(sender, item.payload), now))
-        elif tag == "zone_clear":
-            _log.warning("operator clear received", extra={"uav": self.uav})
-            self._run(self.core.handle(ClearReceived(item.payload), now))
-        elif tag == "zone_local":
-            self._on_local(item, now)
-        elif tag == "zone_status_query":
-            zone = item.key.split("/")[2]
-            q = item.payload
-            if zone in self.zones:
-                q.reply(local_key(zone, "status"),
-                        m.encode(self._update(zone, "status", now)), express=True)
-            q.drop()
+        raise AssertionError(f"zone service: no inbox items expected, got {item.tag!r}")
 
+    # -- events from zenoh (each under the lock, on zenoh's thread) ---------------------------
+    def _ask(self, q: zenoh.Query) -> None:
+        assert self.core is not None
+        qid = next(self._ids)
+        self._queries[qid] = q
+        payload = q.payload.to_bytes() if q.payload is not None else b""
+        self._run(self.core.handle(AskReceived(qid, None, payload), self._now()))
+        left = self._queries.pop(qid, None)
+        if left is not None:
+            left.drop()  # no vote for it: finalise the query at once
+
+    def _vote(self, reply: zenoh.Reply) -> None:
+        assert self.core is not None
+        ok = reply.ok
+        if ok is None:
+            return
+        sender = self._sender(str(ok.key_expr), "vote")
+        if sender is not None:
+            self._run(self.core.handle(VoteReceived(sender, ok.payload.to_bytes()), self._now()))
+
+    def _note(self, sample: zenoh.Sample) -> None:
+        assert self.core is not None
+        sender = self._sender(str(sample.key_expr), "lease")
+        if sender is not None:
+            self._run(self.core.handle(NoteReceived(sender, sample.payload.to_bytes()),
+                                       self._now()))
+
+    def _clear(self, sample: zenoh.Sample) -> None:
+        assert self.core is not None
+        _log.warning("operator clear received", extra={"uav": self.uav})
+        self._run(self.core.handle(ClearReceived(sample.payload.to_bytes()), self._now()))
+
+    def _status_query(self, q: zenoh.Query) -> None:
+        zone = str(q.key_expr).split("/")[2]
+        if zone in self.zones:
+            q.reply(local_key(zone, "status"),
+                    m.encode(self._update(zone, "status", self._now())), express=True)
+        q.drop()
+
+    # -- calls from the daemon's owner thread ---------------------------------------------------
     def tick(self, now_mono: float) -> None:
+        with self._lock:
+            self._tick()
+
+    def _tick(self) -> None:
         assert self.core is not None
         now = self._now()
         self._run(self.core.tick(now))
@@ -176,6 +218,11 @@ class ZoneService:
         """A compact state with a position (any drone, this one included): occupancy."""
         if self.core is None or s.lat_deg is None or s.lon_deg is None:
             return
+        with self._lock:
+            self._observe(s)
+
+    def _observe(self, s: CompactState) -> None:
+        assert self.core is not None
         # HLC stamps order these reports after any operator Clear (also HLC-stamped)
         stamp = self.core.hlc.now(self._now().wall_s).pack()
         for name, z in self.zones.items():
@@ -189,6 +236,11 @@ class ZoneService:
     def worker_lost(self) -> None:
         if self.core is None:
             return
+        with self._lock:
+            self._worker_lost()
+
+    def _worker_lost(self) -> None:
+        assert self.core is not None
         for zone in self.zones:
             if self.core.status(zone, self._now()).phase != "idle":
                 _log.warning("worker lost while wanting or holding zone %s: abandoning it, "
@@ -197,37 +249,39 @@ class ZoneService:
             self.core.abandon(zone)
 
     # -- internals ----------------------------------------------------------------------------
-    def _on_local(self, item: Item, now: Now) -> None:
-        assert self.core is not None and self.d is not None
-        zone = item.key.split("/")[2]
+    def _local(self, sample: zenoh.Sample) -> None:
+        """The worker's request or release (under the lock, on zenoh's thread)."""
+        assert self.core is not None
+        now = self._now()
+        zone = str(sample.key_expr).split("/")[2]
         try:
-            req = m.decode(item.payload, m.LeaseRequest)
+            req = m.decode(sample.payload.to_bytes(), m.LeaseRequest)
         except DecodeError as exc:
-            self.d.intake.drop("local", exc.kind, "worker", exc.detail)
+            self._intake.drop("local", exc.kind, "worker", exc.detail)
             return
         if zone not in self.zones or req.action not in ("request", "release"):
-            self.d.intake.drop("local", "bad_lease_request", "worker",
-                               f"zone {zone!r}, action {req.action!r}")
+            self._intake.drop("local", "bad_lease_request", "worker",
+                              f"zone {zone!r}, action {req.action!r}")
             return
         if req.action == "request":
-            self._asked_at[zone] = item.t_mono  # when the request reached this daemon
+            self._asked_at[zone] = now.mono_s  # when the request reached this daemon
             fx = self.core.request(zone, now)
         else:
             self._asked_at.pop(zone, None)
             fx = self.core.release(zone, now)
         self._run(fx)
-        self._to_worker(self._update(zone, "status", now))
+        if req.action != "request":
+            self._to_worker(self._update(zone, "status", now))
         _log.debug("worker asks to %s zone %s", req.action, zone, extra={"uav": self.uav})
 
     def _sender(self, key: str, family: str) -> int | None:
-        assert self.d is not None
         parts = self.keys.parse(key)
         if len(parts) != 4 or parts[0] != "zone" or parts[2] != family:
-            self.d.intake.drop(f"zone_{family}", "bad_key", key, "not a zone key")
+            self._intake.drop(f"zone_{family}", "bad_key", key, "not a zone key")
             return None
         uav = parse_uav(parts[3])
         if uav is None or uav not in self.cfg.roster:
-            self.d.intake.drop(f"zone_{family}", "unknown_uav", parts[3], "not in the roster")
+            self._intake.drop(f"zone_{family}", "unknown_uav", parts[3], "not in the roster")
             return None
         return uav
 
@@ -238,7 +292,7 @@ class ZoneService:
         own_votes: list[bytes] = []
         for fx in effects:
             if isinstance(fx, QueryVoters):
-                f.get(f"{k.base}/zone/{fx.zone}/vote/*", _reply_offer(self.d.inbox),
+                f.get(f"{k.base}/zone/{fx.zone}/vote/*", self._on_vote,
                       payload=fx.payload, target=zenoh.QueryTarget.ALL,
                       consolidation=zenoh.ConsolidationMode.NONE, timeout=fx.timeout_s,
                       allowed_destination=zenoh.Locality.REMOTE, **URGENT)
@@ -288,6 +342,11 @@ class ZoneService:
     def zone_views(self, now_mono: float) -> list[m.ZoneView]:
         if self.core is None:
             return []
+        with self._lock:
+            return self._zone_views()
+
+    def _zone_views(self) -> list[m.ZoneView]:
+        assert self.core is not None
         out = []
         now = self._now()
         for name, voter in self.core.voters.items():
@@ -301,7 +360,12 @@ class ZoneService:
         return out
 
     def status(self) -> dict[str, int]:
-        return self.core.statistics() if self.core else {}
+        with self._lock:
+            return self.core.statistics() if self.core else {}
+
+    def bad_input(self) -> Counter[str]:
+        with self._lock:
+            return Counter(self._intake.counts)
 
 
 def zone_services(cfg: FleetConfig, uav: int) -> list[ZoneService]:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import Counter
 from typing import Any, Callable, Protocol
 
 import zenoh
@@ -50,6 +51,8 @@ class Service(Protocol):
 
     def zone_views(self, now: float) -> list[m.ZoneView]: ...
 
+    def bad_input(self) -> Counter[str]: ...
+
     def close(self) -> None: ...
 
 
@@ -59,7 +62,7 @@ def sample_offer(inbox: Inbox, tag: str):
     def cb(sample: zenoh.Sample) -> None:
         inbox.offer(tag, str(sample.key_expr), sample.payload.to_bytes())
 
-    return cb
+    return zconf.direct(cb)
 
 
 def uav_offer(inbox: Inbox, latest: LatestStates):
@@ -73,14 +76,14 @@ def uav_offer(inbox: Inbox, latest: LatestStates):
         else:
             inbox.offer("uav", key, sample.payload.to_bytes())
 
-    return cb
+    return zconf.direct(cb)
 
 
 def token_offer(inbox: Inbox, tag: str):
     def cb(sample: zenoh.Sample) -> None:
         inbox.offer(tag, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
 
-    return cb
+    return zconf.direct(cb)
 
 
 def query_offer(inbox: Inbox, tag: str):
@@ -88,7 +91,7 @@ def query_offer(inbox: Inbox, tag: str):
         if not inbox.offer(tag, str(query.key_expr), query):
             query.drop()
 
-    return cb
+    return zconf.direct(cb)
 
 
 class Daemon:
@@ -114,6 +117,7 @@ class Daemon:
         self.worker_attached_mono = 0.0
         self.started_mono = self.clock.monotonic()
         self._stop = threading.Event()
+        self._failure: BaseException | None = None
         self._decls: list[Any] = []
         self._worker_token: zenoh.LivelinessToken | None = None
         self.fleet: zenoh.Session | None = None
@@ -167,6 +171,15 @@ class Daemon:
         self._stop.set()
         self.inbox.offer_stop()
 
+    def fail(self, exc: BaseException) -> None:
+        """A service's callback thread hit a bug: stop, and have :meth:`run` raise it (STYLE
+        point 10: a crashed thread stops the process)."""
+        _log.error("%s in a zenoh callback: stopping", type(exc).__name__, exc_info=exc,
+                   extra={"uav": self.uav})
+        if self._failure is None:
+            self._failure = exc
+        self.stop()
+
     def close(self) -> None:
         for svc in reversed(self.services):
             svc.close()
@@ -204,6 +217,8 @@ class Daemon:
                     if item is None:
                         break
                     self.dispatch(item)
+        if self._failure is not None:
+            raise self._failure
         return 0
 
     def _periodic(self, name: str, now: float) -> None:
@@ -332,7 +347,10 @@ class Daemon:
         return CompactState(self.uav, r.state, r.lat_deg, r.lon_deg, r.alt_m)
 
     def bad_input(self) -> dict[str, int]:
-        return dict(self.intake.counts + self.latest.counts())
+        total = self.intake.counts + self.latest.counts()
+        for svc in self.services:
+            total += svc.bad_input()
+        return dict(total)
 
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None

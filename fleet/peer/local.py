@@ -56,18 +56,18 @@ class LocalClient:
         self.bad = 0
         self._work: collections.deque[sm.Message] = collections.deque()
         self.work_stats = {"received": 0, "dropped": 0, "bad": 0}
-        self._subs = [
-            self.session.declare_subscriber(LocalKeys.VIEW, self._on_view),
-            self.session.declare_subscriber(LocalKeys.COMMAND, self._on_command),
-            self.session.declare_subscriber(LocalKeys.WORK_IN, self._on_work),
-        ]
         self.daemon_alive = False
         self.daemon_lost_at: float | None = None
         self._leases: dict[str, collections.deque[tuple[float, m.LeaseUpdate]]] = {}
-        self._subs += [
-            self.session.liveliness().declare_subscriber(LocalKeys.DAEMON_ALIVE, self._on_daemon,
-                                                         history=True),
-            self.session.declare_subscriber("local/zone/*/status", self._on_lease),
+        # every callback only decodes and stores: run on zenoh's own thread (zconf.direct)
+        sub, d = self.session.declare_subscriber, zconf.direct
+        self._subs = [
+            sub(LocalKeys.VIEW, d(self._on_view)),
+            sub(LocalKeys.COMMAND, d(self._on_command)),
+            sub(LocalKeys.WORK_IN, d(self._on_work)),
+            self.session.liveliness().declare_subscriber(LocalKeys.DAEMON_ALIVE,
+                                                         d(self._on_daemon), history=True),
+            sub("local/zone/*/status", d(self._on_lease)),
         ]
         self._token = (self.session.liveliness().declare_token(LocalKeys.WORKER_ALIVE)
                        if declare_alive else None)

@@ -123,6 +123,9 @@ class WorkRelay:
     def zone_views(self, now: float) -> list[m.ZoneView]:
         return []
 
+    def bad_input(self) -> Counter[str]:
+        return Counter()  # its drops are counted by the daemon's intake
+
     def close(self) -> None:
         if self.d is not None:
             self.d.families.pop(FAMILY, None)

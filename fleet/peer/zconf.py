@@ -24,6 +24,15 @@ from fleet.errors import ConfigError
 URGENT: dict = {"express": True, "priority": zenoh.Priority.INTERACTIVE_HIGH}
 
 
+def direct(callback) -> zenoh.handlers.Callback:
+    """``callback`` as a zenoh handler that zenoh calls on its own receiving thread
+    (``indirect=False``).  zenoh-python's default for a plain function is to hand each sample
+    to a Python thread of its own first: one more thread wake-up per sample (about 0.1 ms here)
+    and, for a ``get``, a thread started per query (0.2-0.3 ms of the call).  Only for callbacks
+    that return at once: they hold up zenoh's receiving thread while they run."""
+    return zenoh.handlers.Callback(callback, indirect=False)
+
+
 def _set(cfg: zenoh.Config, key: str, value: object) -> None:
     cfg.insert_json5(key, json.dumps(value))
 
