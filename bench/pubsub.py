@@ -92,8 +92,9 @@ def recv_zenoh(path: str, seconds: float) -> list[tuple[int, float]]:
     cfg = config.load(path)
     got: list[tuple[int, float]] = []
     s = zenoh.open(zconf.fleet_config(cfg.zenoh, cfg.uav[1].listen, cfg.uav[1].connect))
-    sub = s.declare_subscriber("bare/state",
-                               lambda smp: got.append((smp.payload.to_bytes()[4], time.monotonic())))
+    # a direct callback, as the daemon's own (zconf.direct): the same zenoh path for both
+    sub = s.declare_subscriber("bare/state", zconf.direct(
+        lambda smp: got.append((smp.payload.to_bytes()[4], time.monotonic()))))
     print("ready", flush=True)
     time.sleep(seconds)
     sub.undeclare()

@@ -3,9 +3,13 @@
 It declares the drone's liveliness token, publishes the compact state (10 Hz) and telemetry
 (2 Hz), keeps the fleet view, answers view queries, mirrors its worker's liveliness, hosts the
 services that plug into it (the drop-zone lease) and serves the worker over the local interface
-(:mod:`fleet.peer.local`).  One owner thread (the caller of :meth:`Daemon.run`) does every zenoh
-call; callbacks only offer to the inbox, except the compact states, a latest-value stream whose
-callback verifies each frame and keeps it per drone (:mod:`fleet.peer.latest`).
+(:mod:`fleet.peer.local`).  One owner thread (the caller of :meth:`Daemon.run`) handles the
+inbox and the timers; callbacks only offer to the inbox, with two exceptions: the compact
+states, a latest-value stream whose callback verifies each frame and keeps it per drone
+(:mod:`fleet.peer.latest`), and the drop-zone lease, whose events run its core in the callback
+under the service's own lock (:mod:`fleet.consensus.shell`: three event hops per acquisition,
+each a thread wake-up saved).  Every callback is direct (:func:`fleet.peer.zconf.direct`): it
+runs on zenoh's receiving thread and returns at once.
 """
 
 from __future__ import annotations

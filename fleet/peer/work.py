@@ -24,11 +24,12 @@ Guarantees relied on (what :mod:`fleet.mission.sharing` asks of a transport):
   peer-to-peer, each daemon subscribes ``uav/*``); the daemon never hears its own puts.
 * *At least once while both drones are up*: zenoh's links are TCP and its default reliability
   is RELIABLE.  Congestion control is DROP, not BLOCK: these puts run on the daemon's owner
-  thread, which also runs the drop-zone voter, and a put that blocks on a full queue (a peer
-  whose link is dying, a worker that is hung and reads nothing) would stall the whole daemon
-  for seconds; a queue is full only then (sharing traffic is a few small messages a second).
-  The local hops are zenoh over a Unix socket on the same machine, same settings.  What is lost
-  anyway (a peer not yet connected, a link that breaks) is healed by the core: ``Progress`` is
+  thread, which also keeps the fleet view and ticks the drop-zone lease, and a put that
+  blocks on a full queue (a peer whose link is dying, a worker that is hung and reads nothing)
+  would stall the whole daemon for seconds; a queue is full only then (sharing traffic is a
+  few small messages a second).  The local hops are zenoh over a Unix socket on the same
+  machine, same settings.  What is lost anyway (a peer not yet connected, a link that breaks)
+  is healed by the core: ``Progress`` is
   re-sent about once a second with all the state that matters, and an unanswered ``Claim`` times
   out (``claim_timeout_s``) and is claimed afresh; a granted ``ClaimReply`` that comes after
   that is still taken.  One lost for good would leave its lanes with nobody until the victim is
