@@ -149,7 +149,7 @@ def main(args: argparse.Namespace) -> int:
                 _log.info("uav %d: a restarted worker: no lanes of its own, claims work", uav,
                           extra=extra)
             sharing = WorkSharing(uav, plan, roster, client, mission, epoch=int(time.time() * 1000),
-                                  rejoin=rejoin)
+                                  rejoin=rejoin, started_mono_s=started_mono)
             mine = sharing.mine
         worker = Worker(uav, link, camera, detector, gripper, client, frame, mission,
                         fsm.initial(lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,

@@ -37,12 +37,19 @@ period only decides whether the others start on its lanes before it is back.  Wh
 does not show the attachment in time (or predates the count) the worker starts from the plan,
 not as a rejoin: a rejoined drone takes no share of the gone drones' lanes, so if every worker
 of a slow fleet took itself for a restart nobody would fly anything, while a wrong "first
-start" can at worst fly some lanes twice.  A daemon that restarts too counts from zero, and its worker starts from
-the plan: a drone back after a whole restart may fly lanes already adopted (the core's
-"a drone back with a new epoch", known limit).  Likewise a worker that hangs (SIGSTOP) past the
-grace period and then resumes does not learn that its peers took it for lost: it keeps flying
-its lanes, which they have adopted (flown twice, not lost).  A worker restarted while its drone
-is in the air runs the same preflight as at the start, untested against PX4 mid-failsafe.
+start" can at worst fly some lanes twice.  A daemon that restarts too counts from zero, and
+its worker starts from the plan: a drone back after a whole restart may fly lanes already
+adopted (the core's "a drone back with a new epoch", known limit).  A worker restarted while
+its drone is in the air runs the same preflight as at the start, untested against PX4
+mid-failsafe.
+
+**A worker detached and back** (hung by SIGSTOP or a stall past the local session's lease, or
+its local link broken, while its daemon stayed up) is the same case seen from inside: the daemon
+shows a later attachment than the worker's own first (``FleetView.worker_attached_mono_s``), so
+the worker rejoins on its next tick (:meth:`WorkSharing._check_detached`: a new core with the
+next epoch, no lanes, an empty ``WorkUpdate`` for the FSM, the event ``work_rejoined``), unless
+it has retired.  Its peers may or may not have taken it for lost; either way its lanes end with
+one owner each, as after a restart.
 """
 
 from __future__ import annotations
@@ -77,11 +84,16 @@ def _seg_dist(p, a, b) -> float:
 class WorkSharing:
     def __init__(self, uav: int, plan: Plan, roster: Sequence[int], client, cfg: fsm.MissionConfig,
                  epoch: int = 0, hand_over_beyond_m: float = HAND_OVER_BEYOND_M,
-                 rejoin: bool = False, worker_grace_s: float = WORKER_GRACE_S) -> None:
-        lanes_of, ends = sharing_inputs(plan, sorted(roster))
-        self.uav, self.client, self.cfg = uav, client, cfg
-        self.core = SharingCore(uav, lanes_of, ends, epoch=epoch,
+                 rejoin: bool = False, worker_grace_s: float = WORKER_GRACE_S,
+                 started_mono_s: float | None = None) -> None:
+        self._lanes_of, self._ends = sharing_inputs(plan, sorted(roster))
+        self.uav, self.client, self.cfg, self.plan = uav, client, cfg, plan
+        self.core = SharingCore(uav, self._lanes_of, self._ends, epoch=epoch,
                                 speed_m_s=plan.field.mission.speed_m_s, rejoin=rejoin)
+        # when this worker started (time.monotonic(), before its local session): the daemon's
+        # first attachment at or after it is this worker's; a later one means it was detached
+        self.started_mono_s = started_mono_s
+        self._attached_mono_s: float | None = None
         self.worker_grace_s = worker_grace_s
         self._worker_seen: set[int] = set()  # peers whose worker has been seen alive
         self._worker_down: dict[int, float] = {}  # peer -> since when its worker is not seen
@@ -92,12 +104,14 @@ class WorkSharing:
         self._work: WorkUpdate | None = None
         self._lost: set[int] = set()
         self._next_report = -1e9
-        self.counts = {"sent": 0, "received": 0, "send_failed": 0, "work_updates": 0}
+        self.counts = {"sent": 0, "received": 0, "send_failed": 0, "work_updates": 0,
+                       "rejoins": 0}
 
     # -- once per tick ----------------------------------------------------------------------
     def inputs(self, state: fsm.MissionState, pos, now: float
                ) -> tuple[WorkUpdate | None, bool, bool]:
         """(work, more_work_expected, delegate) for this tick's FSM inputs."""
+        self._check_detached()
         core = self.core
         for msg in self.client.work_nowait():
             self.counts["received"] += 1
@@ -129,6 +143,34 @@ class WorkSharing:
     def commands(self, cmds, now: float) -> None:
         for c in cmds:
             self._run(self.shared.command(c, now))
+
+    def _check_detached(self) -> None:
+        """Rejoin, as a restarted worker does, when the daemon shows a later attachment than
+        this worker's first: it was detached meanwhile (hung past the local session's lease, a
+        SIGSTOP, or its local link broke), so its peers may have taken it for lost and adopted
+        its lanes.  A retired drone stays retired (it takes no work either way)."""
+        if self.started_mono_s is None or self.core.retired:
+            return
+        view = self.client.latest_view()
+        if view is None or view.worker_attached_mono_s < self.started_mono_s:
+            return  # a view from before this worker attached
+        if self._attached_mono_s is None:
+            self._attached_mono_s = view.worker_attached_mono_s  # this worker's own attachment
+            return
+        if view.worker_attached_mono_s <= self._attached_mono_s:
+            return
+        self._attached_mono_s = view.worker_attached_mono_s
+        old = self.core
+        self.core = SharingCore(self.uav, self._lanes_of, self._ends, epoch=old.epoch + 1,
+                                speed_m_s=self.plan.field.mission.speed_m_s, rejoin=True)
+        self.shared = SharedWork(self.plan, self.core)
+        self._lost.clear()  # the new core learns the losses again from the view
+        self._next_report = -1e9  # say "rejoined" at once
+        self._work = self.shared.update(Work((), ()))
+        self.counts["rejoins"] += 1
+        self._event("work_rejoined", f"detached from the daemon ({view.worker_attaches} "
+                    f"attachments): rejoined with no lanes, gave up {list(old.own)}",
+                    self.uav, old.own)
 
     def _check_lost(self, now: float) -> None:
         view = self.client.latest_view()

@@ -48,3 +48,53 @@ def test_alive_kill_stop_cont(tmp_path, fleet):
     assert statuses(snapshot(path)) == {1: "alive", 2: "alive", 3: "lost"}
     assert procs[1].stop() == 0 and procs[2].stop() == 0
     assert "peer daemon down" in procs[1].log()
+
+
+WORKER_STAND_IN = """
+import sys, time
+from fleet.peer.local import LocalClient
+with LocalClient(sys.argv[1]) as c:
+    c.wait_daemon(10)
+    print("attached", flush=True)
+    time.sleep(float(sys.argv[2]))
+"""
+
+
+def worker_alive(view) -> bool:
+    return [mv.worker_alive for mv in view.members if mv.uav == view.uav] == [True]
+
+
+def test_a_worker_stopped_past_its_local_lease_shows_as_a_new_attachment(tmp_path, fleet):
+    """What a hung worker's sharing glue looks at (fleet.worker.sharing, "detached and back"):
+    after kill -STOP past the local session's 1 s lease and kill -CONT, the daemon has counted
+    a second attachment, later than the first."""
+    import subprocess
+    import sys
+
+    from fleet.peer.local import LocalClient
+
+    cfg, path = make(tmp_path, 1)
+    fleet.start("peer1", ["peer", "--config", str(path), "--uav", "1"])
+    ep = cfg.local_endpoint(1)
+    worker = subprocess.Popen([sys.executable, "-c", WORKER_STAND_IN, ep, "30"],
+                              stdout=subprocess.PIPE, start_new_session=True)
+    try:
+        assert worker.stdout is not None and worker.stdout.readline().strip() == b"attached"
+        with LocalClient(ep, declare_alive=False) as probe:
+            probe.wait_daemon(10)
+            first = wait_until(lambda: (v := probe.wait_view(2)).worker_attaches == 1 and v, 5,
+                               "the first attachment")
+            worker.send_signal(signal.SIGSTOP)
+            wait_until(lambda: not worker_alive(probe.wait_view(2)), 5,
+                       "the daemon to see the stopped worker gone")
+            worker.send_signal(signal.SIGCONT)
+            again = wait_until(lambda: worker_alive(v := probe.wait_view(2)) and v, 10,
+                               "the worker attached again after kill -CONT", every_s=0.1)
+        assert again.worker_attaches == 2, fleet.dump_logs()
+        assert again.worker_attached_mono_s > first.worker_attached_mono_s
+    finally:
+        worker.send_signal(signal.SIGCONT)
+        worker.kill()
+        worker.wait(5)
+        if worker.stdout is not None:
+            worker.stdout.close()
