@@ -142,6 +142,8 @@ class FleetView(Msg, tag="view"):
     # CLOCK_MONOTONIC, which the worker shares; 0.0: none attached yet)
     worker_attaches: int = 0
     worker_attached_mono_s: float = 0.0
+    # how long the daemon was without a worker before the current one attached (0.0: the first)
+    worker_detached_s: float = 0.0
 
 
 class Command(Msg, tag="command"):

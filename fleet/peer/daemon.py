@@ -119,6 +119,8 @@ class Daemon:
         self.worker_alive = False
         self.worker_attaches = 0  # since the daemon started; more than one: a worker restarted
         self.worker_attached_mono = 0.0
+        self.worker_detached_s = 0.0  # before the current attachment (0.0: the first)
+        self._worker_lost_mono: float | None = None
         self.started_mono = self.clock.monotonic()
         self._stop = threading.Event()
         self._failure: BaseException | None = None
@@ -323,6 +325,8 @@ class Daemon:
         if alive:
             self.worker_attaches += 1
             self.worker_attached_mono = self.clock.monotonic()
+            if self._worker_lost_mono is not None:
+                self.worker_detached_s = self.worker_attached_mono - self._worker_lost_mono
             self._worker_token = self.fleet.liveliness().declare_token(
                 self.keys.worker_alive(self.uav))
             self.publish_event("worker_up", "worker attached" if self.worker_attaches == 1 else
@@ -332,6 +336,7 @@ class Daemon:
                 self._worker_token.undeclare()
                 self._worker_token = None
             self.report = None
+            self._worker_lost_mono = self.clock.monotonic()
             for svc in self.services:
                 svc.worker_lost()
             _log.warning("worker lost", extra={"uav": self.uav})
@@ -381,7 +386,8 @@ class Daemon:
         return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
                            zones=zones, zone_stats=stats, worker_attaches=self.worker_attaches,
-                           worker_attached_mono_s=self.worker_attached_mono)
+                           worker_attached_mono_s=self.worker_attached_mono,
+                           worker_detached_s=round(self.worker_detached_s, 3))
 
 
 # what a worker report carries over into the telemetry as it is

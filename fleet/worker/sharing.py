@@ -37,19 +37,23 @@ period only decides whether the others start on its lanes before it is back.  Wh
 does not show the attachment in time (or predates the count) the worker starts from the plan,
 not as a rejoin: a rejoined drone takes no share of the gone drones' lanes, so if every worker
 of a slow fleet took itself for a restart nobody would fly anything, while a wrong "first
-start" can at worst fly some lanes twice.  A daemon that restarts too counts from zero, and
-its worker starts from the plan: a drone back after a whole restart may fly lanes already
-adopted (the core's "a drone back with a new epoch", known limit).  A worker restarted while
+start" can at worst fly some lanes twice.  A daemon that restarts together with its worker counts
+from zero, and the new worker starts from the plan: a drone back after a whole restart may fly
+lanes already adopted (the core's "a drone back with a new epoch", known limit).  A worker restarted while
 its drone is in the air runs the same preflight as at the start, untested against PX4
 mid-failsafe.
 
 **A worker detached and back** (hung by SIGSTOP or a stall past the local session's lease, or
-its local link broken, while its daemon stayed up) is the same case seen from inside: the daemon
-shows a later attachment than the worker's own first (``FleetView.worker_attached_mono_s``), so
-the worker rejoins on its next tick (:meth:`WorkSharing._check_detached`: a new core with the
-next epoch, no lanes, an empty ``WorkUpdate`` for the FSM, the event ``work_rejoined``), unless
-it has retired.  Its peers may or may not have taken it for lost; either way its lanes end with
-one owner each, as after a restart.
+its local link broken, while its daemon stayed up; or its daemon restarted under it) is the same
+case seen from inside: the daemon shows a later attachment than the worker's own first
+(``FleetView.worker_attached_mono_s``).  When its peers may have taken the drone for lost
+meanwhile (a daemon that restarted, counting attachments from one again; or a worker gone for
+``worker_detached_s`` of at least the grace period less 1.5 s), the worker rejoins on its next
+tick (:meth:`WorkSharing._check_detached`: a new core with the next epoch, no lanes, an empty
+``WorkUpdate`` for the FSM, the event ``work_rejoined``), unless it has retired; its lanes then
+end with one owner each, as after a restart.  A shorter gap changes nothing: no peer can have
+adopted its lanes, and a needless rejoin would spend the drone's one record (a drone lost a
+second time after rejoining leaves what it claimed since with nobody, the core's known limit).
 """
 
 from __future__ import annotations
@@ -69,6 +73,9 @@ from fleet.mission.sharing import SPOT_BASE, Claim, ClaimReply, Send, SharingCor
 _log = log.get("fleet.worker")
 REPORT_PERIOD_S = 1.0
 WORKER_GRACE_S = 5.0  # a peer's worker gone this long (its daemon up) counts as the drone lost
+# a detachment this much shorter than the grace period cannot have been one (a peer's view of
+# the worker comes at 2 Hz and its check runs each tick, so it may see the gap ~1 s longer)
+DETACH_MARGIN_S = 1.5
 HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
 
@@ -94,6 +101,7 @@ class WorkSharing:
         # first attachment at or after it is this worker's; a later one means it was detached
         self.started_mono_s = started_mono_s
         self._attached_mono_s: float | None = None
+        self._attaches = 0
         self.worker_grace_s = worker_grace_s
         self._worker_seen: set[int] = set()  # peers whose worker has been seen alive
         self._worker_down: dict[int, float] = {}  # peer -> since when its worker is not seen
@@ -146,9 +154,12 @@ class WorkSharing:
 
     def _check_detached(self) -> None:
         """Rejoin, as a restarted worker does, when the daemon shows a later attachment than
-        this worker's first: it was detached meanwhile (hung past the local session's lease, a
-        SIGSTOP, or its local link broke), so its peers may have taken it for lost and adopted
-        its lanes.  A retired drone stays retired (it takes no work either way)."""
+        this worker's own and its peers may have taken the drone for lost meanwhile: its daemon
+        restarted (it counts attachments from one again: the drone's liveliness went away), or
+        the worker was gone long enough for a peer's grace period (hung past the local
+        session's lease, a SIGSTOP, a broken local link).  A shorter gap keeps the lanes: no
+        peer can have adopted them, and a needless rejoin would make a record of this drone
+        (the core keeps one per drone).  A retired drone stays retired."""
         if self.started_mono_s is None or self.core.retired:
             return
         view = self.client.latest_view()
@@ -156,10 +167,17 @@ class WorkSharing:
             return  # a view from before this worker attached
         if self._attached_mono_s is None:
             self._attached_mono_s = view.worker_attached_mono_s  # this worker's own attachment
+            self._attaches = view.worker_attaches
             return
         if view.worker_attached_mono_s <= self._attached_mono_s:
             return
-        self._attached_mono_s = view.worker_attached_mono_s
+        restarted = view.worker_attaches <= self._attaches
+        self._attached_mono_s, self._attaches = view.worker_attached_mono_s, view.worker_attaches
+        if not restarted and view.worker_detached_s < self.worker_grace_s - DETACH_MARGIN_S:
+            _log.info("uav %d: detached from the daemon for %.1f s, too short for a peer to take "
+                      "it for lost: keeps its lanes", self.uav, view.worker_detached_s,
+                      extra={"uav": self.uav})
+            return
         old = self.core
         self.core = SharingCore(self.uav, self._lanes_of, self._ends, epoch=old.epoch + 1,
                                 speed_m_s=self.plan.field.mission.speed_m_s, rejoin=True)
@@ -168,8 +186,9 @@ class WorkSharing:
         self._next_report = -1e9  # say "rejoined" at once
         self._work = self.shared.update(Work((), ()))
         self.counts["rejoins"] += 1
-        self._event("work_rejoined", f"detached from the daemon ({view.worker_attaches} "
-                    f"attachments): rejoined with no lanes, gave up {list(old.own)}",
+        why = ("its daemon restarted" if restarted
+               else f"detached from its daemon for {view.worker_detached_s:.1f} s")
+        self._event("work_rejoined", f"{why}: rejoined with no lanes, gave up {list(old.own)}",
                     self.uav, old.own)
 
     def _check_lost(self, now: float) -> None:

@@ -67,7 +67,7 @@ def worker_alive(view) -> bool:
 def test_a_worker_stopped_past_its_local_lease_shows_as_a_new_attachment(tmp_path, fleet):
     """What a hung worker's sharing glue looks at (fleet.worker.sharing, "detached and back"):
     after kill -STOP past the local session's 1 s lease and kill -CONT, the daemon has counted
-    a second attachment, later than the first."""
+    a second attachment, later than the first, and says how long it was without a worker."""
     import subprocess
     import sys
 
@@ -87,11 +87,13 @@ def test_a_worker_stopped_past_its_local_lease_shows_as_a_new_attachment(tmp_pat
             worker.send_signal(signal.SIGSTOP)
             wait_until(lambda: not worker_alive(probe.wait_view(2)), 5,
                        "the daemon to see the stopped worker gone")
+            time.sleep(1.5)  # the gap the daemon must report (not a wait for anything)
             worker.send_signal(signal.SIGCONT)
             again = wait_until(lambda: worker_alive(v := probe.wait_view(2)) and v, 10,
                                "the worker attached again after kill -CONT", every_s=0.1)
         assert again.worker_attaches == 2, fleet.dump_logs()
         assert again.worker_attached_mono_s > first.worker_attached_mono_s
+        assert 1.5 <= again.worker_detached_s < 15, again.worker_detached_s
     finally:
         worker.send_signal(signal.SIGCONT)
         worker.kill()

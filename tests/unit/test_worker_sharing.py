@@ -233,32 +233,39 @@ def test_a_restarted_worker_claims_work_from_the_busiest_peer():
     assert not set(ws[9].core.own) & {ln for u in (4, 7) for ln in ws[u].core.own}
 
 
+def view(down: set[int], attached_s: float, attaches: int, detached_s: float = 0.0
+         ) -> m.FleetView:
+    """Every daemon's view, with the attachment of its own worker as given."""
+    return msgspec.structs.replace(worker_view(down), worker_attached_mono_s=attached_s,
+                                   worker_attaches=attaches, worker_detached_s=detached_s)
+
+
+def detachable_9():
+    bus, ws = fleet()
+    bus.clients.pop(9)
+    ws[9] = WorkSharing(9, PLAN, ROSTER, FakeClient(bus, 9), mission_config(PLAN, 3), epoch=5,
+                        started_mono_s=0.2)
+    return bus, ws
+
+
 def test_a_worker_detached_and_back_rejoins_and_its_lanes_end_with_one_owner_each():
     """9's worker hangs (SIGSTOP) for 9 s with its daemon up: the others see its worker gone
     past the grace period and adopt its lanes; when it resumes, its daemon shows a second
     attachment, so it rejoins (no lanes, next epoch) instead of flying the adopted lanes."""
-    bus, ws = fleet()
+    bus, ws = detachable_9()
     i9 = ROSTER.index(9)
-    bus.clients.pop(9)
-    ws[9] = WorkSharing(9, PLAN, ROSTER, FakeClient(bus, 9), mission_config(PLAN, i9 + 1),
-                        epoch=5, started_mono_s=0.2)
     states = {u: fsm.MissionState(mode="search") for u in ROSTER}
-
-    def view(down: set[int], attached_s: float, attaches: int) -> m.FleetView:
-        v = worker_view(down)
-        return msgspec.structs.replace(v, worker_attached_mono_s=attached_s,
-                                       worker_attaches=attaches)
 
     run(ws, states, lambda t: view(set(), 0.5, 1), 0.0, 1.0)
     assert ws[9].counts["rejoins"] == 0 and ws[9].core.own, "its own attachment is no detach"
     others = {u: ws[u] for u in (4, 7)}
     run(others, states, lambda t: view({9}, 0.5, 1), 1.5, 10.0)  # 9 hung: it steps no more
     assert all(9 not in w.core.live for w in others.values()), "taken for lost"
-    ws[9].client.view = view(set(), 10.4, 2)  # resumed, and attached again
+    ws[9].client.view = view(set(), 10.4, 2, detached_s=9.3)  # resumed, and attached again
     work, _more, _d = ws[9].inputs(states[9], (0.0, 0.0, 3.0), 10.5)
     assert work is not None and work.lanes == (), "the FSM drops the lanes it was flying"
     assert ws[9].counts["rejoins"] == 1 and ws[9].core.epoch == 6 and ws[9].core.rejoin
-    run(ws, states, lambda t: view(set(), 10.4, 2), 11.0, 16.0)
+    run(ws, states, lambda t: view(set(), 10.4, 2, detached_s=9.3), 11.0, 16.0)
     assert ws[9].counts["rejoins"] == 1, "once per attachment"
     assert [x for x in bus.sent if isinstance(x, Progress) and x.uav == 9 and x.rejoined]
     lanes9 = {ln.id for ln in PLAN.uavs[i9].lanes}
@@ -271,13 +278,30 @@ def test_a_worker_detached_and_back_rejoins_and_its_lanes_end_with_one_owner_eac
 
 
 def test_a_retired_worker_detached_and_back_stays_retired():
-    bus, ws = fleet()
-    bus.clients.pop(9)
-    ws[9] = WorkSharing(9, PLAN, ROSTER, FakeClient(bus, 9), mission_config(PLAN, 3),
-                        epoch=5, started_mono_s=0.2)
+    bus, ws = detachable_9()
     states = {u: fsm.MissionState(mode="search") for u in ROSTER}
     states[9] = fsm.MissionState(mode="go_home")
-    views = [msgspec.structs.replace(worker_view(set()), worker_attached_mono_s=a)
-             for a in (0.5, 8.0)]
+    views = [view(set(), 0.5, 1), view(set(), 8.0, 2, detached_s=7.0)]
     run(ws, states, lambda t: views[t >= 3.0], 0.0, 5.0)
     assert ws[9].core.retired and ws[9].counts["rejoins"] == 0 and ws[9].core.epoch == 5
+
+
+def test_a_detachment_too_short_for_any_grace_period_keeps_the_lanes():
+    bus, ws = detachable_9()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    mine = list(ws[9].core.own)
+    views = [view(set(), 0.5, 1), view(set(), 3.2, 2, detached_s=2.0)]
+    run(ws, states, lambda t: views[t >= 3.0], 0.0, 6.0)
+    assert ws[9].counts["rejoins"] == 0 and ws[9].core.epoch == 5 and ws[9].core.own == mine
+    assert not [x for x in bus.sent if isinstance(x, Progress) and x.rejoined]
+
+
+def test_a_worker_whose_daemon_restarted_rejoins():
+    """The daemon restarted under a running worker: it counts attachments from one again, and
+    its peers saw the drone's liveliness go (lost at once, no grace period)."""
+    bus, ws = detachable_9()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    views = [view(set(), 0.5, 1), view(set(), 4.0, 1)]
+    run(ws, states, lambda t: views[t >= 3.0], 0.0, 6.0)
+    assert ws[9].counts["rejoins"] == 1 and ws[9].core.rejoin and ws[9].core.epoch == 6
+    assert (9, "work_rejoined") in [(u, k) for u, k, _d in bus.events]
