@@ -56,7 +56,14 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   then, exactly as ``peer_lost`` would, so the previous epoch's lanes are covered whether the
   restart was quick (nobody noticed) or slow (everybody had adopted them), and peers that saw it
   differently converge through ``Adopt`` as for any loss.  A peer that had taken it for lost
-  makes it live again without a share.
+  makes it live again without a share.  When every live drone is back from the dead (each was
+  cut off and rejoined), the records go to them: nobody else can be flying those lanes.
+* **Told it was lost** - ``Progress.lost`` lists the ``(uav, epoch)`` of the drones the sender
+  holds records of (lost, not retired, not back).  The core ignores a drone it took for lost
+  until it comes back with a new epoch, so a drone that was only cut off (a partition, a hang)
+  would fly its lanes on while its peers fly them too; its shell reads the peers' Progress and
+  rejoins when one lists it (:mod:`fleet.worker.sharing`), and the rejoin makes every peer
+  agree.
 
 What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send`` to
 all peers, deliver messages at least once (duplicates, delays, reordering are fine), report
@@ -123,9 +130,11 @@ class SharingCore:
     def _progress(self) -> Send:
         self.seq += 1
         spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own if ln >= SPOT_BASE)
+        lost = tuple(sorted((u, k["epoch"]) for u, k in self.gone.items()
+                            if u not in self.live and not k["retired"]))
         p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
                      self.pos[1], self.carrying, self.busy_s, spots, self.retired,
-                     tuple(sorted(self.done - self.planned)), self.rejoin)
+                     tuple(sorted(self.done - self.planned)), self.rejoin, lost)
         self.views[self.me] = p
         return Send(p)
 
@@ -154,8 +163,11 @@ class SharingCore:
         return [self._progress()]
 
     def survivors(self) -> list[int]:
-        """The drones the records' lanes go to: live, not retired, not back from the dead."""
-        return sorted(self.active() - self.rejoined)
+        """The drones the records' lanes go to: live, not retired, not back from the dead; when
+        every live one is back from the dead (all rejoined, e.g. after a partition that cut off
+        each drone), those: nobody else can be flying the records' lanes."""
+        active = self.active()
+        return sorted(active - self.rejoined or active)
 
     def active(self) -> set[int]:
         """Live drones that may still fly lanes (me included unless I retired)."""

@@ -30,6 +30,9 @@ class Progress(msgspec.Struct, frozen=True, tag=True):
     # a restarted drone (a new epoch that starts with no lanes): what its previous epoch held is
     # a record for the others, as if it had been lost
     rejoined: bool = False
+    # (uav, epoch) of the drones the sender took for lost (records of theirs it holds, not
+    # retired, not back): a drone that finds itself here, from a majority, was partitioned off
+    lost: tuple[tuple[int, int], ...] = ()
 
 
 class Claim(msgspec.Struct, frozen=True, tag=True):

@@ -54,6 +54,16 @@ tick (:meth:`WorkSharing._check_detached`: a new core with the next epoch, no la
 end with one owner each, as after a restart.  A shorter gap changes nothing: no peer can have
 adopted its lanes, and a needless rejoin would spend the drone's one record (a drone lost a
 second time after rejoining leaves what it claimed since with nobody, the core's known limit).
+
+**Partitions.**  A drone whose daemon sees fewer daemons than a majority of the roster (itself
+included) takes no lost drone's lanes for ``MINORITY_WAIT_S`` (60 s): cut off by a partition it
+is more likely the odd one out than the last one flying, and adopting would fly the majority's
+lanes twice.  It flies its own on; the majority shares them out.  When they meet again it finds
+itself in a peer's ``Progress.lost`` and rejoins (:meth:`WorkSharing._check_told_lost`), as any
+drone a peer took for lost does (a hang, a flapping link): so every lane ends with one owner,
+whichever side detected what.  Alone for longer than the wait it takes everything (the others
+may have crashed); healed, the drones told they were lost rejoin and the lanes still end with one
+owner each (tested for 1 | 2 and 1 | 1 | 1), the rejoined ones re-flying some.
 """
 
 from __future__ import annotations
@@ -69,6 +79,7 @@ from fleet.mission.commands import WorkUpdate
 from fleet.mission.plan import Plan
 from fleet.mission.shared_work import RETIRED, SharedWork, busy_s, sharing_inputs
 from fleet.mission.sharing import SPOT_BASE, Claim, ClaimReply, Send, SharingCore, Work
+from fleet.mission.sharing_messages import Progress
 
 _log = log.get("fleet.worker")
 REPORT_PERIOD_S = 1.0
@@ -76,6 +87,7 @@ WORKER_GRACE_S = 5.0  # a peer's worker gone this long (its daemon up) counts as
 # a detachment this much shorter than the grace period cannot have been one (a peer's view of
 # the worker comes at 2 Hz and its check runs each tick, so it may see the gap ~1 s longer)
 DETACH_MARGIN_S = 1.5
+MINORITY_WAIT_S = 60.0  # a drone seeing fewer than a majority adopts lost drones' lanes after
 HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
 
@@ -102,6 +114,10 @@ class WorkSharing:
         self.started_mono_s = started_mono_s
         self._attached_mono_s: float | None = None
         self._attaches = 0
+        self._rejoined_mono_s = -math.inf  # when this worker last rejoined (time.monotonic())
+        self._quorum = len(roster) // 2 + 1
+        self._minority_since: float | None = None  # seeing fewer daemons than a majority since
+        self._heard: dict[int, Progress] = {}  # each peer's newest Progress, as it was sent
         self.worker_grace_s = worker_grace_s
         self._worker_seen: set[int] = set()  # peers whose worker has been seen alive
         self._worker_down: dict[int, float] = {}  # peer -> since when its worker is not seen
@@ -123,6 +139,10 @@ class WorkSharing:
         core = self.core
         for msg in self.client.work_nowait():
             self.counts["received"] += 1
+            if isinstance(msg, Progress) and msg.uav != self.uav:
+                last = self._heard.get(msg.uav)
+                if last is None or (msg.epoch, msg.seq) > (last.epoch, last.seq):
+                    self._heard[msg.uav] = msg  # as sent: the core ignores a drone it lost
             granted = core.stats["granted"]
             self._run(core.receive(msg, now))
             if isinstance(msg, ClaimReply) and msg.accepted and msg.claimer == self.uav \
@@ -132,6 +152,8 @@ class WorkSharing:
             elif isinstance(msg, Claim) and core.stats["granted"] > granted:
                 self._event("work_given", f"gave lanes {list(msg.lanes)} to uav {msg.claimer}",
                             msg.claimer, msg.lanes)
+        self._check_told_lost()
+        core = self.core
         self._check_lost(now)
         if state.mode in RETIRED and not core.retired:
             self._run(core.retire(now))
@@ -173,11 +195,33 @@ class WorkSharing:
             return
         restarted = view.worker_attaches <= self._attaches
         self._attached_mono_s, self._attaches = view.worker_attached_mono_s, view.worker_attaches
+        if self._rejoined_mono_s >= view.worker_attached_mono_s - view.worker_detached_s:
+            return  # already rejoined since the detachment began (told by its peers)
         if not restarted and view.worker_detached_s < self.worker_grace_s - DETACH_MARGIN_S:
             _log.info("uav %d: detached from the daemon for %.1f s, too short for a peer to take "
                       "it for lost: keeps its lanes", self.uav, view.worker_detached_s,
                       extra={"uav": self.uav})
             return
+        self._rejoin("its daemon restarted" if restarted
+                     else f"detached from its daemon for {view.worker_detached_s:.1f} s")
+
+    def _check_told_lost(self) -> None:
+        """Rejoin when a peer says it took this drone (this epoch) for lost: it was cut off
+        from it (a partition, a hang, a flapping link) and that peer has shared out its lanes,
+        so flying them on would fly them twice, while a rejoin makes every peer agree (each
+        that had not taken it for lost does so then, and it is live again for all).  The core
+        ignores a drone it took for lost, so this reads the peers' Progress as they came."""
+        core = self.core
+        if core.retired:
+            return
+        me = (self.uav, core.epoch)
+        tellers = sorted(u for u, p in self._heard.items() if me in p.lost)
+        if tellers:
+            self._rejoin(f"drones {tellers} took it for lost")
+
+    def _rejoin(self, why: str) -> None:
+        """Start over as a restarted worker does: the next epoch, no lanes (the FSM is told at
+        once), its previous epoch's lanes a record for the others."""
         old = self.core
         self.core = SharingCore(self.uav, self._lanes_of, self._ends, epoch=old.epoch + 1,
                                 speed_m_s=self.plan.field.mission.speed_m_s, rejoin=True)
@@ -185,22 +229,36 @@ class WorkSharing:
         self._lost.clear()  # the new core learns the losses again from the view
         self._next_report = -1e9  # say "rejoined" at once
         self._work = self.shared.update(Work((), ()))
+        self._rejoined_mono_s = time.monotonic()
         self.counts["rejoins"] += 1
-        why = ("its daemon restarted" if restarted
-               else f"detached from its daemon for {view.worker_detached_s:.1f} s")
         self._event("work_rejoined", f"{why}: rejoined with no lanes, gave up {list(old.own)}",
                     self.uav, old.own)
 
     def _check_lost(self, now: float) -> None:
+        """``peer_lost`` for each peer gone (:meth:`_gone_why`).  While this drone's daemon sees
+        fewer daemons than a majority of the roster (itself included) it takes no lost daemon's
+        lanes for ``MINORITY_WAIT_S``: it is more likely cut off (a partition) than the last one
+        flying, and the majority, which does take its lanes, tells it so when they meet again
+        (:meth:`_check_told_lost`).  Past the wait it assumes crashes and adopts."""
         view = self.client.latest_view()
         if view is None:
             return
+        up = sum(1 for mv in view.members if mv.uav == self.uav or mv.status in ("alive", "stale"))
+        if up >= self._quorum:
+            self._minority_since = None
+        elif self._minority_since is None:
+            self._minority_since = now
+            _log.warning("uav %d: sees %d of %d daemons: takes no lost drone's lanes for %.0f s",
+                         self.uav, up, len(view.members), MINORITY_WAIT_S, extra={"uav": self.uav})
+        wait = self._minority_since is not None and now - self._minority_since < MINORITY_WAIT_S
         for mv in view.members:
             if mv.uav == self.uav:
                 continue
             why = self._gone_why(mv, now)
             if why is None:
                 self._lost.discard(mv.uav)  # back (a new epoch): a later loss counts again
+            elif wait and mv.status == "lost":
+                continue  # in a minority: maybe a partition; decided when it ends or times out
             elif mv.uav not in self._lost:
                 self._lost.add(mv.uav)
                 before = set(self.core.own)

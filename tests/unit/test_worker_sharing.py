@@ -22,6 +22,7 @@ class Bus:
         self.clients: dict[int, "FakeClient"] = {}
         self.sent: list = []
         self.events: list = []
+        self.side: dict[int, int] = {}  # a partition: messages stay within a side
 
 
 class FakeClient:
@@ -32,7 +33,8 @@ class FakeClient:
     def put_work(self, msg):
         self.bus.sent.append(msg)
         for u, c in self.bus.clients.items():
-            if u != self.uav:
+            side = self.bus.side
+            if u != self.uav and side.get(u, 0) == side.get(self.uav, 0):
                 c.inbox.append(msg)
 
     def work_nowait(self):
@@ -305,3 +307,67 @@ def test_a_worker_whose_daemon_restarted_rejoins():
     run(ws, states, lambda t: views[t >= 3.0], 0.0, 6.0)
     assert ws[9].counts["rejoins"] == 1 and ws[9].core.rejoin and ws[9].core.epoch == 6
     assert (9, "work_rejoined") in [(u, k) for u, k, _d in bus.events]
+
+
+def partition_views(side: dict[int, int]) -> dict[int, m.FleetView]:
+    """Each daemon's view across a partition (uav -> side): the other sides lost."""
+    def near(a: int, b: int) -> bool:
+        return side.get(a, 0) == side.get(b, 0)
+
+    return {me: m.FleetView(uav=me, stamp_s=0.0, members=[
+        m.MemberView(uav=u, status="alive" if near(u, me) else "lost", worker_alive=near(u, me))
+        for u in ROSTER]) for me in ROSTER}
+
+
+def run_partition(bus, ws, states, side: dict[int, int], t0: float, t1: float, dt: float = 0.5):
+    bus.side = dict(side)
+    views = partition_views(side)
+    t = t0
+    while t <= t1 + 1e-9:
+        for u, w in ws.items():
+            w.client.view = views[u]
+        step_all(ws, states, t)
+        t += dt
+
+
+def check_partition(seconds: float):
+    """1 | 2 for ``seconds``, then healed: every lane ends with exactly one owner."""
+    bus, ws = fleet()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    run_partition(bus, ws, states, {}, 0.0, 1.0)
+    lanes9 = {ln.id for ln in PLAN.uavs[2].lanes}
+    run_partition(bus, ws, states, {9: 1}, 1.5, 1.5 + seconds)
+    during = {u: set(w.core.own) for u, w in ws.items()}
+    run_partition(bus, ws, states, {}, 2.0 + seconds, 12.0 + seconds)
+    own = owners(ws)
+    assert all(len(v) == 1 for v in own.values()), f"a lane with two owners: {own}"
+    assert set(own) == {ln.id for u in PLAN.uavs for ln in u.lanes}, "a lane nobody owns"
+    assert ws[9].counts["rejoins"] == 1 and ws[9].core.rejoin, "the cut-off drone rejoined"
+    assert ws[4].counts["rejoins"] == ws[7].counts["rejoins"] == 0, "the majority did not"
+    return bus, ws, during, lanes9
+
+
+def test_a_drone_cut_off_from_the_majority_takes_no_lanes_and_rejoins_when_it_heals():
+    bus, ws, during, lanes9 = check_partition(10.0)
+    assert during[9] <= lanes9, "the cut-off drone adopted lanes of the majority"
+    assert lanes9 <= during[4] | during[7], "the majority shared out the cut-off drone's lanes"
+
+
+def test_a_drone_alone_past_the_minority_wait_adopts_and_still_rejoins_when_it_heals():
+    bus, ws, during, lanes9 = check_partition(65.0)
+    assert during[9] > lanes9, "alone for longer than the wait: it takes the others' lanes"
+
+
+def test_three_drones_each_alone_past_the_wait_end_with_one_owner_per_lane():
+    """1 | 1 | 1 for 65 s: each takes the others for lost and adopts everything; healed, the
+    first told it was lost rejoin (which withdraws what they said of the others), and the
+    lanes end with one owner each."""
+    bus, ws = fleet()
+    states = {u: fsm.MissionState(mode="search") for u in ROSTER}
+    run_partition(bus, ws, states, {}, 0.0, 1.0)
+    run_partition(bus, ws, states, {4: 1, 7: 2, 9: 3}, 1.5, 66.5)
+    run_partition(bus, ws, states, {}, 67.0, 80.0)
+    assert 1 <= sum(w.counts["rejoins"] for w in ws.values()) <= 3
+    own = owners(ws)
+    assert all(len(v) == 1 for v in own.values()), f"a lane with two owners: {own}"
+    assert set(own) == {ln.id for u in PLAN.uavs for ln in u.lanes}, "a lane nobody owns"
