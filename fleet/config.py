@@ -149,6 +149,17 @@ def _check(cfg: FleetConfig, source: str | None) -> FleetConfig:
     if not lease.enter_margin_s < lease.duration_s or not lease.renew_before_s < lease.duration_s:
         raise ConfigError("$.lease", "enter_margin_s and renew_before_s must be below duration_s",
                           source)
+    from fleet.consensus.types import ConsensusError, LeaseConfig  # (imports no config)
+
+    try:  # the protocol's own bounds (clock drift, send margin, exit lead), at load, not start
+        LeaseConfig(lease_s=lease.duration_s, min_enter_s=lease.enter_margin_s,
+                    renew_below_s=lease.renew_before_s)
+    except ConsensusError as exc:
+        d = LeaseConfig()
+        usable = lease.duration_s * (1 - d.drift) - d.margin_s
+        raise ConfigError("$.lease", "enter_margin_s must be above the exit lead "
+                          f"{d.exit_lead_s:g} s and below {usable:.3g} s (duration_s less clock drift and send "
+                          f"margin), got {lease.enter_margin_s:g} ({exc})", source) from None
     for i, u in enumerate(cfg.uav):
         for j, ep in enumerate([*u.listen, *u.connect]):
             if "/" not in ep:

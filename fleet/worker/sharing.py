@@ -39,9 +39,9 @@ not as a rejoin: a rejoined drone takes no share of the gone drones' lanes, so i
 of a slow fleet took itself for a restart nobody would fly anything, while a wrong "first
 start" can at worst fly some lanes twice.  A daemon that restarts together with its worker counts
 from zero, and the new worker starts from the plan: a drone back after a whole restart may fly
-lanes already adopted (the core's "a drone back with a new epoch", known limit).  A worker restarted while
-its drone is in the air runs the same preflight as at the start, untested against PX4
-mid-failsafe.
+lanes already adopted (the core's "a drone back with a new epoch", known limit).  A worker
+restarted while its drone is in the air runs the same preflight as at the start, untested
+against PX4 mid-failsafe.
 
 **A worker detached and back** (hung by SIGSTOP or a stall past the local session's lease, or
 its local link broken, while its daemon stayed up; or its daemon restarted under it) is the same

@@ -31,6 +31,7 @@ def test_round_trip_through_toml(tmp_path):
     (("id = 3", "id = 1"), "$.uav", "duplicate drone ids"),
     (('mode = "peer"', 'mode = "router"'), "$.zenoh.mode", "expected 'peer' or 'client'"),
     (('fleet = "local"', 'fleet = "no spaces"'), "$.fleet", "Expected `str` matching regex"),
+    (("enter_margin_s = 1.0", "enter_margin_s = 2.9"), "$.lease", "exit_lead_s < min_enter_s"),
 ])
 def test_bad_file_names_the_field(edit, path, words):
     text = (ROOT / "deploy/local.toml").read_text()
