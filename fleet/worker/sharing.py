@@ -55,15 +55,19 @@ end with one owner each, as after a restart.  A shorter gap changes nothing: no 
 adopted its lanes, and a needless rejoin would spend the drone's one record (a drone lost a
 second time after rejoining leaves what it claimed since with nobody, the core's known limit).
 
-**Partitions.**  A drone whose daemon sees fewer daemons than a majority of the roster (itself
-included) takes no lost drone's lanes for ``MINORITY_WAIT_S`` (60 s): cut off by a partition it
+**Partitions.**  A lost daemon counts after ``LOST_CONFIRM_S`` (1.5 s: a partition's links do
+not all drop at once).  A drone whose daemon sees fewer daemons alive than a majority of the
+roster (itself included; a stale one does not count) takes no lost drone's lanes for
+``MINORITY_WAIT_S`` (60 s): cut off by a partition it
 is more likely the odd one out than the last one flying, and adopting would fly the majority's
 lanes twice.  It flies its own on; the majority shares them out.  When they meet again it finds
 itself in a peer's ``Progress.lost`` and rejoins (:meth:`WorkSharing._check_told_lost`), as any
 drone a peer took for lost does (a hang, a flapping link): so every lane ends with one owner,
 whichever side detected what.  Alone for longer than the wait it takes everything (the others
 may have crashed); healed, the drones told they were lost rejoin and the lanes still end with one
-owner each (tested for 1 | 2 and 1 | 1 | 1), the rejoined ones re-flying some.
+owner each (tested for 1 | 2 and 1 | 1 | 1 with an in-memory bus, and 1 | 2 through real
+daemons in network namespaces: ``tests/faults/test_sharing_partition.py``), the rejoined ones
+re-flying some.
 """
 
 from __future__ import annotations
@@ -88,6 +92,9 @@ WORKER_GRACE_S = 5.0  # a peer's worker gone this long (its daemon up) counts as
 # the worker comes at 2 Hz and its check runs each tick, so it may see the gap ~1 s longer)
 DETACH_MARGIN_S = 1.5
 MINORITY_WAIT_S = 60.0  # a drone seeing fewer than a majority adopts lost drones' lanes after
+# a peer's daemon lost this long counts (a partition's links do not all drop at the same
+# moment: deciding at the first would see a majority that is about to go too)
+LOST_CONFIRM_S = 1.5
 HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
 
@@ -118,6 +125,7 @@ class WorkSharing:
         self._quorum = len(roster) // 2 + 1
         self._minority_since: float | None = None  # seeing fewer daemons than a majority since
         self._heard: dict[int, Progress] = {}  # each peer's newest Progress, as it was sent
+        self._daemon_lost: dict[int, float] = {}  # peer -> since when its daemon is lost
         self.worker_grace_s = worker_grace_s
         self._worker_seen: set[int] = set()  # peers whose worker has been seen alive
         self._worker_down: dict[int, float] = {}  # peer -> since when its worker is not seen
@@ -235,7 +243,8 @@ class WorkSharing:
                     self.uav, old.own)
 
     def _check_lost(self, now: float) -> None:
-        """``peer_lost`` for each peer gone (:meth:`_gone_why`).  While this drone's daemon sees
+        """``peer_lost`` for each peer gone (:meth:`_gone_why`), a lost daemon once it has been
+        lost for ``LOST_CONFIRM_S``.  While this drone's daemon sees
         fewer daemons than a majority of the roster (itself included) it takes no lost daemon's
         lanes for ``MINORITY_WAIT_S``: it is more likely cut off (a partition) than the last one
         flying, and the majority, which does take its lanes, tells it so when they meet again
@@ -243,7 +252,9 @@ class WorkSharing:
         view = self.client.latest_view()
         if view is None:
             return
-        up = sum(1 for mv in view.members if mv.uav == self.uav or mv.status in ("alive", "stale"))
+        # only "alive" counts: in a partition a peer goes stale before it is lost, and counting
+        # too few only delays an adoption
+        up = sum(1 for mv in view.members if mv.uav == self.uav or mv.status == "alive")
         if up >= self._quorum:
             self._minority_since = None
         elif self._minority_since is None:
@@ -255,10 +266,14 @@ class WorkSharing:
             if mv.uav == self.uav:
                 continue
             why = self._gone_why(mv, now)
+            if mv.status == "lost":
+                self._daemon_lost.setdefault(mv.uav, now)
+            else:
+                self._daemon_lost.pop(mv.uav, None)
             if why is None:
                 self._lost.discard(mv.uav)  # back (a new epoch): a later loss counts again
-            elif wait and mv.status == "lost":
-                continue  # in a minority: maybe a partition; decided when it ends or times out
+            elif mv.status == "lost" and (wait or now - self._daemon_lost[mv.uav] < LOST_CONFIRM_S):
+                continue  # not yet, or in a minority: maybe a partition (decided when it ends)
             elif mv.uav not in self._lost:
                 self._lost.add(mv.uav)
                 before = set(self.core.own)
