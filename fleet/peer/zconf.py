@@ -33,6 +33,17 @@ def direct(callback) -> zenoh.handlers.Callback:
     return zenoh.handlers.Callback(callback, indirect=False)
 
 
+def runtime_env(peers: int) -> str:
+    """``ZENOH_RUNTIME`` for a daemon with ``peers`` peers: enough threads in zenoh's receiving
+    runtime that links closing at once cannot stall it.  zenoh closes a TCP link with SO_LINGER
+    (10 s): when a partition makes the lease of every link to the far side expire together,
+    each close blocks one of the runtime's worker threads (2 by default) for up to 10 s, and
+    with all of them blocked the daemon's *local* session (the worker's link) hears nothing
+    meanwhile (seen in 3-4 of 6 partitions; none in 12 with 4 threads).  One thread per peer
+    plus two."""
+    return f"(rx: (worker_threads: {max(4, peers + 2)}))"
+
+
 def _set(cfg: zenoh.Config, key: str, value: object) -> None:
     cfg.insert_json5(key, json.dumps(value))
 
