@@ -53,7 +53,10 @@ def watch_main(args: argparse.Namespace) -> int:
     from fleet.gcs.observer import Observer
     from fleet.gcs.table import fleet_table
 
+    from fleet.peer import zconf
+
     cfg = fconfig.load(args.config)
+    zconf.use_runtime_env(len(cfg.roster))  # links to every drone (see runtime_env)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

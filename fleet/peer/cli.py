@@ -24,8 +24,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    import os
-
     from fleet.clock import SystemClock
     from fleet.consensus.shell import zone_services
     from fleet.peer.daemon import Daemon
@@ -41,8 +39,7 @@ def main(args: argparse.Namespace) -> int:
             cfg, uav=[member if u.id == member.id else u for u in cfg.uav])
     from fleet.peer import zconf
 
-    # before the first session: zenoh reads it once (an operator's own setting wins)
-    os.environ.setdefault("ZENOH_RUNTIME", zconf.runtime_env(len(cfg.roster) - 1))
+    zconf.use_runtime_env(len(cfg.roster) - 1)
     daemon = Daemon(cfg, args.uav, clock=SystemClock(args.wall_offset_s),
                     services=zone_services(cfg, args.uav) + [WorkRelay(args.uav, cfg.fleet)])
     for sig in (signal.SIGINT, signal.SIGTERM):

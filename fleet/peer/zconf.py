@@ -9,6 +9,7 @@ the two, so local traffic cannot reach the fleet network.
 from __future__ import annotations
 
 import json
+import os
 
 import zenoh
 
@@ -42,6 +43,12 @@ def runtime_env(peers: int) -> str:
     meanwhile (seen in 3-4 of 6 partitions; none in 12 with 4 threads).  One thread per peer
     plus two."""
     return f"(rx: (worker_threads: {max(4, peers + 2)}))"
+
+
+def use_runtime_env(peers: int) -> None:
+    """Set :func:`runtime_env` for this process (a long-running program's ``main``, before its
+    first session: zenoh reads it once); an operator's own ``ZENOH_RUNTIME`` wins."""
+    os.environ.setdefault("ZENOH_RUNTIME", runtime_env(peers))
 
 
 def _set(cfg: zenoh.Config, key: str, value: object) -> None:
