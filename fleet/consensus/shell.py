@@ -100,7 +100,7 @@ class ZoneService:
         self.core: DroneCore | None = None
         self._lock = threading.RLock()  # re-entrant: a reply could come back inside a get
         self._open = False
-        self._queries: dict[int, zenoh.Query] = {}
+        self._queries: dict[int, zenoh.Query] = {}  # only during _ask: its Reply's query
         self._ids = itertools.count(1)
         self._decls: list[Any] = []
         self._next_status = 0.0
@@ -133,10 +133,6 @@ class ZoneService:
         for dcl in reversed(self._decls):
             dcl.undeclare()
         self._decls.clear()
-        with self._lock:
-            for q in self._queries.values():
-                q.drop()
-            self._queries.clear()
 
     def _entry(self, fn):
         """A zenoh callback that runs ``fn`` under the lock on zenoh's thread; a bug in it
@@ -200,53 +196,44 @@ class ZoneService:
 
     # -- calls from the daemon's owner thread ---------------------------------------------------
     def tick(self, now_mono: float) -> None:
-        with self._lock:
-            self._tick()
-
-    def _tick(self) -> None:
         assert self.core is not None
-        now = self._now()
-        self._run(self.core.tick(now))
-        if now.mono_s >= self._next_status:
-            self._next_status = now.mono_s + STATUS_PERIOD_S
-            for zone in self.zones:
-                if self.core.status(zone, now).phase != "idle":
-                    self._to_worker(self._update(zone, "status", now))
+        with self._lock:
+            now = self._now()
+            self._run(self.core.tick(now))
+            if now.mono_s >= self._next_status:
+                self._next_status = now.mono_s + STATUS_PERIOD_S
+                for zone in self.zones:
+                    if self.core.status(zone, now).phase != "idle":
+                        self._to_worker(self._update(zone, "status", now))
 
     # -- events from the daemon -----------------------------------------------------------------
     def observe_state(self, s: CompactState) -> None:
         """A compact state with a position (any drone, this one included): occupancy."""
         if self.core is None or s.lat_deg is None or s.lon_deg is None:
             return
-        with self._lock:
-            self._observe(s)
-
-    def _observe(self, s: CompactState) -> None:
-        assert self.core is not None
-        # HLC stamps order these reports after any operator Clear (also HLC-stamped)
-        stamp = self.core.hlc.now(self._now().wall_s).pack()
+        insides = {}
         for name, z in self.zones.items():
             if z.lat_deg is None or z.lon_deg is None:
                 continue
             e, n, _ = pymap3d.geodetic2enu(s.lat_deg, s.lon_deg, 0.0, z.lat_deg, z.lon_deg, 0.0)
-            inside = (abs(e) <= z.width_m / 2 + z.margin_m
-                      and abs(n) <= z.length_m / 2 + z.margin_m)
-            self.core.handle(Occupancy(name, s.uav, bool(inside), stamp), self._now())
+            insides[name] = (abs(e) <= z.width_m / 2 + z.margin_m
+                             and abs(n) <= z.length_m / 2 + z.margin_m)
+        with self._lock:
+            # HLC stamps order these reports after any operator Clear (also HLC-stamped)
+            stamp = self.core.hlc.now(self._now().wall_s).pack()
+            for name, inside in insides.items():
+                self.core.handle(Occupancy(name, s.uav, bool(inside), stamp), self._now())
 
     def worker_lost(self) -> None:
         if self.core is None:
             return
         with self._lock:
-            self._worker_lost()
-
-    def _worker_lost(self) -> None:
-        assert self.core is not None
-        for zone in self.zones:
-            if self.core.status(zone, self._now()).phase != "idle":
-                _log.warning("worker lost while wanting or holding zone %s: abandoning it, "
-                             "no release (the drone may still be inside)", zone,
-                             extra={"uav": self.uav})
-            self.core.abandon(zone)
+            for zone in self.zones:
+                if self.core.status(zone, self._now()).phase != "idle":
+                    _log.warning("worker lost while wanting or holding zone %s: abandoning it, "
+                                 "no release (the drone may still be inside)", zone,
+                                 extra={"uav": self.uav})
+                self.core.abandon(zone)
 
     # -- internals ----------------------------------------------------------------------------
     def _local(self, sample: zenoh.Sample) -> None:
@@ -342,21 +329,17 @@ class ZoneService:
     def zone_views(self, now_mono: float) -> list[m.ZoneView]:
         if self.core is None:
             return []
-        with self._lock:
-            return self._zone_views()
-
-    def _zone_views(self) -> list[m.ZoneView]:
-        assert self.core is not None
         out = []
-        now = self._now()
-        for name, voter in self.core.voters.items():
-            p = voter.promise
-            queue = [r.uav for r, _ in sorted(voter.pending.values())]
-            out.append(m.ZoneView(
-                zone=name, holder=p.req.uav if p else None,
-                holder_remaining_s=round(p.expires_mono_s - now.mono_s, 3) if p else None,
-                epoch=voter.epoch, queue=queue, mine=self.core.status(name, now).phase,
-                occupied=sorted(u for u, (inside, _) in voter.inside.items() if inside)))
+        with self._lock:
+            now = self._now()
+            for name, voter in self.core.voters.items():
+                p = voter.promise
+                queue = [r.uav for r, _ in sorted(voter.pending.values())]
+                out.append(m.ZoneView(
+                    zone=name, holder=p.req.uav if p else None,
+                    holder_remaining_s=round(p.expires_mono_s - now.mono_s, 3) if p else None,
+                    epoch=voter.epoch, queue=queue, mine=self.core.status(name, now).phase,
+                    occupied=sorted(u for u, (inside, _) in voter.inside.items() if inside)))
         return out
 
     def status(self) -> dict[str, int]:

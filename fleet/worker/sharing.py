@@ -243,8 +243,7 @@ class WorkSharing:
                     self.uav, old.own)
 
     def _check_lost(self, now: float) -> None:
-        """``peer_lost`` for each peer gone (:meth:`_gone_why`), a lost daemon once it has been
-        lost for ``LOST_CONFIRM_S``.  While this drone's daemon sees
+        """``peer_lost`` for each peer gone (:meth:`_gone_why`).  While this drone's daemon sees
         fewer daemons than a majority of the roster (itself included) it takes no lost daemon's
         lanes for ``MINORITY_WAIT_S``: it is more likely cut off (a partition) than the last one
         flying, and the majority, which does take its lanes, tells it so when they meet again
@@ -266,14 +265,10 @@ class WorkSharing:
             if mv.uav == self.uav:
                 continue
             why = self._gone_why(mv, now)
-            if mv.status == "lost":
-                self._daemon_lost.setdefault(mv.uav, now)
-            else:
-                self._daemon_lost.pop(mv.uav, None)
             if why is None:
                 self._lost.discard(mv.uav)  # back (a new epoch): a later loss counts again
-            elif mv.status == "lost" and (wait or now - self._daemon_lost[mv.uav] < LOST_CONFIRM_S):
-                continue  # not yet, or in a minority: maybe a partition (decided when it ends)
+            elif wait and mv.status == "lost":
+                continue  # in a minority: maybe a partition (decided when it ends)
             elif mv.uav not in self._lost:
                 self._lost.add(mv.uav)
                 before = set(self.core.own)
@@ -283,16 +278,19 @@ class WorkSharing:
                             sorted(set(self.core.own) - before))
 
     def _gone_why(self, mv, now: float) -> str | None:
-        """Why a peer counts as gone for sharing (None: it does not): its daemon is lost, or its
-        worker, once seen alive, has not been for ``worker_grace_s`` (the drone streams no
-        setpoints: PX4 has left OFFBOARD and holds, returns or lands)."""
+        """Why a peer counts as gone for sharing (None: it does not): its daemon has been lost
+        for ``LOST_CONFIRM_S``, or its worker, once seen alive, has not been for
+        ``worker_grace_s`` (the drone streams no setpoints: PX4 has left OFFBOARD and holds,
+        returns or lands)."""
         if mv.worker_alive:
             self._worker_seen.add(mv.uav)
             self._worker_down.pop(mv.uav, None)
         elif mv.uav in self._worker_seen:
             self._worker_down.setdefault(mv.uav, now)
         if mv.status == "lost":
-            return "lost"
+            since = self._daemon_lost.setdefault(mv.uav, now)
+            return "lost" if now - since >= LOST_CONFIRM_S else None
+        self._daemon_lost.pop(mv.uav, None)
         down = self._worker_down.get(mv.uav)
         if down is not None and now - down >= self.worker_grace_s:
             return f"without its worker for {now - down:.0f} s"

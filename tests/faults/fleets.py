@@ -26,6 +26,24 @@ def lab_fleet(tmp: Path, lab, fleet: str = "f", proto: str = "tcp",
     return config.load(path), path
 
 
+def lab_daemons(tmp: Path, fleet, netlab, n: int = 3, **overrides: object):
+    """A lab of ``n`` namespaces with one `fleet peer` in each (``lab_fleet``'s file), up and
+    meshed; returns ``(lab, cfg, path)``."""
+    from tests import lease_check as lc
+
+    lab = netlab(n)
+    cfg, path = lab_fleet(tmp, lab, **overrides)
+
+    def starter(u, name, args):
+        p = lab.start(u, name, args, tmp)
+        fleet.procs[name] = p
+        return p
+
+    lc.start_daemons(fleet, path, cfg, starter=starter)
+    lc.wait_mesh(cfg, timeout_s=20)
+    return lab, cfg, path
+
+
 def shim_fleet(tmp: Path, n: int, fleet: str = "s", **overrides: object):
     """Drones on ``udp/127.0.0.1``; every connect goes through a :class:`UdpShim` (returned, not
     started).  Gossip is off so that nobody learns a real port and bypasses the shim."""

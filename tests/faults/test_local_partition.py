@@ -15,8 +15,7 @@ import time
 
 import pytest
 
-from tests import lease_check as lc
-from tests.faults.fleets import lab_fleet
+from tests.faults.fleets import lab_daemons
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
 
@@ -43,16 +42,7 @@ with LocalClient(sys.argv[1], declare_alive=False) as c:
 
 
 def test_the_local_interface_answers_through_a_partition(tmp_path, fleet, netlab):
-    lab = netlab(3)
-    cfg, path = lab_fleet(tmp_path, lab)
-
-    def starter(u, name, args):
-        p = lab.start(u, name, args, tmp_path)
-        fleet.procs[name] = p
-        return p
-
-    lc.start_daemons(fleet, path, cfg, starter=starter)
-    lc.wait_mesh(cfg, timeout_s=20)
+    lab, cfg, _path = lab_daemons(tmp_path, fleet, netlab)
     askers = {u: subprocess.Popen([sys.executable, "-c", ASKER, cfg.local_endpoint(u), "15"],
                                   stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
               for u in (1, 2)}

@@ -18,9 +18,9 @@ from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
 from fleet.peer.local import LocalClient
 from fleet.worker.sharing import WorkSharing
-from tests import lease_check as lc
-from tests.faults.fleets import lab_fleet
+from tests.faults.fleets import lab_daemons
 from tests.procs import wait_until
+from tests.sharing_check import owners
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
 
@@ -29,25 +29,8 @@ PLAN = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)],
 SEARCH = fsm.MissionState(mode="search")
 
 
-def owners(ws) -> dict[int, list[int]]:
-    out: dict[int, list[int]] = {}
-    for u, w in ws.items():
-        for ln in w.core.own:
-            out.setdefault(ln, []).append(u)
-    return out
-
-
 def test_a_drone_partitioned_off_rejoins_and_every_lane_keeps_one_owner(tmp_path, fleet, netlab):
-    lab = netlab(3)
-    cfg, path = lab_fleet(tmp_path, lab)
-
-    def starter(u, name, args):
-        p = lab.start(u, name, args, tmp_path)
-        fleet.procs[name] = p
-        return p
-
-    lc.start_daemons(fleet, path, cfg, starter=starter)
-    lc.wait_mesh(cfg, timeout_s=20)
+    lab, cfg, _path = lab_daemons(tmp_path, fleet, netlab)
     clients = {u: LocalClient(cfg.local_endpoint(u)) for u in cfg.roster}
     try:
         for c in clients.values():

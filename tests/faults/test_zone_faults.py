@@ -16,7 +16,7 @@ import time
 import pytest
 
 from tests import lease_check as lc
-from tests.faults.fleets import lab_fleet
+from tests.faults import fleets
 from tests.procs import wait_until
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
@@ -24,17 +24,7 @@ L = 1.5
 
 
 def lab_daemons(tmp_path, fleet, netlab, n=3):
-    lab = netlab(n)
-    cfg, path = lab_fleet(tmp_path, lab, lease=lc.fast_lease(L))
-
-    def starter(u, name, args):
-        p = lab.start(u, name, args, tmp_path)
-        fleet.procs[name] = p
-        return p
-
-    lc.start_daemons(fleet, path, cfg, starter=starter)
-    lc.wait_mesh(cfg, timeout_s=20)
-    return lab, cfg, path
+    return fleets.lab_daemons(tmp_path, fleet, netlab, n, lease=lc.fast_lease(L))
 
 
 def test_partition_one_two(tmp_path, fleet, netlab):

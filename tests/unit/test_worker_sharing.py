@@ -11,6 +11,7 @@ from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
 from fleet.mission.sharing_messages import Adopt, Claim, Progress
 from fleet.worker.sharing import WorkSharing
+from tests.sharing_check import owners
 
 PLAN = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)],
                                  rectangle(15, 2.5, 4, 4)), 3)
@@ -184,14 +185,6 @@ def restart(bus, ws, uav: int, epoch: int) -> WorkSharing:
     ws[uav] = WorkSharing(uav, PLAN, ROSTER, FakeClient(bus, uav), mission_config(PLAN, i + 1),
                           epoch=epoch, rejoin=True)
     return ws[uav]
-
-
-def owners(ws) -> dict[int, list[int]]:
-    out: dict[int, list[int]] = {}
-    for u, w in ws.items():
-        for ln in w.core.own:
-            out.setdefault(ln, []).append(u)
-    return out
 
 
 def check_restart(slow: bool):
