@@ -18,6 +18,7 @@ demo: $(STAMP)
 	$(BIN)/fleet demo --config deploy/local.toml
 
 test: $(STAMP)
+	$(BIN)/python -m tests.deps
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 bench: $(STAMP)

@@ -57,3 +57,24 @@ def fleet(tmp_path, request):
     rep = getattr(request.node, "rep_call", None)
     if rep is not None and rep.failed:
         print(f.dump_logs())
+
+
+def _skipped(config) -> list:
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    return list(reporter.stats.get("skipped", [])) if reporter is not None else []
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    skipped = _skipped(config)
+    if skipped and os.environ.get("FLEET_ALLOW_SKIPS") != "1":
+        terminalreporter.write_line(
+            f"FAILED: {len(skipped)} test(s) skipped; every layer must run "
+            "(`python -m tests.deps` says what is missing; FLEET_ALLOW_SKIPS=1 allows a partial run)",
+            red=True, bold=True)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if os.environ.get("FLEET_ALLOW_SKIPS") == "1":
+        return
+    if exitstatus == pytest.ExitCode.OK and _skipped(session.config):
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED

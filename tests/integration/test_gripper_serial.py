@@ -9,14 +9,13 @@ import time
 
 import pytest
 
-pytest.importorskip("serial")  # pyserial: pinned in pyproject.toml
 
-from fleet.gripper.base import GripperError  # noqa: E402
-from fleet.gripper.serial_backend import SerialGripper  # noqa: E402
-from fleet.sim import magnet  # noqa: E402
-from fleet.sim.gripper_device import GripperDevice, serve  # noqa: E402
-from fleet.sim.world import Disc, World  # noqa: E402
-from tests.conftest import wait_for  # noqa: E402
+from fleet.gripper.base import GripperError
+from fleet.gripper.serial_backend import SerialGripper
+from fleet.sim import magnet
+from fleet.sim.gripper_device import GripperDevice, serve
+from fleet.sim.world import Disc, World
+from tests.conftest import wait_for
 
 
 @pytest.fixture

@@ -14,7 +14,6 @@ from pymavlink.dialects.v20 import common as mav
 from fleet.px4 import CommandRejected, Px4Link, modes
 from tests.conftest import wait_for
 
-pytest.importorskip("serial")  # pyserial: pinned in pyproject.toml
 
 
 class UartAutopilot(threading.Thread):

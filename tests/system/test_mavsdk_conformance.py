@@ -21,7 +21,6 @@ import pytest
 from tests.conftest import ROOT
 
 pytestmark = pytest.mark.system
-mavsdk = pytest.importorskip("mavsdk")
 
 
 def _step(name: str, **fields) -> None:

@@ -12,7 +12,6 @@ import pytest
 from fleet.px4 import Px4Link, modes
 from fleet.sim.process import SimProcess
 
-serial = pytest.importorskip("serial")
 pytestmark = pytest.mark.system
 
 STAND_M = 0.3  # discs on stands, as in the paper's tests

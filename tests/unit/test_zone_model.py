@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
-SPIN = shutil.which("spin")
-GCC = shutil.which("gcc")
-pytestmark = pytest.mark.skipif(SPIN is None or GCC is None, reason="spin (Debian package) or gcc not on PATH")
+SPIN = shutil.which("spin") or "spin"  # FileNotFoundError names it when missing
+GCC = shutil.which("gcc") or "gcc"
+# tests/deps.py makes sure both exist before the suite runs; without them these tests fail loudly
 
 
 def _check(tmp_path: Path, model: str, defines: list[str], search: list[str]) -> str:
