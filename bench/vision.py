@@ -17,7 +17,8 @@ import cv2
 import numpy as np
 
 from fleet.sim.camera import Camera
-from fleet.vision import reference, scenes
+from fleet.sim import scenes
+from fleet.vision import reference
 from fleet.vision.fast import FastDetector
 from fleet.vision.thresholds import DEFAULT
 

@@ -14,7 +14,7 @@ import time
 
 import cv2
 
-from fleet.vision import evaluate
+from fleet.sim import vision_eval as evaluate
 
 
 def main() -> int:

@@ -10,15 +10,13 @@ loopback.  :func:`local_fleet` builds the same shape for any size and ports (tes
 from __future__ import annotations
 
 import os
-import tomllib
 from pathlib import Path
-from typing import Annotated, TypeVar
+from typing import Annotated
 
 import msgspec
 
 from fleet.errors import ConfigError
-
-T = TypeVar("T")
+from fleet.tomlfile import convert_toml
 
 PositiveFloat = Annotated[float, msgspec.Meta(gt=0)]
 UavId = Annotated[int, msgspec.Meta(ge=1, le=255)]
@@ -165,21 +163,6 @@ def _check(cfg: FleetConfig, source: str | None) -> FleetConfig:
             if "/" not in ep:
                 raise ConfigError(f"$.uav[{i}]", f"endpoint {ep!r} is not proto/address", source)
     return cfg
-
-
-def convert_toml(text: str, kind: type[T], source: str | None = None) -> T:
-    """A TOML document into the strict Struct ``kind``; a ConfigError names the bad field's
-    path (shared by every TOML file fleet reads: fleet files, thresholds, fields)."""
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("$", f"not valid TOML: {exc}", source) from None
-    try:
-        return msgspec.convert(raw, kind)
-    except msgspec.ValidationError as exc:
-        msg = str(exc)
-        path = msg.rsplit(" - at ", 1)[1].strip("`") if " - at " in msg else "$"
-        raise ConfigError(path, msg.rsplit(" - at ", 1)[0], source) from None
 
 
 def parse(text: str, source: str | None = None) -> FleetConfig:

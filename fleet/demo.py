@@ -1,6 +1,6 @@
 """``fleet demo``: a whole simulated mission on this machine (``make demo``), then a report.
 
-By default it is ``fleet sim mission`` (:mod:`fleet.sim.mission`) on the paper's 40 x 35 m field
+By default it is ``fleet sim mission`` (:mod:`fleet.sim.mission_cli`) on the paper's 40 x 35 m field
 with 4 seeded discs (seed 11: each drone's partition holds at least one): the simulated PX4 vehicles, one ``fleet peer`` and one ``fleet worker`` per
 drone, the ground-station view, and ``runs/mission-<time>/report.json``.  It takes about 3
 minutes of real time.
@@ -67,7 +67,7 @@ def _stop(procs: dict[str, subprocess.Popen[bytes]]) -> dict[str, int]:
 def main(args: argparse.Namespace) -> int:
     if args.peers_only:
         return peers_only(args)
-    from fleet.sim import mission
+    from fleet.sim import mission_cli as mission
 
     margs = argparse.Namespace(config=args.config, field=args.field, discs=args.discs,
                                seed=args.seed, time_limit_s=args.time_limit_s, speedup="none",

@@ -1,8 +1,8 @@
-"""fleet.consensus: the drop-zone lease, a pure core (this package) and its zenoh shell.
+"""fleet.consensus: the drop-zone lease protocol, a pure core; its zenoh shell is fleet.peer.zone.
 
 The protocol is written down in ``docs/zone-lease.md``.  This docstring is the contract between
 the pure core (:class:`DroneCore`, one per drone, all zones) and the zenoh shell that runs it in
-the peer daemon (``fleet/consensus/shell.py``).
+the peer daemon (``fleet/peer/zone.py``).
 
 Construction
     ``core = DroneCore(uav, roster, zones, Now(clock.monotonic(), clock.wall()), LeaseConfig())``

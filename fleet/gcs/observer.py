@@ -18,7 +18,7 @@ from fleet.config import FleetConfig
 from fleet.consensus.status import merge_zones
 from fleet.keys import Keys, parse_uav
 from fleet.peer import zconf
-from fleet.peer.daemon import sample_offer, token_offer
+from fleet.peer.callbacks import sample_offer, token_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Intake
 from fleet.peer.view import View

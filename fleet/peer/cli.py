@@ -25,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from fleet.clock import SystemClock
-    from fleet.consensus.shell import zone_services
+    from fleet.peer.zone import zone_services
     from fleet.peer.daemon import Daemon
     from fleet.peer.work import WorkRelay
 

@@ -7,7 +7,7 @@ services that plug into it (the drop-zone lease) and serves the worker over the 
 inbox and the timers; callbacks only offer to the inbox, with two exceptions: the compact
 states, a latest-value stream whose callback verifies each frame and keeps it per drone
 (:mod:`fleet.peer.latest`), and the drop-zone lease, whose events run its core in the callback
-under the service's own lock (:mod:`fleet.consensus.shell`: three event hops per acquisition,
+under the service's own lock (:mod:`fleet.peer.zone`: three event hops per acquisition,
 each a thread wake-up saved).  Every callback is direct (:func:`fleet.peer.zconf.direct`): it
 runs on zenoh's receiving thread and returns at once.
 """
@@ -28,6 +28,7 @@ from fleet.errors import DecodeError, LinkError
 from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
+from fleet.peer.callbacks import query_offer, sample_offer, token_offer, uav_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
@@ -58,44 +59,6 @@ class Service(Protocol):
     def bad_input(self) -> Counter[str]: ...
 
     def close(self) -> None: ...
-
-
-def sample_offer(inbox: Inbox, tag: str):
-    """A zenoh callback that copies key and payload out and offers them (never blocks)."""
-
-    def cb(sample: zenoh.Sample) -> None:
-        inbox.offer(tag, str(sample.key_expr), sample.payload.to_bytes())
-
-    return zconf.direct(cb)
-
-
-def uav_offer(inbox: Inbox, latest: LatestStates):
-    """The fleet's ``uav/*/*`` samples: compact states to their latest-value slot, the rest to
-    the inbox."""
-
-    def cb(sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        if key.endswith("/state"):
-            latest.offer(key, sample.payload.to_bytes())
-        else:
-            inbox.offer("uav", key, sample.payload.to_bytes())
-
-    return zconf.direct(cb)
-
-
-def token_offer(inbox: Inbox, tag: str):
-    def cb(sample: zenoh.Sample) -> None:
-        inbox.offer(tag, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
-
-    return zconf.direct(cb)
-
-
-def query_offer(inbox: Inbox, tag: str):
-    def cb(query: zenoh.Query) -> None:
-        if not inbox.offer(tag, str(query.key_expr), query):
-            query.drop()
-
-    return zconf.direct(cb)
 
 
 class Daemon:

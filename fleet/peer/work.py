@@ -75,7 +75,7 @@ class WorkRelay:
 
     # -- Service ------------------------------------------------------------------------------
     def start(self, d: "Daemon") -> None:
-        from fleet.peer.daemon import sample_offer
+        from fleet.peer.callbacks import sample_offer
 
         self.d = d
         assert d.fleet is not None and d.local is not None

@@ -30,9 +30,9 @@ def register(subparsers) -> None:
                       help="homes east of each other by this much")
     _common(many)
     many.set_defaults(func=main_vehicles)
-    from fleet.sim import mission, mission_world
+    from fleet.sim import mission_cli, mission_world
 
-    mission.register(sub)  # the whole simulated mission (sim world, peers, workers, report)
+    mission_cli.register(sub)  # the whole simulated mission (sim world, peers, workers, report)
     mission_world.register(sub)  # its simulated side: vehicles at the field's homes, world
 
 

@@ -96,7 +96,7 @@ def cmd_render(args) -> int:
     import numpy as np
 
     from fleet.sim.camera import Camera
-    from fleet.vision.scenes import random_scene
+    from fleet.sim.scenes import random_scene
 
     camera = Camera(args.width, args.height)
     lo, hi = _pair(args.alt, "--alt", float)

@@ -79,7 +79,7 @@ DEFAULT = Thresholds(
 
 def loads(text: str, source: str | None = None) -> Thresholds:
     """Parse a thresholds TOML document; errors name the bad field's path."""
-    from fleet.config import convert_toml
+    from fleet.tomlfile import convert_toml
 
     return convert_toml(text, Thresholds, source)
 

@@ -1,5 +1,5 @@
 """Three daemons with the zone service in this process on loopback: the lease's events are
-handled in zenoh's callbacks under the service's lock (fleet/consensus/shell.py), so these
+handled in zenoh's callbacks under the service's lock (fleet/peer/zone.py), so these
 check what that shape must keep: an acquisition and a release through the local interface,
 bad worker input counted in the daemon's ``bad_input`` (not lost in a callback thread), and a
 bug raised in a callback stopping the daemon instead of vanishing with the thread."""
@@ -12,7 +12,7 @@ import time
 import pytest
 
 from fleet import config, messages as m
-from fleet.consensus.shell import ZoneService
+from fleet.peer.zone import ZoneService
 from fleet.keys import LocalKeys
 from fleet.peer.daemon import Daemon
 from fleet.peer.local import LocalClient

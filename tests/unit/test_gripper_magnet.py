@@ -6,7 +6,7 @@ import random
 
 import pytest
 
-from fleet.gripper.sim import SimGripper
+from fleet.sim.gripper_inproc import SimGripper
 from fleet.sim import magnet, physics
 from fleet.sim.world import Disc, DropZone, World
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from fleet.vision import evaluate
+from fleet.sim import vision_eval as evaluate
 
 
 @pytest.mark.parametrize("seed", [1, 2])

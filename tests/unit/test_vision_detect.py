@@ -8,7 +8,8 @@ import pytest
 
 from fleet.sim.camera import Camera, Pose
 from fleet.sim.world import World
-from fleet.vision import calibrate, reference, scenes
+from fleet.sim import scenes
+from fleet.vision import calibrate, reference
 from fleet.vision.fast import FastDetector
 from fleet.vision.thresholds import DEFAULT
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from fleet.sim.camera import Camera
-from fleet.vision import evaluate, reference, scenes
+from fleet.sim import scenes, vision_eval as evaluate
+from fleet.vision import reference
 from fleet.vision.fast import FastDetector
 from fleet.vision.thresholds import DEFAULT
 

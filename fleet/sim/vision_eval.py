@@ -19,7 +19,8 @@ import numpy as np
 
 from fleet.sim.camera import Camera, FrameTruth
 from fleet.sim.texture_light import Light
-from fleet.vision import calibrate, localise, reference, scenes
+from fleet.sim import scenes
+from fleet.vision import calibrate, localise, reference
 from fleet.vision.detection import Result
 from fleet.vision.fast import FastDetector
 from fleet.vision.thresholds import DEFAULT, Thresholds
