@@ -3,6 +3,10 @@
 Every group module offers ``register(subparsers)``, which adds its parser and sets
 ``func=main`` where ``main(args) -> int``.  Zenoh's flag names are shared where they apply
 (``-m/--mode``, ``-e/--connect``, ``-l/--listen``, ``-c/--config``).
+
+Exit codes (:mod:`fleet.errors`; the systemd units in ``deploy/systemd/`` rely on them): 2 for
+a bad fleet file or command line (never restarted), 3 for a link or device that failed while
+running, 70 for an unexpected exception (both restarted), 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -12,7 +16,7 @@ import importlib
 import sys
 
 from fleet import __version__, log
-from fleet.errors import FleetError
+from fleet.errors import EXIT_CRASH, FleetError
 
 # command group -> module that registers it.  Imported lazily so `fleet --help` stays fast.
 GROUPS: dict[str, str] = {
@@ -24,6 +28,7 @@ GROUPS: dict[str, str] = {
     "vision": "fleet.vision.cli",
     "mission": "fleet.mission.cli",
     "worker": "fleet.worker.cli",
+    "router": "fleet.peer.router",
 }
 
 
@@ -62,9 +67,12 @@ def main(argv: list[str] | None = None) -> int:
     except FleetError as exc:
         log.get("fleet.cli").error("%s", exc)
         print(f"fleet: error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_code
     except KeyboardInterrupt:
         return 130
+    except Exception as exc:  # a bug or a dead thread: say so, exit for a restart
+        log.get("fleet.cli").critical("crashed: %s: %s", type(exc).__name__, exc, exc_info=exc)
+        return EXIT_CRASH
 
 
 def entry() -> None:

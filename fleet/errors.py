@@ -6,9 +6,18 @@ Messages are built from fields so that tests can assert the text, for example
 
 from __future__ import annotations
 
+# Exit codes of every `fleet` command (deploy/systemd/ keys its restart policy on them):
+EXIT_OK = 0
+EXIT_CONFIG = 2  # a bad fleet file or command line (argparse's own code): restarting cannot help
+EXIT_FAILED = 3  # a link or a device failed while running (LinkError and the rest): restart
+EXIT_CRASH = 70  # an unexpected exception (a bug, a dead thread; sysexits' EX_SOFTWARE): restart
+
 
 class FleetError(Exception):
-    """Root of every error that fleet raises on purpose."""
+    """Root of every error that fleet raises on purpose; ``exit_code`` is what `fleet` exits
+    with when one reaches ``main`` (2 unless a subclass says otherwise)."""
+
+    exit_code = EXIT_CONFIG
 
 
 class ConfigError(FleetError):
@@ -32,4 +41,6 @@ class DecodeError(FleetError):
 
 
 class LinkError(FleetError):
-    """A local or fleet link is down or did not answer in time."""
+    """A local or fleet link is down or did not answer in time (a service manager restarts)."""
+
+    exit_code = EXIT_FAILED
