@@ -16,7 +16,9 @@ from typing import Annotated, TypeVar
 
 import msgspec
 
+from fleet import sites
 from fleet.errors import ConfigError
+from fleet.sites import Gcs, Router, Session, Site
 
 T = TypeVar("T")
 
@@ -83,6 +85,7 @@ class Zone(Strict):
 
 class Uav(Strict):
     id: UavId
+    site: str = ""  # a [[site]] name: join through that site's router
     listen: list[str] = []
     connect: list[str] = []
     local: str = ""  # local interface endpoint; default: a Unix socket under the runtime dir
@@ -100,6 +103,17 @@ class FleetConfig(Strict):
     status: Status = Status()
     security: Security = Security()
     lease: Lease = Lease()
+    site: list[Site] = []
+    router: list[Router] = []
+    gcs: Gcs = Gcs()
+
+    def uav_session(self, uav: int) -> Session:
+        """Drone ``uav``'s fleet session: through its site's router, or as the file says."""
+        return sites.uav_session(self, uav)
+
+    def gcs_session(self) -> Session:
+        """The ground station's fleet session (it listens on nothing)."""
+        return sites.gcs_session(self)
 
     def member(self, uav: int) -> Uav:
         for u in self.uav:
@@ -164,6 +178,7 @@ def _check(cfg: FleetConfig, source: str | None) -> FleetConfig:
         for j, ep in enumerate([*u.listen, *u.connect]):
             if "/" not in ep:
                 raise ConfigError(f"$.uav[{i}]", f"endpoint {ep!r} is not proto/address", source)
+    sites.check(cfg, source)
     return cfg
 
 

@@ -164,8 +164,7 @@ def _views(cfg: fconfig.FleetConfig, wait_s: float = 1.5) -> list:
     from fleet.peer import zconf
 
     keys = Keys(cfg.fleet)
-    connect = [ep for u in cfg.uav for ep in u.listen]
-    with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as s:
+    with zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet zone") as s:
         views: dict[int, Any] = {}
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline and len(views) < len(cfg.uav):
@@ -224,8 +223,7 @@ def clear_main(args: argparse.Namespace) -> int:
     clear = Clear(zone=zone, uav=0, epoch=epoch, stamp=int(time.time() * 1000) << 16,
                   target_uav=args.uav)
     keys = Keys(cfg.fleet)
-    connect = [ep for u in cfg.uav for ep in u.listen]
-    with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as s:
+    with zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet zone") as s:
         pub = s.declare_publisher(keys.command("zone/clear"),
                                   congestion_control=zenoh.CongestionControl.BLOCK)
         deadline = time.monotonic() + 5.0

@@ -40,8 +40,7 @@ class Observer:
         self._stop = threading.Event()
         self._period = view_query_period_s
         self.views_answered = 0
-        connect = [ep for u in cfg.uav for ep in u.listen]
-        self.session = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
+        self.session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "ground station")
         k = self.keys
         self._decls = [
             self.session.declare_subscriber(k.uav_all("*"), sample_offer(self.inbox, "uav")),

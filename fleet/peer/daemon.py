@@ -103,6 +103,7 @@ class Daemon:
                  services: list[Service] | None = None) -> None:
         self.cfg, self.uav = cfg, uav
         self.member = cfg.member(uav)
+        self.session = cfg.uav_session(uav)  # mode and endpoints: a mesh peer or via a router
         self.clock = clock or SystemClock()
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
@@ -133,14 +134,14 @@ class Daemon:
     def open(self) -> None:
         cfg, k, inbox = self.cfg, self.keys, self.inbox
         try:
-            self.fleet = zenoh.open(zconf.fleet_config(cfg.zenoh, self.member.listen,
-                                                       self.member.connect))
+            self.fleet = zenoh.open(zconf.session_config(cfg.zenoh, self.session))
             self.local = zenoh.open(zconf.local_config(cfg.local_endpoint(self.uav),
                                                        listen=True))
         except zenoh.ZError as exc:
-            raise LinkError(f"cannot open the zenoh sessions of drone {self.uav} (listen "
-                            f"{self.member.listen}, local {cfg.local_endpoint(self.uav)}): "
-                            f"{exc}") from None
+            s = self.session
+            raise LinkError(f"cannot open the zenoh sessions of drone {self.uav} ({s.mode}, "
+                            f"listen {s.listen}, connect {s.connect}, local "
+                            f"{cfg.local_endpoint(self.uav)}): {exc}") from None
         f, loc = self.fleet, self.local
         remote = zenoh.Locality.REMOTE
         # Remote destinations only: the daemon's own `uav/*/*` subscriber ignores its own
@@ -168,8 +169,9 @@ class Daemon:
         self._local_token = loc.liveliness().declare_token(LocalKeys.DAEMON_ALIVE)
         for svc in self.services:
             svc.start(self)
-        _log.info("peer daemon up: fleet %s, listen %s, connect %s, local %s", cfg.fleet,
-                  self.member.listen, self.member.connect, cfg.local_endpoint(self.uav),
+        _log.info("peer daemon up: fleet %s, %s, listen %s, connect %s, local %s", cfg.fleet,
+                  self.session.mode, self.session.listen, self.session.connect,
+                  cfg.local_endpoint(self.uav),
                   extra={"uav": self.uav})
 
     def stop(self) -> None:

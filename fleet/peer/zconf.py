@@ -13,7 +13,7 @@ import os
 
 import zenoh
 
-from fleet.config import ZenohOptions
+from fleet.config import Session, ZenohOptions
 from fleet.errors import ConfigError
 
 
@@ -74,6 +74,23 @@ def fleet_config(opts: ZenohOptions, listen: list[str], connect: list[str],
         except zenoh.ZError as exc:
             raise ConfigError(f"$.zenoh.extra_json5.{key}", f"zenoh refused it: {exc}") from None
     return cfg
+
+
+def session_config(opts: ZenohOptions, session: Session) -> zenoh.Config:
+    """A fleet session joining as ``session`` says (:mod:`fleet.sites`)."""
+    return fleet_config(opts, session.listen, session.connect, mode=session.mode)
+
+
+def open_session(opts: ZenohOptions, session: Session, who: str) -> zenoh.Session:
+    """:func:`session_config`'s session opened; a LinkError (exit 3: retried by a service
+    manager) when zenoh refuses, for example a client whose router is not up yet."""
+    from fleet.errors import LinkError
+
+    try:
+        return zenoh.open(session_config(opts, session))
+    except zenoh.ZError as exc:
+        raise LinkError(f"{who}: cannot join the fleet ({session.mode}, connect "
+                        f"{session.connect}): {exc}") from None
 
 
 def local_config(endpoint: str, *, listen: bool) -> zenoh.Config:
