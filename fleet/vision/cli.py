@@ -1,6 +1,7 @@
 """``fleet vision``: field tools around the vision core (the only place here that opens files).
 
-* ``calibrate IMAGE --color NAME --at X,Y [--tolerance T] [--window PX] --out FILE.toml``
+* ``calibrate IMAGE --color NAME --at X,Y [--tolerance T] [--window PX] --out FILE.toml``;
+  ``--camera SPEC [--save-frame PNG]`` instead of IMAGE grabs the frame from a camera backend
 * ``detect IMAGE... [--thresholds FILE.toml] --json``: one JSON object per image and line
 * ``fit-camera TABLE.csv [--alt M]``: fitted coefficients and the fit error, as JSON
 * ``render --out DIR [--frames N] [--seed S] [--alt LO,HI]``: simulated frames plus ground truth
@@ -49,8 +50,33 @@ def _load_thresholds(path: str | None) -> thresholds.Thresholds:
     return thresholds.loads(text, source=path)
 
 
+def _grab(spec: str, save: str | None, timeout_s: float = 10.0):
+    """One fresh frame from a camera backend (``v4l2:``, ``file:``, ``gst:``; see
+    fleet.worker.capture), saved as an image when asked (to point at with an image viewer)."""
+    from fleet.worker.capture import open_capture
+
+    camera = open_capture(spec)
+    try:
+        frame = camera.wait_frame(timeout_s)
+    finally:
+        camera.close()
+    if save:
+        import cv2
+
+        if not cv2.imwrite(save, frame.image):
+            raise VisionError(f"cannot write the grabbed frame to {save}")
+    return frame
+
+
 def cmd_calibrate(args) -> int:
-    image = _read_image(args.image)
+    if (args.image is None) == (args.camera is None):
+        raise ConfigError("calibrate", "give an IMAGE or --camera SPEC (one of the two)")
+    grabbed = None
+    if args.camera is not None:
+        grabbed = _grab(args.camera, args.save_frame)
+        image = grabbed.image
+    else:
+        image = _read_image(args.image)
     x, y = _pair(args.at, "--at")
     t = calibrate.calibrate_at(image, x, y, args.tolerance, window_px=args.window)
     out = Path(args.out)
@@ -58,8 +84,11 @@ def cmd_calibrate(args) -> int:
     out.write_text(thresholds.dumps(thresholds.with_color(base, args.color, t)))
     _log.info("calibrated %s at (%d, %d), tolerance %s, into %s", args.color, x, y,
               args.tolerance, out)
-    print(json.dumps({"color": args.color, "at": [x, y], "thresholds": msgspec.to_builtins(t),
-                      "out": str(out)}))
+    doc = {"color": args.color, "at": [x, y], "thresholds": msgspec.to_builtins(t),
+           "out": str(out)}
+    if grabbed is not None:
+        doc["frame"] = {"camera": args.camera, "seq": grabbed.seq, "saved": args.save_frame}
+    print(json.dumps(doc))
     return 0
 
 
@@ -120,7 +149,10 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="vision_command", metavar="COMMAND", required=True)
 
     c = sub.add_parser("calibrate", help="centre a colour's thresholds on a pointed-at pixel")
-    c.add_argument("image")
+    c.add_argument("image", nargs="?", default=None, help="a saved frame (or --camera)")
+    c.add_argument("--camera", default=None, metavar="SPEC",
+                   help="grab the frame from a camera: v4l2:/dev/video0, file:VIDEO, gst:...")
+    c.add_argument("--save-frame", default=None, metavar="PNG", help="keep the grabbed frame")
     c.add_argument("--color", required=True, help="red, green, blue, yellow, orange or drop_zone")
     c.add_argument("--at", required=True, metavar="X,Y")
     c.add_argument("--tolerance", type=float, default=12.0)

@@ -8,8 +8,10 @@ None when there is none yet; never blocks on the world) and ``close()``.
 reads from PX4 telemetry and from the simulated world's disc states, which it asks the simulator
 for over the world channel (:mod:`fleet.sim.world_link`, UDP on 127.0.0.1).  The image is
 480 x 360 by default (the paper's lens model scaled: about half the cost of a full frame, and discs 2.5 m off the track at 3 m are still found);
-``--camera-size 640x480`` renders the paper's full frame.  A real camera backend (V4L2 through
-``cv2.VideoCapture``, with the calibrated model) fits the same three names.
+``--camera-size 640x480`` renders the paper's full frame.
+
+``v4l2:DEVICE``, ``file:VIDEO``, ``gst:PIPELINE``: a real camera through OpenCV's capture, with
+the lens of a calibration file (:mod:`fleet.worker.capture`).
 """
 
 from __future__ import annotations
@@ -68,9 +70,15 @@ class SimCamera:
         self._world.close()
 
 
-def open_camera(kind: str, world_port: int, size: tuple[int, int], seed: int):
+def open_camera(kind: str, world_port: int, size: tuple[int, int], seed: int,
+                lens_file: str | None = None):
     if kind == "sim":
         return SimCamera(world_port, size[0], size[1], seed)
+    from fleet.worker import capture
+
+    if kind.startswith(capture.PREFIXES):
+        return capture.open_capture(kind, lens_file)
     from fleet.errors import ConfigError
 
-    raise ConfigError("--camera", f"unknown camera backend {kind!r} (this build has: sim)")
+    raise ConfigError("--camera", f"unknown camera backend {kind!r} (this build has: sim, "
+                                  f"{', '.join(p + '...' for p in capture.PREFIXES)})")

@@ -30,7 +30,10 @@ def register(sub) -> None:
     p.add_argument("-c", "--config", required=True, help="fleet file")
     p.add_argument("--uav", type=int, required=True)
     p.add_argument("--field", required=True, help="field file (corners, drop zone, mission)")
-    p.add_argument("--camera", default="sim", help="camera backend (this build: sim)")
+    p.add_argument("--camera", default="sim", help="camera backend: sim, v4l2:/dev/videoN, "
+                                                   "file:VIDEO or gst:PIPELINE")
+    p.add_argument("--camera-lens", default=None, metavar="FILE.toml",
+                   help="a real camera's calibrated lens (fleet.worker.capture.load_lens)")
     p.add_argument("--camera-size", default="480x360", help="WIDTHxHEIGHT of the image")
     p.add_argument("--world-port", type=int, default=14600,
                    help="sim camera: the simulator's world channel on 127.0.0.1")
@@ -117,7 +120,8 @@ def main(args: argparse.Namespace) -> int:
     uav = args.uav
     extra = {"uav": uav}
     detector = FastDetector(th)
-    camera = open_camera(args.camera, args.world_port, _size(args.camera_size), seed=uav)
+    camera = open_camera(args.camera, args.world_port, _size(args.camera_size), seed=uav,
+                         lens_file=args.camera_lens)
     gripper = SerialGripper(args.gripper)
     started_mono = time.monotonic()  # before the local session declares this worker alive
     client = LocalClient(cfg.local_endpoint(uav))
