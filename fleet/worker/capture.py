@@ -75,7 +75,8 @@ def load_lens(path: str) -> Lens:
 def dumps_lens(lens: Lens) -> str:
     m = lens.model
     return (f"[lens]\nwidth_px = {lens.width_px}\nheight_px = {lens.height_px}\n"
-            f"a_cm_px2 = {m.a_cm_px2!r}\nb_cm_px = {m.b_cm_px!r}\ncalib_alt_m = {m.calib_alt_m!r}\n")
+            f"a_cm_px2 = {m.a_cm_px2!r}\nb_cm_px = {m.b_cm_px!r}\n"
+            f"calib_alt_m = {m.calib_alt_m!r}\n")
 
 
 def _open(spec: str):

@@ -1,0 +1,251 @@
+"""Fleets of 3, 12, 24 and 48 real `fleet peer` daemons on this machine, in a full mesh of
+peers and through zenoh routers (`fleet router`, sites of at most 12 drones, the routers
+linked to each other), measured in the same run.  Prints one JSON object::
+
+    {"mesh": {"3": {"cpu_pct", "cpu_max_pct", "rss_mb", "fanin_p50_ms", "fanin_p99_ms",
+                    "acquire_p50_ms", "busiest_msgs_s", "busiest", "routers_cpu_pct", ...},
+              "12": ..., "24": ..., "48": ...},
+     "routers": {...}, "cpu_growth_3_to_48": {"mesh": x, "routers": y}, "target": ...}
+
+- cpu_pct / rss_mb: each daemon's CPU (user + system, % of one core, from /proc over the
+  measuring window) and resident memory, mean over the daemons (``cpu_max_pct``: the busiest);
+  the routers' own figures are ``routers_cpu_pct`` and ``routers_rss_mb``;
+- fanin: the compact state message's latency from its sender to a receiver, here a probe
+  session joined as the ground station joins (a peer of every drone in the mesh, a client of
+  the first router otherwise), from the send time in the frame's MAVLink 2 signature (same
+  machine, same clock) to its arrival;
+- acquire_p50_ms: drone 1's uncontended drop-zone lease, request -> enter as `fleet zone hold`
+  prints them (first cycle dropped);
+- busiest_msgs_s: socket read and write calls per second of the busiest process (daemon or
+  router; /proc/PID/io: zenoh sends the express state messages one per call);
+- cpu_growth_3_to_48: cpu_pct at the largest size over cpu_pct at 3 (target: at most 3 through
+  routers).
+
+Heavy (about 90 daemons in all): run it alone; ``--sizes 3,12`` for a shorter run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import msgspec  # noqa: E402
+
+from fleet import config  # noqa: E402
+from fleet.mavlink.state import mavlink_time  # noqa: E402
+
+FLEET = [sys.executable, "-m", "fleet.cli_main"]
+SITE_SIZE = 12
+TICK = os.sysconf("SC_CLK_TCK")
+EPOCH_2015 = -mavlink_time(0.0) / 100_000  # mavlink_time(w) = (w - EPOCH_2015) * 1e5
+
+
+def pct(xs: list[float], q: float) -> float | None:
+    if not xs:
+        return None
+    s = sorted(xs)
+    return round(s[min(len(s) - 1, max(0, math.ceil(q * len(s)) - 1))], 2)
+
+
+def spawn(args: list[str], log: Path) -> subprocess.Popen:
+    return subprocess.Popen(FLEET + args, stdout=open(log, "wb"), stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def stop(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGTERM)
+    for p in procs:
+        try:
+            p.wait(10)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(5)
+
+
+def fleet_file(n: int, topo: str, tmp: Path) -> tuple[config.FleetConfig, Path]:
+    from tests.ports import free_ports
+
+    name = f"{topo[0]}{n}"
+    if topo == "mesh":
+        ports = free_ports(n)
+        cfg = config.local_fleet(n, ports[0], fleet=name, sock_dir=str(tmp))
+        uavs = [msgspec.structs.replace(u, listen=[f"tcp/127.0.0.1:{ports[i]}"],
+                                        connect=[f"tcp/127.0.0.1:{ports[j]}" for j in range(i)])
+                for i, u in enumerate(cfg.uav)]
+        cfg = msgspec.structs.replace(cfg, uav=uavs)
+    else:
+        k = math.ceil(n / SITE_SIZE)
+        ports = free_ports(k)
+        ep = [f"tcp/127.0.0.1:{p}" for p in ports]
+        cfg = config.local_fleet(n, 1, fleet=name, sock_dir=str(tmp))
+        uavs = [msgspec.structs.replace(u, listen=[], connect=[], site=f"s{i // SITE_SIZE}")
+                for i, u in enumerate(cfg.uav)]
+        cfg = msgspec.structs.replace(
+            cfg, uav=uavs, gcs=config.Gcs(site="s0"),
+            site=[config.Site(name=f"s{j}", connect=[ep[j]]) for j in range(k)],
+            router=[config.Router(name=f"r{j}", listen=[ep[j]], connect=ep[:j])
+                    for j in range(k)])
+    path = tmp / f"{name}.toml"
+    path.write_text(config.dumps(cfg))
+    return config.load(path), path
+
+
+def proc_sample(pid: int) -> tuple[float, int, float]:
+    """(cpu seconds, read+write calls, rss MB) of ``pid``."""
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    cpu_s = (int(fields[11]) + int(fields[12])) / TICK
+    calls = 0
+    with open(f"/proc/{pid}/io") as f:
+        for line in f:
+            k, v = line.split(":")
+            if k in ("syscr", "syscw"):
+                calls += int(v)
+    rss_mb = 0.0
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                rss_mb = int(line.split()[1]) / 1024
+    return cpu_s, calls, rss_mb
+
+
+class Probe:
+    """A session joined as the ground station joins; records state fan-in latencies."""
+
+    def __init__(self, cfg: config.FleetConfig) -> None:
+        from fleet.keys import Keys
+        from fleet.peer import zconf
+
+        self.lat_ms: list[float] = []
+        self.on = False
+        self.session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "bench probe")
+
+        def cb(sample) -> None:
+            if self.on:
+                frame = sample.payload.to_bytes()
+                stamp = int.from_bytes(frame[-12:-6], "little")
+                self.lat_ms.append((time.time() - stamp / 100_000 - EPOCH_2015) * 1000)
+
+        self.sub = self.session.declare_subscriber(Keys(cfg.fleet).uav_all("state"),
+                                                   zconf.direct(cb))
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        self.session.close()
+
+
+def acquisitions(path: Path, log: Path, cycles: int) -> list[float]:
+    p = spawn(["zone", "hold", "--config", str(path), "--uav", "1", "--seconds", "0.01",
+               "--cycles", str(cycles), "--timeout", "30", "--json"], log)
+    try:
+        p.wait(30 + 5 * cycles)
+    finally:
+        stop([p])
+    evs = [json.loads(x) for x in log.read_text().splitlines() if x.startswith("{")]
+    req, out = None, []
+    for ev in evs:
+        if ev.get("event") == "request":
+            req = ev["t"]
+        elif ev.get("event") == "enter" and req is not None:
+            out.append((ev["t"] - req) * 1000)
+            req = None
+    return out[1:]
+
+
+def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[str, object]:
+    from tests import lease_check as lc
+
+    cfg, path = fleet_file(n, topo, tmp)
+    routers, daemons = [], []
+    probe = None
+    try:
+        for r in cfg.router:
+            log = tmp / f"{cfg.fleet}-{r.name}.log"
+            routers.append(spawn(["router", "--config", str(path), "--name", r.name], log))
+            deadline = time.monotonic() + 60
+            while " up (zid" not in log.read_text():
+                if time.monotonic() > deadline or routers[-1].poll() is not None:
+                    raise RuntimeError(f"router {r.name} did not start: {log.read_text()}")
+                time.sleep(0.05)
+        for u in cfg.roster:
+            daemons.append(spawn(["peer", "--config", str(path), "--uav", str(u)],
+                                 tmp / f"{cfg.fleet}-peer{u}.log"))
+        lc.wait_mesh(cfg, timeout_s=60 + 3 * n)
+        probe = Probe(cfg)
+        time.sleep(2.0)  # settle: the probe's links and the first states
+        before = {p.pid: proc_sample(p.pid) for p in routers + daemons}
+        probe.on = True
+        t0 = time.monotonic()
+        time.sleep(window_s)
+        probe.on = False
+        dt = time.monotonic() - t0
+        after = {p.pid: proc_sample(p.pid) for p in routers + daemons}
+        cpu = {pid: (after[pid][0] - before[pid][0]) / dt * 100 for pid in after}
+        calls = {pid: (after[pid][1] - before[pid][1]) / dt for pid in after}
+        names = {p.pid: f"router r{i}" for i, p in enumerate(routers)}
+        names.update({p.pid: f"peer {u}" for u, p in zip(cfg.roster, daemons)})
+        d_pids = [p.pid for p in daemons]
+        r_pids = [p.pid for p in routers]
+        busiest = max(calls, key=calls.get)
+        acq = acquisitions(path, tmp / f"{cfg.fleet}-hold.log", cycles)
+        return {
+            "drones": n, "routers": len(routers),
+            "cpu_pct": round(sum(cpu[p] for p in d_pids) / n, 2),
+            "cpu_max_pct": round(max(cpu[p] for p in d_pids), 2),
+            "rss_mb": round(sum(after[p][2] for p in d_pids) / n, 1),
+            "fanin_p50_ms": pct(probe.lat_ms, 0.5), "fanin_p99_ms": pct(probe.lat_ms, 0.99),
+            "fanin_samples": len(probe.lat_ms),
+            "fanin_rate_hz": round(len(probe.lat_ms) / dt, 1),
+            "acquire_p50_ms": pct(acq, 0.5), "acquire_samples": len(acq),
+            "busiest_msgs_s": round(calls[busiest]), "busiest": names[busiest],
+            "routers_cpu_pct": round(sum(cpu[p] for p in r_pids) / len(r_pids), 2)
+            if r_pids else None,
+            "routers_rss_mb": round(sum(after[p][2] for p in r_pids) / len(r_pids), 1)
+            if r_pids else None,
+            "window_s": round(dt, 2),
+        }
+    finally:
+        if probe is not None:
+            probe.close()
+        stop(daemons)
+        stop(routers)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="3,12,24,48")
+    ap.add_argument("--window-s", type=float, default=10.0)
+    ap.add_argument("--cycles", type=int, default=12)
+    args = ap.parse_args()
+    sizes = [int(s) for s in args.sizes.split(",")]
+    out: dict[str, dict[str, object]] = {"mesh": {}, "routers": {}}
+    with tempfile.TemporaryDirectory(prefix="fleet-scale-") as d:
+        for n in sizes:  # mesh and routers in turn at each size: both meet the same load
+            for topo in ("mesh", "routers"):
+                out[topo][str(n)] = run_one(n, topo, Path(d), args.window_s, args.cycles)
+                print(f"{topo} {n}: {json.dumps(out[topo][str(n)])}", file=sys.stderr,
+                      flush=True)
+    lo, hi = str(sizes[0]), str(sizes[-1])
+    out[f"cpu_growth_{lo}_to_{hi}"] = {
+        t: round(out[t][hi]["cpu_pct"] / max(out[t][lo]["cpu_pct"], 1e-6), 2)
+        for t in ("mesh", "routers")}
+    out["target"] = {"routers_cpu_growth_max": 3.0, "load_avg_1m": os.getloadavg()[0],
+                     "cpus": os.cpu_count()}
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
