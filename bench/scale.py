@@ -164,9 +164,25 @@ def acquisitions(path: Path, log: Path, cycles: int) -> list[float]:
     return out[1:]
 
 
-def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[str, object]:
+def wait_fleet(cfg: config.FleetConfig, timeout_s: float) -> int:
+    """Until every daemon sees every drone alive (or stale: a late state on a loaded machine);
+    the number of (daemon, drone) pairs still lost or unknown at the deadline (0: all seen)."""
     from tests import lease_check as lc
 
+    deadline, missing = time.monotonic() + timeout_s, -1
+    while time.monotonic() < deadline:
+        if all(os.path.exists(cfg.local_endpoint(u).split("/", 1)[1]) for u in cfg.roster):
+            views = lc.views(cfg, timeout_s=2.0)
+            if views is not None:
+                missing = sum(m.status not in ("alive", "stale")
+                              for v in views.values() for m in v.members)
+                if missing == 0:
+                    return 0
+        time.sleep(0.5)
+    return missing
+
+
+def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[str, object]:
     cfg, path = fleet_file(n, topo, tmp)
     routers, daemons = [], []
     probe = None
@@ -182,7 +198,7 @@ def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[
         for u in cfg.roster:
             daemons.append(spawn(["peer", "--config", str(path), "--uav", str(u)],
                                  tmp / f"{cfg.fleet}-peer{u}.log"))
-        lc.wait_mesh(cfg, timeout_s=60 + 3 * n)
+        unseen = wait_fleet(cfg, 60 + 3 * n)
         probe = Probe(cfg)
         time.sleep(2.0)  # settle: the probe's links and the first states
         before = {p.pid: proc_sample(p.pid) for p in routers + daemons}
@@ -215,6 +231,7 @@ def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[
             "routers_rss_mb": round(sum(after[p][2] for p in r_pids) / len(r_pids), 1)
             if r_pids else None,
             "window_s": round(dt, 2),
+            "unseen_at_start": unseen,  # (daemon, drone) pairs not yet seen: 0 = a full view
         }
     finally:
         if probe is not None:

@@ -1,4 +1,6 @@
-"""``fleet gcs watch|snapshot``: watch the fleet from a laptop; never needed for the mission."""
+"""``fleet gcs watch|snapshot|command``: watch the fleet from a laptop and send the operator's
+commands (``start``, ``hold``, ``resume``, ``go_home``, ``abort``); never needed for the
+mission to run (a worker started without ``--wait-start`` needs no command at all)."""
 
 from __future__ import annotations
 
@@ -25,6 +27,58 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--wait", type=float, default=3.0, help="longest wait for the fleet, s")
     s.set_defaults(func=snapshot_main)
+    c = gsub.add_parser("command", help="send an operator command to one drone or all")
+    c.add_argument("-c", "--config", required=True)
+    c.add_argument("verb", choices=list(VERBS))
+    c.add_argument("--uav", type=int, default=None, help="this drone only (default: every one)")
+    c.add_argument("--wait", type=float, default=10.0,
+                   help="longest wait for the drones to be reachable, s")
+    c.add_argument("--operator", default="", help="who sends it (shown in the drones' logs)")
+    c.set_defaults(func=command_main)
+
+
+VERBS = ("start", "hold", "resume", "go_home", "abort")
+
+
+def command_main(args: argparse.Namespace) -> int:
+    """Publish the command once every drone it is for is alive (their daemons pass it to their
+    workers); exit 1 when some of them are not reachable within ``--wait`` (sent to the rest)."""
+    import zenoh
+
+    from fleet import messages as m
+    from fleet.keys import Keys, parse_uav
+    from fleet.peer import zconf
+
+    cfg = fconfig.load(args.config)
+    wanted = {args.uav} if args.uav is not None else set(cfg.roster)
+    if args.uav is not None:
+        cfg.member(args.uav)
+    keys = Keys(cfg.fleet)
+    with zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet gcs command") as s:
+        pub = s.declare_publisher(keys.command(args.verb), express=True,
+                                  congestion_control=zenoh.CongestionControl.BLOCK)
+        deadline = time.monotonic() + args.wait
+        alive: set[int] = set()
+        while True:  # the drones' liveliness, then their subscriptions, with a deadline
+            for reply in s.liveliness().get(keys.alive_all(), timeout=1.0):
+                if reply.ok is not None:
+                    rest = str(reply.ok.key_expr).split("/alive/", 1)[-1]
+                    u = parse_uav(rest.split("/", 1)[0])
+                    if u is not None:
+                        alive.add(u)
+            if (wanted <= alive and pub.matching_status.matching) \
+                    or time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
+        missing = sorted(wanted - alive)
+        cmd = m.Command(verb=args.verb, stamp_s=time.time(), uav=args.uav,
+                        operator=args.operator or "fleet gcs command")
+        if alive & wanted:
+            pub.put(m.encode(cmd))
+        pub.undeclare()
+    print(json.dumps({"verb": args.verb, "uav": args.uav, "sent_to": sorted(alive & wanted),
+                      "unreachable": missing}))
+    return 1 if missing else 0
 
 
 def snapshot_main(args: argparse.Namespace) -> int:
