@@ -19,7 +19,9 @@ linked to each other), measured in the same run.  Prints one JSON object::
 - busiest_msgs_s: socket read and write calls per second of the busiest process (daemon or
   router; /proc/PID/io: zenoh sends the express state messages one per call);
 - cpu_growth_3_to_48: cpu_pct at the largest size over cpu_pct at 3 (target: at most 3 through
-  routers).
+  routers); ``saturated`` (the whole machine busier than 95 % over the window, other users'
+  processes included) marks a size whose per-daemon CPU is what the machine could give, not
+  what the daemon wanted: ``fanin_rate_hz`` below ``fanin_expected_hz`` shows states lost.
 
 Heavy (about 90 daemons in all): run it alone; ``--sizes 3,12`` for a shorter run.
 """
@@ -100,6 +102,14 @@ def fleet_file(n: int, topo: str, tmp: Path) -> tuple[config.FleetConfig, Path]:
     path = tmp / f"{name}.toml"
     path.write_text(config.dumps(cfg))
     return config.load(path), path
+
+
+def machine_busy() -> tuple[float, float]:
+    """(busy, total) jiffies of the whole machine (/proc/stat), every process included."""
+    with open("/proc/stat") as f:
+        v = [int(x) for x in f.readline().split()[1:]]
+    idle = v[3] + v[4]
+    return sum(v) - idle, sum(v)
 
 
 def proc_sample(pid: int) -> tuple[float, int, float]:
@@ -202,12 +212,15 @@ def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[
         probe = Probe(cfg)
         time.sleep(2.0)  # settle: the probe's links and the first states
         before = {p.pid: proc_sample(p.pid) for p in routers + daemons}
+        m0 = machine_busy()
         probe.on = True
         t0 = time.monotonic()
         time.sleep(window_s)
         probe.on = False
         dt = time.monotonic() - t0
         after = {p.pid: proc_sample(p.pid) for p in routers + daemons}
+        m1 = machine_busy()
+        busy_pct = 100 * (m1[0] - m0[0]) / max(1, m1[1] - m0[1])
         cpu = {pid: (after[pid][0] - before[pid][0]) / dt * 100 for pid in after}
         calls = {pid: (after[pid][1] - before[pid][1]) / dt for pid in after}
         names = {p.pid: f"router r{i}" for i, p in enumerate(routers)}
@@ -224,6 +237,7 @@ def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[
             "fanin_p50_ms": pct(probe.lat_ms, 0.5), "fanin_p99_ms": pct(probe.lat_ms, 0.99),
             "fanin_samples": len(probe.lat_ms),
             "fanin_rate_hz": round(len(probe.lat_ms) / dt, 1),
+            "fanin_expected_hz": n * cfg.rates.state_hz,
             "acquire_p50_ms": pct(acq, 0.5), "acquire_samples": len(acq),
             "busiest_msgs_s": round(calls[busiest]), "busiest": names[busiest],
             "routers_cpu_pct": round(sum(cpu[p] for p in r_pids) / len(r_pids), 2)
@@ -232,6 +246,10 @@ def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int) -> dict[
             if r_pids else None,
             "window_s": round(dt, 2),
             "unseen_at_start": unseen,  # (daemon, drone) pairs not yet seen: 0 = a full view
+            "fleet_cpu_pct": round(sum(cpu.values()), 1),  # all its processes, % of one core
+            "machine_busy_pct": round(busy_pct, 1),  # every process of the machine, all cores
+            # the machine had no CPU to spare: the per-daemon figures are what it could give
+            "saturated": busy_pct > 95.0,
         }
     finally:
         if probe is not None:
