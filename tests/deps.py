@@ -23,6 +23,7 @@ TOOLS: dict[str, tuple[str, str]] = {
     "nft": ("nftables", "the fault tests' partitions and loss"),
     "iptables": ("iptables", "the fault tests"),
     "tc": ("iproute2", "the fault tests' bandwidth limits"),
+    "systemd-analyze": ("systemd", "checking the units in deploy/systemd (tests/system/test_systemd_units.py)"),
 }
 SBIN = ["/usr/sbin", "/sbin"]
 
