@@ -1,13 +1,15 @@
 """The simulated downward camera: what a drone sees from its pose over a :class:`World`.
 
-The lens is the inverse of the paper's pixel-to-ground model (DESIGN.md section 7): a ray whose
-angle off the optical axis has tangent ``t`` lands at radial pixel offset ``r`` with
-``a r^2 + b r = 100 h_c t``, so ``fleet.vision.model.GroundModel`` is exact for this camera.  With
-the paper's coefficients at 640x480 the field of view is about 131 x 115 degrees (145 diagonal).
+The lens (``lens=``) is any of :mod:`fleet.sim.lens`: by default the exact inverse of the paper's
+pixel-to-ground model ``model`` (DESIGN.md section 7: a ray whose angle off the optical axis has
+tangent ``t`` lands at radial offset ``r`` with ``a r^2 + b r = 100 h_c t``); the simulator's field
+passes a real, distorted lens that the localiser only knows through a fit.  With the paper's
+coefficients at 640x480 the field of view is about 131 x 115 degrees (145 diagonal).
 
-Per frame: one ``cv2.remap`` of a precomputed ground tile, the drop zones, shadows of discs and
-their stands, the stands, the discs (anti-aliased by their signed distance), glints, light,
-vignette, motion blur, noise.  Ray directions are precomputed per camera; everything is
+Per frame: one ``cv2.remap`` of a precomputed ground tile, the drop zones, the field's clutter,
+shadows of discs and their stands, the stands, the discs (anti-aliased by their signed
+distance), the drone's own shadow, glints, light, vignette, motion blur, noise, JPEG
+(:mod:`fleet.sim.camera_field`; ``effects=`` switches each of them).  Ray directions are precomputed per camera; everything is
 vectorised.  The ground truth (pixel centres, radii and areas of discs, drop zone corners) comes
 with every frame.  Pure: takes a pose, a world and a light, returns arrays and records.
 """
@@ -15,15 +17,16 @@ with every frame.  Pure: takes a pose, a world and a light, returns arrays and r
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import msgspec
 import numpy as np
 
-from fleet.sim import texture, texture_light
+from fleet.sim import camera_field, texture, texture_light
+from fleet.sim.camera_field import FIELD, Effects
 from fleet.sim.texture_light import Light
-from fleet.sim.world import Disc, DropZone, World
+from fleet.sim.world import Clutter, Disc, DropZone, World
 from fleet.vision.model import GroundModel, enu_to_body
 
 DISC_BGR: dict[str, tuple[float, float, float]] = {
@@ -70,6 +73,14 @@ class ZoneTruth(msgspec.Struct, frozen=True):
     visible: bool
 
 
+class ClutterTruth(msgspec.Struct, frozen=True):
+    kind: str
+    color: str
+    x_px: float  # the item's centre (it may reach well beyond)
+    y_px: float
+    area_px: float
+
+
 class FrameTruth(msgspec.Struct, frozen=True):
     e_m: float
     n_m: float
@@ -77,10 +88,13 @@ class FrameTruth(msgspec.Struct, frozen=True):
     yaw_rad: float
     discs: list[DiscTruth]
     zones: list[ZoneTruth]
+    clutter: list[ClutterTruth] = []
+    shadow_px: float = 0.0  # pixels in the drone's own shadow (summed coverage)
 
 
-def project(model: GroundModel, cx: float, cy: float, pose: Pose, e_m, n_m, u_m):
-    """Pixel coordinates (x, y) of ENU points (arrays); NaN where a point is not below the camera."""
+def project(model, cx: float, cy: float, pose: Pose, e_m, n_m, u_m):
+    """Pixel coordinates (x, y) of ENU points (arrays) through ``model`` (any lens of
+    :mod:`fleet.sim.lens`); NaN where a point is not below the camera or beyond the lens."""
     e_m, n_m, u_m = (np.asarray(v, dtype=np.float64) for v in (e_m, n_m, u_m))
     x_right, y_fwd = enu_to_body(e_m - pose.e_m, n_m - pose.n_m, pose.yaw_rad)
     height = pose.u_m - u_m
@@ -99,24 +113,29 @@ class Frame:
 
 
 class Camera:
-    """A downward camera with the paper's lens; build once, call :meth:`render` per frame."""
+    """A downward camera; build once, call :meth:`render` per frame.  ``model`` is the paper's
+    model the lens is described by (``GroundModel()`` by default); ``lens`` the lens that draws
+    (``model`` itself, exact, by default); ``effects`` what of a real field it draws
+    (:data:`~fleet.sim.camera_field.FIELD`, everything, by default)."""
 
     def __init__(self, width_px: int = 640, height_px: int = 480,
-                 model: GroundModel | None = None, texture_seed: int = 0) -> None:
+                 model: GroundModel | None = None, texture_seed: int = 0, lens=None,
+                 effects: Effects = FIELD) -> None:
         self.width_px, self.height_px = width_px, height_px
         self.model = model or GroundModel()
+        self.lens = lens or self.model
+        self.effects = effects
         self.cx, self.cy = (width_px - 1) / 2.0, (height_px - 1) / 2.0
         y, x = np.mgrid[0:height_px, 0:width_px].astype(np.float64)
         dx, dy = x - self.cx, y - self.cy
         r = np.hypot(dx, dy)
-        tan = self.model.tan_angle(r)
-        k = np.divide(tan, r, out=np.full_like(r, self.model.b_cm_px / (100 * self.model.calib_alt_m)),
-                      where=r > 0)
+        tan = self.lens.tan_angle(r)
+        self._k0 = float(self.lens.dtan_dr(0.0))  # ground metres per pixel per metre, centre
+        k = np.divide(tan, r, out=np.full_like(r, self._k0), where=r > 0)
         self._kx = (k * dx).astype(np.float32)  # body x (right) per metre of height
         self._ky = (-k * dy).astype(np.float32)  # body y (forward) per metre of height
         # ground size of one pixel per metre of height (radial and tangential mean)
-        dtan = (2 * self.model.a_cm_px2 * r + self.model.b_cm_px) / (100 * self.model.calib_alt_m)
-        self._foot = np.sqrt(dtan * k).astype(np.float32)
+        self._foot = np.sqrt(self.lens.dtan_dr(r) * k).astype(np.float32)
         self._ground = texture.ground_tile(texture_seed)
         self._noise = texture.noise_bank(texture_seed)
         self._vig = texture_light.vignette(height_px, width_px)
@@ -124,7 +143,7 @@ class Camera:
     # -- geometry -------------------------------------------------------------------------
     def project(self, pose: Pose, e_m, n_m, u_m):
         """Pixel coordinates (x, y) of ENU points; NaN where a point is not below the camera."""
-        return project(self.model, self.cx, self.cy, pose, e_m, n_m, u_m)
+        return project(self.lens, self.cx, self.cy, pose, e_m, n_m, u_m)
 
     def _rays(self, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
         theta = math.pi / 2 - pose.yaw_rad
@@ -144,9 +163,14 @@ class Camera:
 
     # -- rendering ------------------------------------------------------------------------
     def render(self, pose: Pose, world: World, light: Light = Light(),
-               rng: np.random.Generator | int | None = 0) -> Frame:
-        """Render one frame.  ``rng`` (a Generator or a seed) drives noise and glints only."""
+               rng: np.random.Generator | int | None = 0,
+               velocity_m_s: tuple[float, float] | None = None,
+               effects: Effects | None = None) -> Frame:
+        """Render one frame.  ``rng`` (a Generator or a seed) drives noise and glints only;
+        ``velocity_m_s`` (ENU east, north) is the drone's ground speed, for motion blur;
+        ``effects`` overrides the camera's own for this frame."""
         rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        fx = effects or self.effects
         h = pose.u_m
         ge, gn = self._rays(pose)
         ground_e = pose.e_m + h * ge
@@ -159,16 +183,73 @@ class Camera:
         foot = self._foot * np.float32(h)
         for zone in world.zones:
             self._draw_zone(img, zone, ground_e, ground_n, foot)
+        clutter = [t for c in (world.clutter if fx.distractors else ())
+                   if (t := self._draw_clutter(img, pose, c, ge, gn)) is not None]
         discs = sorted((d for d in world.discs if d.held_by is None), key=lambda d: d.u_m)
         for disc in discs:
             self._draw_shadow(img, pose, disc, light, ge, gn)
         truths = [self._draw_disc(img, pose, disc, ge, gn) for disc in discs]
+        shadow_px = self._draw_drone_shadow(img, pose, light, ge, gn) if fx.shadow_bands else 0.0
         self._glints(img, rng, light, truths)
-        out = texture_light.finish(img, light, texture_light.channel_gains(light), self._vig,
+        out = texture_light.finish(img, self._blurred(light, pose, velocity_m_s, fx),
+                                   texture_light.channel_gains(light), self._vig,
                                    texture.noise_window(self._noise, rng, self.height_px,
                                                         self.width_px))
+        if fx.jpeg_quality is not None:
+            out = camera_field.compress(out, fx.jpeg_quality)
         zones = [self._zone_truth(pose, z) for z in world.zones]
-        return Frame(out, FrameTruth(pose.e_m, pose.n_m, pose.u_m, pose.yaw_rad, truths, zones))
+        return Frame(out, FrameTruth(pose.e_m, pose.n_m, pose.u_m, pose.yaw_rad, truths, zones,
+                                     clutter, round(shadow_px, 1)))
+
+    def _blurred(self, light: Light, pose: Pose, velocity_m_s, fx: Effects) -> Light:
+        """The light with the blur this frame gets (none with motion blur off)."""
+        if not fx.motion_blur:
+            return replace(light, blur_px=0.0) if light.blur_px else light
+        if velocity_m_s is None:
+            return light
+        xr, yf = enu_to_body(velocity_m_s[0], velocity_m_s[1], pose.yaw_rad)
+        speed_px = math.hypot(xr, yf) * fx.exposure_s / (max(pose.u_m, 0.05) * self._k0)
+        length, angle = camera_field.velocity_blur(light.blur_px, light.blur_angle_rad, speed_px,
+                                                   math.atan2(-yf, xr))
+        return replace(light, blur_px=length, blur_angle_rad=angle)
+
+    def _draw_clutter(self, img, pose: Pose, c: Clutter, ge, gn) -> ClutterTruth | None:
+        box = self._box(pose, c.e_m, c.n_m, 0.0, math.hypot(c.length_m, c.width_m) / 2 + 0.05)
+        if box is None:
+            return None
+        y0, y1, x0, x1 = box
+        pe = pose.e_m + pose.u_m * ge[y0:y1, x0:x1] - c.e_m
+        pn = pose.n_m + pose.u_m * gn[y0:y1, x0:x1] - c.n_m
+        cov = camera_field.clutter_cover(c, pe, pn, self._foot[y0:y1, x0:x1] * pose.u_m)
+        area = float(cov.sum())
+        if area <= 0:
+            return None
+        patch = img[y0:y1, x0:x1]
+        lum = patch.mean(axis=2, keepdims=True) * np.float32(1.0 / 80.0)
+        colour = camera_field.fabric_bgr(c, DISC_BGR.get(c.color, (200.0, 200.0, 200.0)))
+        cc = cov[..., None]
+        patch *= 1.0 - cc
+        patch += colour * (0.9 + 0.1 * lum) * cc
+        x, y = self.project(pose, [c.e_m], [c.n_m], [0.0])
+        return ClutterTruth(c.kind, c.color, float(x[0]), float(y[0]), round(area, 1))
+
+    def _draw_drone_shadow(self, img, pose: Pose, light: Light, ge, gn) -> float:
+        """The drone's own shadow on the ground (camera_field); returns its summed coverage."""
+        reach = camera_field.drone_shadow_reach_m(pose.u_m, light.sun_elevation_rad)
+        ce = pose.e_m - reach * math.cos(light.sun_azimuth_rad)
+        cn = pose.n_m - reach * math.sin(light.sun_azimuth_rad)
+        box = self._box(pose, ce, cn, 0.0, camera_field.ARM_M + camera_field.PROP_RADIUS_M + 0.05)
+        if box is None:
+            return 0.0
+        y0, y1, x0, x1 = box
+        # where each ground point's ray to the sun crosses the drone's arm plane
+        qe = pose.u_m * ge[y0:y1, x0:x1] - (ce - pose.e_m)
+        qn = pose.u_m * gn[y0:y1, x0:x1] - (cn - pose.n_m)
+        qx, qy = enu_to_body(qe, qn, pose.yaw_rad)
+        soft = 0.01 + (pose.u_m + camera_field.ARM_ABOVE_CAMERA_M) * camera_field.SUN_DIAMETER_RAD
+        cov = camera_field.drone_shadow_cover(qx, qy, soft)
+        img[y0:y1, x0:x1] *= (1.0 - light.shadow_strength * cov)[..., None]
+        return float(cov.sum())
 
     def _draw_zone(self, img, zone: DropZone, ground_e, ground_n, foot) -> None:
         sd = np.minimum(zone.width_m / 2 - np.abs(ground_e - zone.e_m),

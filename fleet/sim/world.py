@@ -40,7 +40,26 @@ class DropZone:
                 and abs(n_m - self.n_m) <= self.length_m / 2 + margin_m)
 
 
+CLUTTER_KINDS: tuple[str, ...] = ("tarp", "jacket", "strap", "line", "lid")
+
+
+@dataclass(frozen=True)
+class Clutter:
+    """Something on the ground of a disc's colour that is not a disc (``fleet.sim.clutter``):
+    a ``tarp``, a ``jacket``, a ``strap`` or a painted ``line`` (``length_m`` along ``yaw_rad``
+    by ``width_m``), or a round ``lid`` of the wrong size (``length_m`` across)."""
+
+    kind: str
+    color: str
+    e_m: float
+    n_m: float
+    length_m: float
+    width_m: float
+    yaw_rad: float = 0.0
+
+
 @dataclass
 class World:
     discs: list[Disc] = field(default_factory=list)
     zones: list[DropZone] = field(default_factory=list)
+    clutter: list[Clutter] = field(default_factory=list)

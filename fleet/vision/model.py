@@ -3,7 +3,7 @@
 A radial pixel offset ``r`` from the image centre maps to a horizontal ground distance
 ``d(r) = a r^2 + b r`` (centimetres) at the calibration altitude ``h_c``; at another height above
 the object plane the distance scales by ``h / h_c``.  The simulated camera uses the inverse of the
-same mapping as its lens, so the model is exact for it.  Pure functions, no I/O.
+same mapping (with radial distortion, :mod:`fleet.sim.lens`) as its lens.  Pure functions, no I/O.
 
 Frames: the image's x grows to the right and y downwards; the body frame has x to the right and y
 forward (the image's "up"), as in the paper's figure.  ``yaw_rad`` is the ENU yaw of the body's
@@ -38,6 +38,15 @@ class GroundModel(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     def tan_angle(self, r_px: float | np.ndarray):
         """Tangent of the angle off the optical axis for radial pixel offset ``r_px``."""
         return (self.a_cm_px2 * r_px * r_px + self.b_cm_px * r_px) / (100.0 * self.calib_alt_m)
+
+    def dtan_dr(self, r_px: float | np.ndarray):
+        """Derivative of :meth:`tan_angle` with respect to ``r_px``."""
+        return (2.0 * self.a_cm_px2 * r_px + self.b_cm_px) / (100.0 * self.calib_alt_m)
+
+    def scaled(self, width_px: int, from_width_px: int = 640) -> "GroundModel":
+        """The same lens at another image width: r scales by k, so a -> a / k^2, b -> b / k."""
+        k = width_px / from_width_px
+        return GroundModel(self.a_cm_px2 / (k * k), self.b_cm_px / k, self.calib_alt_m)
 
     def radius_px(self, tan_angle: float | np.ndarray):
         """Inverse of :meth:`tan_angle`: radial pixel offset of a ray with that tangent."""
