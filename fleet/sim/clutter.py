@@ -27,7 +27,7 @@ def _size(kind: str, rng: np.random.Generator) -> tuple[float, float]:
     if kind == "line":
         return float(rng.uniform(2.0, 6.0)), float(rng.uniform(0.05, 0.10))
     if kind == "lid":  # a bucket lid or a bottle cap: round, but not a disc's size
-        d = float(rng.uniform(0.42, 0.6) if rng.random() < 0.6 else rng.uniform(0.05, 0.09))
+        d = float(rng.uniform(0.42, 0.6) if rng.random() < 0.6 else rng.uniform(0.04, 0.08))
         return d, d
     raise ValueError(f"unknown clutter kind {kind!r} (known: {', '.join(CLUTTER_KINDS)})")
 

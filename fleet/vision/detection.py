@@ -7,6 +7,8 @@ lens).  A blob is a disc when it is large enough, solid (area over convex hull: 
 closing joins are ragged), filled by its colour's raw mask before morphology (closing also joins
 scattered grass pixels into blobs they barely fill), and filled by no other colour's mask more
 (red and orange overlap: each blob goes to the colour whose mask fills it best).
+With a disc prior (the altitude, the lens, the disc's size) the tests of
+:mod:`fleet.vision.prior` replace these.
 ``ZoneDetection`` is the drop zone's rotated rectangle.  Detections come sorted by distance to the
 image centre, so the paper's choice, the closest disc, is the first of its colour
 (:func:`closest`).  Pure functions of masks; no I/O.

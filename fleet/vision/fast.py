@@ -24,8 +24,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from fleet.vision import detection, reference
+from fleet.vision import detection, prior as prior_tests, reference
 from fleet.vision.detection import Result
+from fleet.vision.prior import DiscPrior
 from fleet.vision.thresholds import Thresholds
 
 _ROWS = 4096  # 2^24 colours as a 4096 x 4096 image
@@ -148,7 +149,8 @@ class FastDetector:
             return {name: np.count_nonzero(values & b) / n for name, b in colors}
         return fills
 
-    def detect(self, image: np.ndarray) -> Result:
+    def detect(self, image: np.ndarray, prior: DiscPrior | None = None) -> Result:
+        """As :func:`reference.detect`."""
         h, w = image.shape[:2]
         codes = self.codes(image)
         fills = self._fills(codes)
@@ -163,5 +165,6 @@ class FastDetector:
             if name == "drop_zone":
                 zone = detection.zone(contours, p)
             else:
-                dets += detection.circles(contours, name, p, fills)
+                dets += (detection.circles(contours, name, p, fills) if prior is None
+                         else prior_tests.circles(contours, name, p, fills, prior, (w, h)))
         return Result(detection.by_distance(dets, w, h), zone)

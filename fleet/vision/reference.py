@@ -17,8 +17,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from fleet.vision import detection
+from fleet.vision import detection, prior as prior_tests
 from fleet.vision.detection import Result
+from fleet.vision.prior import DiscPrior
 from fleet.vision.thresholds import ColorThresholds, Thresholds
 
 
@@ -76,8 +77,9 @@ def fills_of(raw: dict[str, np.ndarray]) -> detection.Fills:
     return fills
 
 
-def detect(image: np.ndarray, th: Thresholds) -> Result:
-    """Every disc of every colour, closest to the centre first, and the drop zone (or None)."""
+def detect(image: np.ndarray, th: Thresholds, prior: DiscPrior | None = None) -> Result:
+    """Every disc of every colour, closest to the centre first, and the drop zone (or None);
+    with a ``prior``, only blobs the size and shape of a disc there (:mod:`prior`)."""
     h, w = image.shape[:2]
     dets: list[detection.Detection] = []
     zone = None
@@ -88,5 +90,6 @@ def detect(image: np.ndarray, th: Thresholds) -> Result:
         if name == "drop_zone":
             zone = detection.zone(contours, th.detect)
         else:
-            dets += detection.circles(contours, name, th.detect, fills)
+            dets += (detection.circles(contours, name, th.detect, fills) if prior is None
+                     else prior_tests.circles(contours, name, th.detect, fills, prior, (w, h)))
     return Result(detection.by_distance(dets, w, h), zone)

@@ -1,9 +1,10 @@
 """Seeded random scenes for the vision tests, the benchmarks and ``fleet vision render``.
 
-A scene is a world (one disc of each colour, sometimes on 0.3 m stands, sometimes a drop zone),
-a camera pose between the altitudes asked for, and a light.  Discs are placed by choosing pixel
-positions in the image (apart from each other) and casting them to the ground, so they are in
-view.  Pure and seeded: the same seed gives the same scene.
+A scene is a world (one disc of each colour, sometimes on 0.3 m stands, sometimes a drop zone,
+optionally clutter of the discs' colours in view), a camera pose between the altitudes asked
+for, and a light.  Discs are placed by choosing pixel positions in the image (apart from each
+other) and casting them to the ground through the camera's lens, so they are in view.  Pure and
+seeded: the same seed gives the same scene.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fleet.sim import clutter as sim_clutter
 from fleet.sim.camera import Camera, Pose
 from fleet.sim.texture_light import Light
 from fleet.sim.world import COLORS, Disc, DropZone, World
@@ -58,8 +60,9 @@ def jitter(light: Light, rng: np.random.Generator) -> Light:
 
 def random_scene(rng: np.random.Generator, camera: Camera, alt_m: tuple[float, float] = (1.0, 4.0),
                  light: Light | None = None, colors: tuple[str, ...] = COLORS,
-                 margin_px: float = 60.0, zone_chance: float = 0.3) -> Scene:
-    """One disc per colour in view of a drone at a random pose between the altitudes given."""
+                 margin_px: float = 60.0, zone_chance: float = 0.3, clutter: int = 0) -> Scene:
+    """One disc per colour in view of a drone at a random pose between the altitudes given, and
+    ``clutter`` items (:mod:`fleet.sim.clutter`) around them, clear of the discs."""
     stand = STAND_M if rng.random() < 0.5 else 0.0
     pose = Pose(float(rng.uniform(-20, 20)), float(rng.uniform(-20, 20)),
                 float(rng.uniform(*alt_m)), float(rng.uniform(-math.pi, math.pi)))
@@ -75,7 +78,7 @@ def random_scene(rng: np.random.Generator, camera: Camera, alt_m: tuple[float, f
         spots.append((x, y))
         dx, dy = x - camera.cx, y - camera.cy
         r = math.hypot(dx, dy)
-        d = float(camera.model.distance_m(r, pose.u_m - stand)) if r > 0 else 0.0
+        d = float(camera.lens.tan_angle(r)) * (pose.u_m - stand) if r > 0 else 0.0
         xr, yf = (d * dx / r, -d * dy / r) if r > 0 else (0.0, 0.0)
         de, dn = body_to_enu(xr, yf, pose.yaw_rad)
         discs.append(Disc(i, color, pose.e_m + de, pose.n_m + dn, stand))
@@ -85,4 +88,11 @@ def random_scene(rng: np.random.Generator, camera: Camera, alt_m: tuple[float, f
         reach = float(camera.model.distance_m(200.0, pose.u_m))
         zones.append(DropZone("zone", pose.e_m + reach * math.cos(ang),
                               pose.n_m + reach * math.sin(ang), 3.0, 3.0))
-    return Scene(World(discs=discs, zones=zones), pose, light or random_light(rng), stand)
+    items = []
+    if clutter:
+        reach = float(camera.lens.tan_angle(min(camera.cx, camera.cy))) * pose.u_m
+        items = sim_clutter.scatter(rng, (pose.e_m - reach, pose.n_m - reach, pose.e_m + reach,
+                                          pose.n_m + reach), clutter,
+                                    [(d.e_m, d.n_m) for d in discs], clear_m=0.4)
+    return Scene(World(discs=discs, zones=zones, clutter=items), pose, light or random_light(rng),
+                 stand)

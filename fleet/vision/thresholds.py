@@ -45,6 +45,13 @@ class DetectParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     min_area_px: float = 20.0  # contour area; a disc 2.5 px in radius (counted ones are >= 5 px)
     min_solidity: float = 0.4  # contour area over its convex hull's; grass clumps are ragged
     min_fill: float = 0.67  # fraction of the blob its colour's raw (pre-morphology) mask fills
+    # with a disc prior (the altitude, the lens and the disc's size; fleet.vision.prior): each
+    # semi-axis of the blob's moment ellipse over the expected one, within [size_lo, size_hi]
+    size_lo: float = 0.5
+    size_hi: float = 1.6
+    prior_min_solidity: float = 0.35  # fragments' area over their hull's (glints notch discs)
+    max_axis_deg: float = 35.0  # major axis off the expected one (when both are elongated)
+    prior_min_fill: float = 0.4  # the colour's raw mask over the hull (a glint's bloom is not)
 
 
 class Thresholds(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
