@@ -58,6 +58,23 @@ def layout(field, n_discs: int, seed: int, avoid: list[tuple[float, float]],
     return discs
 
 
+def field_clutter(field, world: World, avoid: list[tuple[float, float]], count: int, seed: int,
+                  clear_m: float = 1.5) -> list:
+    """Seeded distractors inside the field, ``clear_m`` from the discs, ``avoid`` and the drop
+    zone (:mod:`fleet.sim.clutter`)."""
+    import numpy as np
+
+    from fleet.sim.clutter import scatter
+
+    if count <= 0:
+        return []
+    x0, y0, x1, y1 = field.area.buffer(-1.0).bounds
+    zx0, zy0, zx1, zy1 = field.drop_zone.bounds
+    zone_pts = [(x, y) for x in (zx0, (zx0 + zx1) / 2, zx1) for y in (zy0, (zy0 + zy1) / 2, zy1)]
+    points = [(d.e_m, d.n_m) for d in world.discs] + list(avoid) + zone_pts
+    return scatter(np.random.default_rng(seed + 104729), (x0, y0, x1, y1), count, points, clear_m)
+
+
 def drop_zone_of(field) -> DropZone:
     x0, y0, x1, y1 = field.drop_zone.bounds
     return DropZone("drop", (x0 + x1) / 2, (y0 + y1) / 2, x1 - x0, y1 - y0)
@@ -85,6 +102,9 @@ def register(sub) -> None:
     p.add_argument("--gust-m-s2", type=float, default=0.4,
                    help="spread of the gust acceleration (0: calm; 0.4: the simulator's default)")
     p.add_argument("--grip-success", type=float, default=0.97)
+    p.add_argument("--clutter", type=int, default=12,
+                   help="distractors of the discs' colours on the field (tarps, jackets, straps, "
+                        "painted lines, lids); 0: none")
     p.set_defaults(func=main)
 
 
@@ -101,6 +121,7 @@ def main(args: argparse.Namespace) -> int:
     homes = [plan.for_uav(i + 1).home_xy for i in range(len(cfg.uav))]
     avoid = homes + [plan.for_uav(i + 1).wait_xy for i in range(len(cfg.uav))]
     world = World(layout(field, args.discs, args.seed, avoid), [drop_zone_of(field)])
+    world.clutter = field_clutter(field, world, avoid, args.clutter, args.seed)
     weather = physics.Weather(gust_sigma_m_s2=args.gust_m_s2)
     now = time.monotonic()
     vehicles: list[SimVehicle] = []

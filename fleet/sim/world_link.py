@@ -29,7 +29,7 @@ import time
 import msgspec
 
 from fleet import log
-from fleet.sim.world import Disc, DropZone, World
+from fleet.sim.world import Clutter, Disc, DropZone, World
 
 _log = log.get("fleet.sim.world")
 DEFAULT_PORT = 14600
@@ -58,6 +58,16 @@ class ZoneState(msgspec.Struct, frozen=True):
     length_m: float
 
 
+class ClutterState(msgspec.Struct, frozen=True):
+    kind: str
+    color: str
+    e_m: float
+    n_m: float
+    length_m: float
+    width_m: float
+    yaw_rad: float
+
+
 class VehicleTruth(msgspec.Struct, frozen=True):
     uav: int
     e_m: float
@@ -74,12 +84,15 @@ class WorldSnapshot(msgspec.Struct, frozen=True, tag="world_snapshot"):
     picks: dict[int, int] = {}  # uav -> discs it picked up (true magnet contacts that held)
     delivered_by: dict[int, int] = {}  # disc id -> uav that released it inside a zone
     zone_intervals: list[tuple[int, float, float | None]] = []
+    clutter: list[ClutterState] = []  # the field's distractors (static)
 
     def world(self) -> World:
         """A :class:`World` to render (discs on a drone are not drawn by the camera)."""
         return World([Disc(d.id, d.color, d.e_m, d.n_m, d.u_m, d.radius_m, d.held_by, d.delivered)
                       for d in self.discs],
-                      [DropZone(z.name, z.e_m, z.n_m, z.width_m, z.length_m) for z in self.zones])
+                      [DropZone(z.name, z.e_m, z.n_m, z.width_m, z.length_m) for z in self.zones],
+                     [Clutter(c.kind, c.color, c.e_m, c.n_m, c.length_m, c.width_m, c.yaw_rad)
+                      for c in self.clutter])
 
 
 _enc = msgspec.msgpack.Encoder()
@@ -159,7 +172,9 @@ class WorldServer:
             [ZoneState(z.name, z.e_m, z.n_m, z.width_m, z.length_m) for z in w.zones],
             [VehicleTruth(uav, *pose()) for uav, pose in self.vehicles.items()],
             dict(self.picks), dict(self.delivered_by),
-            [(a, b, c) for a, b, c in self.intervals])
+            [(a, b, c) for a, b, c in self.intervals],
+            [ClutterState(c.kind, c.color, c.e_m, c.n_m, c.length_m, c.width_m, c.yaw_rad)
+             for c in w.clutter])
 
     def statistics(self) -> dict[str, int]:
         return dict(self.stats)

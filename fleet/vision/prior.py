@@ -12,7 +12,8 @@ the image (the wide lens foreshortens it radially off-centre).  :func:`circles` 
    (``prior_min_solidity``: a jacket or a crumpled strap does not), have the semi-axes of the
    expected ellipse within ``size_lo``..``size_hi`` (its hull's second moments: a tarp, a lid
    of the wrong size, a strap or a painted line does not) and, when elongated, its orientation
-   within ``max_axis_deg``;
+   within ``max_axis_deg``; all but the last when the disc is expected to be over
+   ``prior_near_frac`` of the frame (at the bottom of a descent the border may cut it);
 3. its colour's raw mask fills at least ``prior_min_fill`` of the hull, no other colour's more.
 
 Shared by the reference and the fast detector (same contours in, same detections out).  Pure.
@@ -72,6 +73,10 @@ def shaped_like_disc(hull, prior: DiscPrior, params: DetectParams, x: float, y: 
     """Border, semi-axes and orientation tests of a blob's hull whose enclosing circle is at
     (x, y) in a frame of ``size`` (width, height)."""
     w, h = size
+    radial, tangential, radial_angle = prior.axes_px(x, y, w, h)
+    big, small = max(radial, tangential), min(radial, tangential)
+    if big > params.prior_near_frac * min(w, h):
+        return True  # the last of a descent: the disc fills the frame, the border may cut it
     bx, by, bw, bh = cv2.boundingRect(hull)
     if bx <= 0 or by <= 0 or bx + bw >= w or by + bh >= h:
         return False
@@ -79,8 +84,6 @@ def shaped_like_disc(hull, prior: DiscPrior, params: DetectParams, x: float, y: 
     if axes is None:
         return False
     major, minor, angle = axes
-    radial, tangential, radial_angle = prior.axes_px(x, y, w, h)
-    big, small = max(radial, tangential), min(radial, tangential)
     lo, hi = params.size_lo, params.size_hi
     if not (lo * big <= major <= hi * big and lo * small <= minor <= hi * small):
         return False

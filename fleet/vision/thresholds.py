@@ -52,6 +52,7 @@ class DetectParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     prior_min_solidity: float = 0.35  # fragments' area over their hull's (glints notch discs)
     max_axis_deg: float = 35.0  # major axis off the expected one (when both are elongated)
     prior_min_fill: float = 0.4  # the colour's raw mask over the hull (a glint's bloom is not)
+    prior_near_frac: float = 0.25  # expected semi-axis over the frame: nearer, shape tests off
 
 
 class Thresholds(msgspec.Struct, frozen=True, forbid_unknown_fields=True):

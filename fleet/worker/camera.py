@@ -4,7 +4,9 @@ A backend offers ``lens`` (a :class:`~fleet.worker.perception.Lens`: the pixel-t
 and image size the localisation needs), ``frame_nowait(pose, yaw_rad)`` (the newest BGR image, or
 None when there is none yet; never blocks on the world) and ``close()``.
 
-``sim``: renders with :class:`fleet.sim.camera.Camera` from the vehicle pose that the worker
+``sim``: renders with :class:`fleet.sim.camera.Camera` (the simulator's real, distorted lens and
+field effects; the worker's ``lens`` is only the model fitted from a few calibration points, as
+``fleet vision fit-camera`` makes it) from the vehicle pose that the worker
 reads from PX4 telemetry and from the simulated world's disc states, which it asks the simulator
 for over the world channel (:mod:`fleet.sim.world_link`, UDP on 127.0.0.1).  The image is
 480 x 360 by default (the paper's lens model scaled: about half the cost of a full frame, and discs 2.5 m off the track at 3 m are still found);
@@ -31,12 +33,14 @@ def scaled_model(width_px: int, model: GroundModel = GroundModel()) -> GroundMod
 class SimCamera:
     def __init__(self, world_port: int, width_px: int = 480, height_px: int = 360,
                  seed: int = 0, query_every: int = 2) -> None:
+        from fleet.sim import lens as sim_lens
         from fleet.sim.camera import Camera
         from fleet.sim.texture_light import Light
         from fleet.sim.world_link import WorldClient
 
-        self.lens = Lens(scaled_model(width_px), width_px, height_px)
-        self._cam = Camera(width_px, height_px, self.lens.model, texture_seed=0)
+        real = sim_lens.field_lens(width_px, height_px)
+        self.lens = Lens(sim_lens.fitted_model(real, seed).model, width_px, height_px)
+        self._cam = Camera(width_px, height_px, real.model, texture_seed=0, lens=real)
         self._light = Light()
         self._rng = np.random.default_rng(seed)
         self._world = WorldClient(world_port)

@@ -24,6 +24,7 @@ from fleet.gripper import GripperError
 from fleet.mission import fsm
 from fleet.mission.commands import Inputs
 from fleet.px4 import Px4Error, modes
+from fleet.vision.prior import DiscPrior
 from fleet.worker import perception
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
@@ -148,7 +149,8 @@ class Worker:
         if image is None:
             return perception.Sight(False)
         self.stats["frames"] += 1
-        sight = perception.observe(self.detector.detect(image), pos, yaw, self.camera.lens,
+        prior = DiscPrior(self.camera.lens.model, pos[2] - self.object_height_m)
+        sight = perception.observe(self.detector.detect(image, prior), pos, yaw, self.camera.lens,
                                    self.zone_box, self.object_height_m, mine=self.mine)
         self.stats["seen"] += sight.seen
         return sight
