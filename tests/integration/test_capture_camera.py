@@ -24,7 +24,7 @@ from fleet.sim.camera import Camera
 from fleet.sim.texture_light import Light
 from fleet.vision import thresholds
 from fleet.vision.fast import FastDetector
-from fleet.vision.scenes import random_scene
+from fleet.sim.scenes import random_scene
 from fleet.worker import capture, perception
 from fleet.worker.camera import open_camera, scaled_model
 

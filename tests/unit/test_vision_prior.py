@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from fleet.sim import camera_field
-from fleet.vision import calibrate, evaluate, reference, scenes
+from fleet.sim import scenes, vision_eval as evaluate
+from fleet.vision import calibrate, reference
 from fleet.vision.fast import FastDetector
 from fleet.vision.localise import CalibrationRow, fit_model
 from fleet.vision.prior import DiscPrior
