@@ -92,13 +92,20 @@ class Observer:
                                      time.time())
             if acc is not None:
                 views.append(acc.msg)
-                with self._lock:
-                    self.views_answered += 1
-                    self.view.on_remote_view(acc.msg.members)
-        if views:
-            zones = merge_zones(views)
-            with self._lock:
-                self.zone_status = zones
+        with self._lock:
+            # what arrived while we asked (the liveliness history among it) before the views:
+            # else a reader could see the daemons' views but none of the tokens (`settled`
+            # with every drone lost; seen through a router on a loaded machine)
+            for _ in range(4096):
+                item = self.inbox.wait_get(0)
+                if item is None:
+                    break
+                self._handle(item, time.monotonic())
+            for v in views:
+                self.views_answered += 1
+                self.view.on_remote_view(v.members)
+            if views:
+                self.zone_status = merge_zones(views)
 
     def _handle(self, item: Item, now: float) -> None:
         if item.tag == "alive":

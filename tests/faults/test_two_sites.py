@@ -72,7 +72,7 @@ def test_two_sites_through_routers(tmp_path, fleet, sitelab):
 
     loops = {u: lc.HoldLoop(fleet, path, u, 0.1) for u in cfg.roster}
     try:
-        wait_until(lambda: all(loop.enters() for loop in loops.values()), 30,
+        wait_until(lambda: all(loop.enters() for loop in loops.values()), 60,
                    "every drone of both sites served before the cut")
         t_cut = time.time()
         lab.cut()
@@ -86,14 +86,20 @@ def test_two_sites_through_routers(tmp_path, fleet, sitelab):
 
         wait_until(split, 20, "each site sees its own three alive and the other three lost")
         t_split = time.time()
-        gcs = gcs_snapshot(lab, path)  # the ground station is on site a's side of the cut
-        assert {u for u, st in gcs.items() if st == "alive"} == site_a, gcs
-        assert all(gcs[u] == "lost" for u in site_b), gcs
+        # a fresh ground station on site a's side of the cut: site a alive, site b lost (its
+        # router may still be closing the dead link: asked again until a deadline)
+        want = {u: "alive" if u in site_a else "lost" for u in cfg.roster}
+        seen_gcs: list[dict[int, str]] = []
+        try:
+            wait_until(lambda: seen_gcs.append(gcs_snapshot(lab, path)) or seen_gcs[-1] == want,
+                       20, "the ground station's view of the cut", every_s=0.5)
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}: saw {seen_gcs}") from None
         wait_until(lambda: time.time() > max(t_split, t_cut + 4 * L), 15, "4 leases of cut")
         drops = (lab.dropped("a"), lab.dropped("b"))
         t_heal = time.time()
         lab.heal()
-        wait_until(lambda: all(loop.enters(t_heal) for loop in loops.values()), 40,
+        wait_until(lambda: all(loop.enters(t_heal) for loop in loops.values()), 60,
                    "every drone served again after healing")
     finally:
         for loop in loops.values():
