@@ -62,7 +62,7 @@ class _Doc(msgspec.Struct, forbid_unknown_fields=True):
 
 
 def load_lens(path: str) -> Lens:
-    from fleet.config import convert_toml
+    from fleet.tomlfile import convert_toml
 
     try:
         text = Path(path).read_text()
