@@ -15,8 +15,9 @@ FLEET = Path(__file__).resolve().parents[2] / "fleet"
 LAYERS: dict[str, int] = {
     "errors": 0,
     "log": 1, "clock": 1, "keys": 1, "messages": 1, "mavlink": 1, "tomlfile": 1, "wire": 1,
+    "sites": 1,
     "consensus": 2, "mission": 2, "vision": 2, "px4": 2, "gripper": 2,
-    "config": 3, "sites": 3,
+    "config": 3,
     "peer": 4,
     "worker": 5, "gcs": 5, "sim": 5,
     "app": 6,
