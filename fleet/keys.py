@@ -8,11 +8,16 @@ Fleet network (between drones and the ground station):
     fleet/<fleet>/uav/<uav>/telemetry         msgspec Telemetry, 2 Hz
     fleet/<fleet>/uav/<uav>/event             msgspec Event, on event
     fleet/<fleet>/uav/<uav>/view              queryable: the daemon's view of the fleet (msgspec)
+    fleet/<fleet>/uav/<uav>/ack               msgspec CommandAck: the daemon's answer to an
+                                              operator command (fleet.peer.commands), on command
     fleet/<fleet>/uav/<uav>/work              work sharing: the drone's Progress, Claim, ClaimReply,
                                               Adopt (fleet.mission.sharing_messages), on change
     fleet/<fleet>/zone/<zone>/vote/<uav>      queryable: the drone's drop-zone voter
     fleet/<fleet>/zone/<zone>/lease           lease announcements (grants, renewals, releases)
-    fleet/<fleet>/gcs/command/<verb>          operator commands
+    fleet/<fleet>/gcs/command/<verb>          operator commands (msgspec Command: start, hold,
+                                              resume, go_home, land, abort), answered on uav/*/ack
+    fleet/<fleet>/gcs/command/zone/clear      operator zone clear (consensus Clear), answered
+                                              on uav/*/ack too
 
 A drone writes only under its own ``uav/<uav>``, ``alive/<uav>`` and ``vote/<uav>`` keys, so
 access control can pin each family to one certificate.
@@ -26,6 +31,7 @@ that never joins the fleet network):
     local/worker/event         worker -> daemon: an event to publish on the drone's event key
     local/fleet/view           daemon -> worker: the fleet view (also a queryable)
     local/fleet/command        daemon -> worker: operator commands addressed to this drone
+    local/worker/ack           worker -> daemon: its answer to one (WorkerAck)
     local/worker/work          worker -> daemon: a work-sharing message to publish (fleet.peer.work)
     local/fleet/work           daemon -> worker: a work-sharing message from a peer
     local/zone/<zone>/...      lease requests and answers (see fleet.consensus)
@@ -70,6 +76,13 @@ class Keys:
     def command(self, verb: str) -> str:
         return f"{self.base}/gcs/command/{verb}"
 
+    def ack(self, uav: int | str) -> str:
+        """A drone's answers to operator commands (every command family, zone clear too)."""
+        return f"{self.base}/uav/{uav}/ack"
+
+    def command_all(self) -> str:
+        return f"{self.base}/gcs/command/**"
+
     def parse(self, key: str) -> tuple[str, ...]:
         """The parts of ``key`` after ``fleet/<fleet>/``; empty when it is not ours."""
         prefix = self.base + "/"
@@ -93,6 +106,7 @@ class LocalKeys:
     DAEMON_ALIVE = "local/daemon/alive"
     VIEW = "local/fleet/view"
     COMMAND = "local/fleet/command"
+    ACK = "local/worker/ack"
     WORK_OUT = "local/worker/work"
     WORK_IN = "local/fleet/work"
 

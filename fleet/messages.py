@@ -147,11 +147,51 @@ class FleetView(Msg, tag="view"):
 
 
 class Command(Msg, tag="command"):
-    verb: str  # start | abort | hold | resume | go_home | clear_zone
+    verb: str  # start | hold | resume | go_home | land | abort (zone clear: consensus Clear)
     stamp_s: float
-    uav: int | None = None  # None: every drone
+    uav: int | None = None  # None: every drone (or those in ``uavs``)
     zone: str | None = None
     operator: str = ""
+    # the operator's id for this command: a daemon applies one id once however often it comes
+    # (the ground station resends until answered) and answers every copy; "": no answer wanted
+    cmd_id: str = ""
+    uavs: list[int] = []  # with ``uav`` None: only these drones ([]: every drone)
+
+    def addressed_to(self, uav: int) -> bool:
+        if self.uav is not None:
+            return self.uav == uav
+        return not self.uavs or uav in self.uavs
+
+
+ACK_RESULTS = ("accepted", "refused", "not_applicable")
+
+
+class CommandAck(Msg, tag="ack"):
+    """A daemon's answer to an operator command, on ``fleet/<f>/uav/<uav>/ack`` (its own key).
+
+    ``result`` is one of :data:`ACK_RESULTS`; ``why`` says why it was refused or not applicable
+    (or what accepting means, e.g. "after the drop"); ``duplicate``: a copy of a command id
+    already answered (not applied again); ``state``: the drone's mission state when it answered.
+    """
+
+    uav: int
+    cmd_id: str
+    verb: str
+    result: str
+    stamp_s: float
+    why: str = ""
+    state: int = MissionState.NO_WORKER
+    duplicate: bool = False
+
+
+class WorkerAck(Msg, tag="worker_ack"):
+    """Local interface, worker -> daemon, on ``local/worker/ack``: the worker's answer."""
+
+    cmd_id: str
+    verb: str
+    result: str
+    why: str = ""
+    state: int = MissionState.NO_WORKER
 
 
 class WorkerReport(Msg, tag="report"):

@@ -1,5 +1,9 @@
 """``fleet zone status|hold|clear``: operator tools for the drop-zone lease.
 
+``clear`` is answered: every daemon alive or stale acknowledges it on its ack key
+(:mod:`fleet.gcs.command`); the command prints who did and exits non-zero naming one that
+did not by ``--deadline``.
+
 ``hold`` acts as one drone's worker for a few cycles through that drone's daemon (its local
 interface) and prints, with ``--json``, one object per line:
 ``{"event": "request"|"enter"|"exit"|"abort"|"timeout", "t": time.time(), ...}``.  "enter" comes
@@ -48,6 +52,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--zone", default=None)
     c.add_argument("--force", action="store_true", help="even if the drone does not look lost")
     c.add_argument("--operator", default="")
+    c.add_argument("--deadline", type=float, default=3.0,
+                   help="seconds to wait for every reachable daemon's answer")
     c.set_defaults(func=clear_main)
 
 
@@ -214,28 +220,31 @@ def clear_main(args: argparse.Namespace) -> int:
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline and not obs.settled():
             time.sleep(0.05)
-        status = {d["uav"]: d["status"] for d in obs.snapshot()["drones"]}[args.uav]
+        statuses = {d["uav"]: d["status"] for d in obs.snapshot()["drones"]}
+    status = statuses[args.uav]
     if status in ("alive", "stale") and not args.force:
         print(f"fleet: drone {args.uav} is {status}, not lost: it clears its own lease. "
               "Use --force only if you know it is out of the zone.", file=sys.stderr)
         return 2
     views = _views(cfg)
     epoch = max((z.epoch for v in views for z in v.zones if z.zone == zone), default=0)
+    from fleet.gcs.command import new_cmd_id, send
+
+    cmd_id = new_cmd_id()
     clear = Clear(zone=zone, uav=0, epoch=epoch, stamp=int(time.time() * 1000) << 16,
-                  target_uav=args.uav)
+                  target_uav=args.uav, cmd_id=cmd_id)
     keys = Keys(cfg.fleet)
+    others = [u for u, st in statuses.items() if st in ("alive", "stale")]  # who can answer
     connect = [ep for u in cfg.uav for ep in u.listen]
     with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as s:
-        pub = s.declare_publisher(keys.command("zone/clear"),
-                                  congestion_control=zenoh.CongestionControl.BLOCK)
-        deadline = time.monotonic() + 5.0
-        while not pub.matching_status and time.monotonic() < deadline:
-            time.sleep(0.02)  # until the session has met a daemon subscribed to the key
-        if not pub.matching_status:
-            print("fleet: no daemon reachable to clear the zone", file=sys.stderr)
-            return 1
-        time.sleep(0.3)  # one put reaches the subscribers met so far: give the rest a moment
-        pub.put(encode(clear))
-        pub.undeclare()
-    print(f"cleared drone {args.uav} ({status}) from zone {zone} at epoch {epoch}")
-    return 0
+        out = send(s, keys, keys.command("zone/clear"), encode(clear), "zone_clear", cmd_id,
+                   others, args.deadline)
+    print(f"clear drone {args.uav} ({status}) from zone {zone} at epoch {epoch}: "
+          + "; ".join(out.lines()))
+    if not out.answers:
+        print("fleet: no daemon answered the zone clear", file=sys.stderr)
+        return 1
+    if out.silent:
+        print(f"fleet: no answer to the zone clear from drone(s) "
+              f"{', '.join(map(str, out.silent))} within {args.deadline:g} s", file=sys.stderr)
+    return out.exit_code()

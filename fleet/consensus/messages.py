@@ -103,6 +103,7 @@ class Clear(msgspec.Struct, frozen=True, tag="clear"):
     epoch: int
     stamp: int
     target_uav: int
+    cmd_id: str = ""  # the operator's id: applied once, answered on each daemon's ack key
 
 
 ZoneMsg = Union[Ask, Vote, Held, Released, Yielded, Clear]
@@ -122,3 +123,12 @@ def decode(payload: bytes) -> ZoneMsg:
         return _DECODER.decode(payload)
     except (msgspec.DecodeError, msgspec.ValidationError) as exc:
         raise DecodeError("zone_msg", str(exc)) from None
+
+
+def clear_of(payload: bytes) -> Clear | None:
+    """The Clear in ``payload``, or None (the core counts what is not one)."""
+    try:
+        msg = decode(payload)
+    except DecodeError:
+        return None
+    return msg if isinstance(msg, Clear) else None

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import itertools
 import threading
-from collections import Counter
+from collections import Counter, OrderedDict
 from typing import TYPE_CHECKING, Any
 
 import msgspec
@@ -61,6 +61,7 @@ from fleet.consensus import (
     AskReceived, ClearReceived, DroneCore, Entered, LeaseConfig, MustExit, NoteReceived, Now,
     Occupancy, Publish, QueryVoters, Renewed, Reply, VoteReceived,
 )
+from fleet.consensus.messages import clear_of
 from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.mavlink.state import CompactState
@@ -106,6 +107,7 @@ class ZoneService:
         self._next_status = 0.0
         self._asked_at: dict[str, float] = {}
         self._intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
+        self._cleared: OrderedDict[str, m.CommandAck] = OrderedDict()  # cmd_id -> answer
         self.d: Daemon | None = None
 
     # -- Service ------------------------------------------------------------------------------
@@ -183,9 +185,29 @@ class ZoneService:
                                        self._now()))
 
     def _clear(self, sample: zenoh.Sample) -> None:
-        assert self.core is not None
+        """Applied once per ``cmd_id`` and answered on this drone's ack key (every copy)."""
+        assert self.core is not None and self.d is not None
+        payload = sample.payload.to_bytes()
+        clear = clear_of(payload)
+        cid = clear.cmd_id if clear is not None else ""
+        done = self._cleared.get(cid) if cid else None
+        if done is not None:
+            self.d._put_ack(msgspec.structs.replace(done, duplicate=True))
+            return
         _log.warning("operator clear received", extra={"uav": self.uav})
-        self._run(self.core.handle(ClearReceived(sample.payload.to_bytes()), self._now()))
+        self._run(self.core.handle(ClearReceived(payload), self._now()))
+        if clear is None or not cid:
+            return
+        ok = clear.zone in self.zones
+        ack = m.CommandAck(uav=self.uav, cmd_id=cid, verb="zone_clear",
+                           result="accepted" if ok else "not_applicable",
+                           stamp_s=self._now().wall_s, state=self.d.compact_state().state,
+                           why=(f"drone {clear.target_uav}'s claim on zone {clear.zone} ended"
+                                if ok else f"no zone {clear.zone!r} here"))
+        self._cleared[cid] = ack
+        while len(self._cleared) > 256:
+            self._cleared.popitem(last=False)
+        self.d._put_ack(ack)
 
     def _status_query(self, q: zenoh.Query) -> None:
         zone = str(q.key_expr).split("/")[2]

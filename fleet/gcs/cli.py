@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
 import time
 
 from fleet import config as fconfig
+from fleet.worker.operator import VERBS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("gcs", help="ground station: watch, snapshot")
+    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command")
     gsub = p.add_subparsers(dest="gcs_command", metavar="COMMAND", required=True)
     w = gsub.add_parser("watch", help="live table of every roster drone")
     w.add_argument("-c", "--config", required=True)
@@ -25,6 +27,48 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--wait", type=float, default=3.0, help="longest wait for the fleet, s")
     s.set_defaults(func=snapshot_main)
+    c = gsub.add_parser("command", help="send an operator command; print who answered")
+    c.add_argument("verb", choices=[v.replace("_", "-") for v in VERBS])
+    c.add_argument("-c", "--config", required=True)
+    to = c.add_mutually_exclusive_group(required=True)
+    to.add_argument("--uav", type=int, action="append", help="a drone (repeat for several)")
+    to.add_argument("--all", action="store_true", help="every roster drone")
+    c.add_argument("--deadline", type=float, default=3.0,
+                   help="seconds to wait for every addressed drone's answer")
+    c.add_argument("--repeat", type=int, default=1,
+                   help="put the command this many times at once (lossy links; applied once)")
+    c.add_argument("--operator", default=os.environ.get("USER", ""))
+    c.add_argument("--cmd-id", default=None,
+                   help="reuse a command's id (resend one that went unanswered: the daemons "
+                        "apply an id once and answer it again)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(func=command_main)
+
+
+def command_main(args: argparse.Namespace) -> int:
+    """Exit 0: every addressed drone answered and none refused; 3: one refused; 1: one did not
+    answer by the deadline (named on stderr)."""
+    import zenoh
+
+    from fleet.gcs.command import command
+    from fleet.peer import zconf
+
+    cfg = fconfig.load(args.config)
+    for u in args.uav or []:
+        cfg.member(u)  # a clear error for a drone outside the roster
+    verb = args.verb.replace("-", "_")
+    connect = [ep for u in cfg.uav for ep in u.listen]
+    with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as session:
+        out = command(session, cfg.fleet, verb, None if args.all else args.uav, cfg.roster,
+                      args.deadline, args.operator, args.repeat, args.cmd_id)
+    if args.json:
+        print(json.dumps(out.to_json()))
+    else:
+        print(f"{args.verb}: " + "; ".join(out.lines()))
+    if out.silent:
+        print(f"fleet: no answer to {args.verb} from drone(s) "
+              f"{', '.join(map(str, out.silent))} within {args.deadline:g} s", file=sys.stderr)
+    return out.exit_code()
 
 
 def snapshot_main(args: argparse.Namespace) -> int:

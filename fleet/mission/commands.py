@@ -128,7 +128,7 @@ class Inputs(msgspec.Struct, frozen=True):
     object_xy: Xy | None = None  # its estimated ENU position, when seen
     gripper_picked: bool = False  # the push-button: 1 = object held
     lease: LeaseStatus = LeaseStatus()
-    operator: str | None = None  # "hold", "resume", "abort", "go_home"
+    operator: str | None = None  # "hold", "resume", "abort", "go_home", "land"
     work: WorkUpdate | None = None
     more_work_expected: bool = False  # wait for work (shared, scan-first) instead of going home
     delegate: bool = False  # a peer is idle: hand over objects seen instead of picking them

@@ -3,7 +3,7 @@
 The paper's states (take off and go to start, object search, object picking, go to drop, waiting
 to drop, drop, go home and land) plus what reliability needs: ``hold`` (operator command or loss
 of OFFBOARD; ``resume`` goes back), ``go_home`` on low battery or operator command, ``aborted``
-(land where it is), ``return`` (back to where the object was found after a drop or a failed pick)
+(land where it is; ``land`` lands there too, but ends ``done``), ``return`` (back to where the object was found after a drop or a failed pick)
 and ``await_work`` (area done, but the sharing protocol or the strategy may still hand out work).
 
 The drop zone is entered only with a lease granted with at least ``enter_margin_s`` left; inside,
@@ -111,7 +111,11 @@ def step(s: MissionState, inp: Inputs, now: float, cfg: MissionConfig) -> tuple[
         if s.has_lease:
             out.append(ReleaseLease())
         s = _to(s, "aborted", "operator abort", now, out, has_lease=False)
-    if s.mode in ("aborted", "land"):
+    if op == "land" and s.mode in AIRBORNE | {"hold"} and not s.has_lease:
+        if s.mode == "waiting" or s.held == "waiting":
+            out.append(ReleaseLease())  # withdraw the request
+        s = _to(s, "land", "operator land", now, out, held=None)  # here (refused by the
+    if s.mode in ("aborted", "land"):                              # worker with the lease)
         return _landing(s, inp, now, out)
     if s.mode == "done":
         return s, out

@@ -28,6 +28,8 @@ from fleet.errors import DecodeError, LinkError
 from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
+from fleet.peer.commands import CommandDesk
+from fleet.peer.offers import query_offer, sample_offer, token_offer, uav_offer  # noqa: F401
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
@@ -60,44 +62,6 @@ class Service(Protocol):
     def close(self) -> None: ...
 
 
-def sample_offer(inbox: Inbox, tag: str):
-    """A zenoh callback that copies key and payload out and offers them (never blocks)."""
-
-    def cb(sample: zenoh.Sample) -> None:
-        inbox.offer(tag, str(sample.key_expr), sample.payload.to_bytes())
-
-    return zconf.direct(cb)
-
-
-def uav_offer(inbox: Inbox, latest: LatestStates):
-    """The fleet's ``uav/*/*`` samples: compact states to their latest-value slot, the rest to
-    the inbox."""
-
-    def cb(sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        if key.endswith("/state"):
-            latest.offer(key, sample.payload.to_bytes())
-        else:
-            inbox.offer("uav", key, sample.payload.to_bytes())
-
-    return zconf.direct(cb)
-
-
-def token_offer(inbox: Inbox, tag: str):
-    def cb(sample: zenoh.Sample) -> None:
-        inbox.offer(tag, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
-
-    return zconf.direct(cb)
-
-
-def query_offer(inbox: Inbox, tag: str):
-    def cb(query: zenoh.Query) -> None:
-        if not inbox.offer(tag, str(query.key_expr), query):
-            query.drop()
-
-    return zconf.direct(cb)
-
-
 class Daemon:
     def __init__(self, cfg: FleetConfig, uav: int, clock: Clock | None = None,
                  services: list[Service] | None = None) -> None:
@@ -128,6 +92,7 @@ class Daemon:
         self._worker_token: zenoh.LivelinessToken | None = None
         self.fleet: zenoh.Session | None = None
         self.local: zenoh.Session | None = None
+        self.commands = CommandDesk(uav, self._put_ack, self._put_command, self.clock.wall)
 
     # -- life cycle -------------------------------------------------------------------------
     def open(self) -> None:
@@ -160,6 +125,7 @@ class Daemon:
             f.declare_queryable(k.uav(self.uav, "view"), query_offer(inbox, "view_query")),
             loc.declare_subscriber(LocalKeys.REPORT, sample_offer(inbox, "report")),
             loc.declare_subscriber(LocalKeys.EVENT, sample_offer(inbox, "worker_event")),
+            loc.declare_subscriber(LocalKeys.ACK, sample_offer(inbox, "worker_ack")),
             loc.liveliness().declare_subscriber(LocalKeys.WORKER_ALIVE,
                                                 token_offer(inbox, "worker_alive"), history=True),
             loc.declare_queryable(LocalKeys.VIEW, query_offer(inbox, "local_view_query")),
@@ -239,6 +205,7 @@ class Daemon:
             self.take_states()
             for svc in self.services:
                 svc.tick(now)
+            self.commands.tick(now, self.compact_state().state)
 
     def take_states(self) -> None:
         """Move the states the callback kept into the view and the services (owner only)."""
@@ -272,10 +239,20 @@ class Daemon:
 
     def _on_command(self, item: Item, now: float) -> None:
         acc = self.intake.accept(item.key, item.payload, self.clock.wall())
-        if acc is not None and acc.msg.uav in (None, self.uav):
-            _log.info("operator command %s", acc.msg.verb, extra={"uav": self.uav})
-            assert self.local is not None
-            self.local.put(LocalKeys.COMMAND, item.payload)
+        if acc is not None:
+            self.commands.on_command(acc.msg, item.payload, self.worker_alive,
+                                     self.compact_state().state, now)
+
+    def _on_worker_ack(self, item: Item, now: float) -> None:
+        self.commands.on_worker_ack(item.payload, self.intake.drop)
+
+    def _put_command(self, payload: bytes) -> None:
+        assert self.local is not None
+        self.local.put(LocalKeys.COMMAND, payload)
+
+    def _put_ack(self, ack: m.CommandAck) -> None:
+        assert self.fleet is not None
+        self.fleet.put(self.keys.ack(self.uav), m.encode(ack))
 
     def _on_alive(self, item: Item, now: float) -> None:
         parts = self.keys.parse(item.key)
@@ -339,6 +316,7 @@ class Daemon:
             self._worker_lost_mono = self.clock.monotonic()
             for svc in self.services:
                 svc.worker_lost()
+            self.commands.worker_lost(m.MissionState.NO_WORKER)
             _log.warning("worker lost", extra={"uav": self.uav})
             self.publish_event("worker_lost", "worker process gone; daemon keeps running")
 
@@ -383,6 +361,7 @@ class Daemon:
             members.append(mv)
         zones = [z for svc in self.services for z in svc.zone_views(now)]
         stats = {k: v for svc in self.services for k, v in svc.status().items()}
+        stats.update(self.commands.statistics())
         return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
                            zones=zones, zone_stats=stats, worker_attaches=self.worker_attaches,
@@ -403,5 +382,6 @@ _HANDLERS = {
     "local_view_query": "_on_local_view_query",
     "report": "_on_report",
     "worker_event": "_on_worker_event",
+    "worker_ack": "_on_worker_ack",
     "worker_alive": "_on_worker_alive",
 }

@@ -26,7 +26,7 @@ from fleet.mission import sharing_messages as sm
 
 # family -> msgspec type of the payload (the state family is MAVLink, handled apart)
 _TYPES: dict[str, Any] = {"telemetry": m.Telemetry, "event": m.Event, "view": m.FleetView,
-                          "work": sm.Message}
+                          "work": sm.Message, "ack": m.CommandAck}
 # family -> the drone a message speaks for (default: its ``uav`` field)
 _SENDER = {"work": sm.sender}
 

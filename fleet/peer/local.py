@@ -16,6 +16,7 @@ Keys and messages (msgspec, :mod:`fleet.messages`):
 ``local/worker/event``  worker -> daemon    ``WorkerEvent``, published on the drone's event key
 ``local/fleet/view``    daemon -> worker    ``FleetView`` at 2 Hz; also a queryable
 ``local/fleet/command`` daemon -> worker    ``Command`` from the ground station for this drone
+``local/worker/ack``    worker -> daemon    ``WorkerAck``: its answer to one
 ``local/zone/...``      both ways           the drop-zone lease (see :mod:`fleet.consensus`)
 ``local/worker/work``   worker -> daemon    a work-sharing ``Message`` to publish
                                             (:mod:`fleet.peer.work`)
@@ -189,6 +190,10 @@ class LocalClient:
 
     def put_report(self, report: m.WorkerReport) -> None:
         self.session.put(LocalKeys.REPORT, m.encode(report))
+
+    def put_ack(self, ack: m.WorkerAck) -> None:
+        """The worker's answer to an operator command (the daemon publishes it)."""
+        self.session.put(LocalKeys.ACK, m.encode(ack))
 
     def put_event(self, kind: str, text: str = "", data: dict[str, Any] | None = None) -> None:
         ev = m.WorkerEvent(stamp_s=time.time(), kind=kind, text=text, data=data or {})

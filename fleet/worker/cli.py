@@ -169,6 +169,22 @@ def main(args: argparse.Namespace) -> int:
         camera.close()
 
 
+def _started(worker, waiting: bool) -> bool:
+    """Answer the operator's commands before the mission runs; True on an accepted start."""
+    from fleet import messages as m
+    from fleet.worker.operator import judge
+
+    started = False
+    state = m.MissionState.IDLE if waiting else m.MissionState.TAKEOFF
+    while worker.client.commands:
+        cmd = worker.client.commands.popleft()
+        if cmd.addressed_to(worker.uav):
+            result, why = judge(cmd.verb, None, waiting_start=waiting and not started)
+            worker.answer(cmd, result, why, state)
+            started = started or (cmd.verb == "start" and result == "accepted")
+    return started
+
+
 def _preflight(worker, link, alt_m: float, wait_start: bool, stop: threading.Event) -> bool:
     """Arm, take off to ``alt_m`` and switch to OFFBOARD; False when stopped first."""
     from fleet import messages as m
@@ -176,15 +192,12 @@ def _preflight(worker, link, alt_m: float, wait_start: bool, stop: threading.Eve
     tel = link.telemetry()
     if wait_start:
         _log.info("uav %d: waiting for the operator's start", worker.uav)
-        while not stop.is_set():
-            cmds = [c for c in list(worker.client.commands) if c.uav in (None, worker.uav)]
-            worker.client.commands.clear()
-            if any(c.verb == "start" for c in cmds):
-                break
+        while not stop.is_set() and not _started(worker, waiting=True):
             worker.report(link.telemetry(), None, m.MissionState.IDLE)
             stop.wait(0.5)
     if stop.is_set():
         return False
+    _started(worker, waiting=False)  # answer what came with the start (or before takeoff)
     worker.report(tel, None, m.MissionState.TAKEOFF)
     link.arm()
     link.takeoff(alt_m)
@@ -199,6 +212,7 @@ def _preflight(worker, link, alt_m: float, wait_start: bool, stop: threading.Eve
 
             raise Px4Error(f"uav {worker.uav}: took off but not at {alt_m:g} m after 40 s")
         worker.report(tel, worker.frame.to_field(pos) if pos else None, m.MissionState.TAKEOFF)
+        _started(worker, waiting=False)
         stop.wait(0.1)
     if stop.is_set():
         return False

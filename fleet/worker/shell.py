@@ -24,14 +24,14 @@ from fleet.gripper import GripperError
 from fleet.mission import fsm
 from fleet.mission.commands import Inputs
 from fleet.px4 import Px4Error, modes
-from fleet.worker import perception
+from fleet.worker import operator, perception
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
 from fleet.worker.lease import LeaseTracker
 
 _log = log.get("fleet.worker")
 PERIOD_S = 0.05
-OPERATOR_VERBS = ("hold", "resume", "abort", "go_home")
+OPERATOR_VERBS = ("hold", "resume", "abort", "go_home", "land")
 WIRE_STATE = {
     "takeoff": m.MissionState.TAKEOFF, "go_to_start": m.MissionState.SEARCH,
     "search": m.MissionState.SEARCH, "return": m.MissionState.SEARCH,
@@ -162,15 +162,26 @@ class Worker:
                 self.emit("warning", f"gripper: {exc}")
             return False
 
+    def answer(self, cmd: m.Command, result: str, why: str, state: int) -> None:
+        """Tell the daemon (which tells the operator) what this worker makes of ``cmd``."""
+        if cmd.cmd_id:
+            self.client.put_ack(m.WorkerAck(cmd_id=cmd.cmd_id, verb=cmd.verb, result=result,
+                                            why=why, state=state))
+
     def _operator(self, daemon_alive: bool, tel) -> str | None:
         op = None
         while self.client.commands:
             cmd = self.client.commands.popleft()
-            if cmd.uav not in (None, self.uav) or cmd.verb not in OPERATOR_VERBS:
+            if not cmd.addressed_to(self.uav):
+                continue
+            result, why = operator.judge(cmd.verb, self.state, tel.mode == modes.OFFBOARD)
+            self.answer(cmd, result, why, int(WIRE_STATE[self.state.mode]))
+            if result != "accepted" or cmd.verb not in OPERATOR_VERBS:
                 continue
             op = cmd.verb
             self.emit("operator", f"operator {cmd.verb}", {"verb": cmd.verb,
-                                                           "operator": cmd.operator})
+                                                           "operator": cmd.operator,
+                                                           "cmd_id": cmd.cmd_id})
         if op == "resume" and tel.mode != modes.OFFBOARD and tel.armed and not tel.landed:
             self._restart_offboard(tel)
         if daemon_alive != self._daemon_was_alive:

@@ -130,7 +130,7 @@ class FakeGripper:
 
 class FakeClient:
     def __init__(self):
-        self.requests, self.events, self.reports = [], [], []
+        self.requests, self.events, self.reports, self.acks = [], [], [], []
         self.commands = collections.deque()
         self.daemon_alive = True
         self.updates = []
@@ -146,6 +146,9 @@ class FakeClient:
 
     def put_report(self, r):
         self.reports.append(r)
+
+    def put_ack(self, a):
+        self.acks.append(a)
 
     def lease_updates_nowait(self, zone):
         out, self.updates = self.updates, []
