@@ -64,6 +64,9 @@ class Telemetry(Msg, tag="telemetry"):
     uptime_s: float = 0.0
     bad_input: dict[str, int] = {}
     inbox_dropped: int = 0
+    # what this daemon has put on the fleet network so far, per family (state, telemetry,
+    # event, ack, work), this message not counted: a recording's counts are checked against it
+    sent: dict[str, int] = {}
 
 
 class Event(Msg, tag="event"):
@@ -182,6 +185,11 @@ class CommandAck(Msg, tag="ack"):
     why: str = ""
     state: int = MissionState.NO_WORKER
     duplicate: bool = False
+    # the command as the daemon got it (whoever hears only the answers, such as a recorder
+    # or a watch not connected to the operator's session, learns it from them): who it was
+    # addressed to ([]: every drone) and the operator's name
+    addressed: list[int] = []
+    operator: str = ""
 
 
 class WorkerAck(Msg, tag="worker_ack"):

@@ -15,12 +15,13 @@ from fleet.worker.operator import VERBS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command")
+    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command, record, replay, plot")
     gsub = p.add_subparsers(dest="gcs_command", metavar="COMMAND", required=True)
     w = gsub.add_parser("watch", help="live table of every roster drone")
     w.add_argument("-c", "--config", required=True)
     w.add_argument("--seconds", type=float, default=None, help="stop after this long")
     w.add_argument("--refresh-hz", type=float, default=4.0)
+    w.add_argument("--alerts", type=int, default=8, help="how many of the latest alerts to show")
     w.set_defaults(func=watch_main)
     s = gsub.add_parser("snapshot", help="print the fleet once and exit")
     s.add_argument("-c", "--config", required=True)
@@ -43,6 +44,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "apply an id once and answer it again)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=command_main)
+    from fleet.gcs import plot, record, replay
+
+    record.register(gsub)
+    replay.register(gsub)
+    plot.register(gsub)
 
 
 def command_main(args: argparse.Namespace) -> int:
@@ -72,30 +78,41 @@ def command_main(args: argparse.Namespace) -> int:
 
 
 def snapshot_main(args: argparse.Namespace) -> int:
+    """Prints within ``--wait`` (plus the session's start) whatever a drone does: a hung one is
+    shown stale or lost, and the session's close is not waited for past 0.5 s."""
     from fleet.gcs.observer import Observer
 
     cfg = fconfig.load(args.config)
-    with Observer(cfg) as obs:
+    obs = Observer(cfg).start()
+    try:
         deadline = time.monotonic() + args.wait
         while time.monotonic() < deadline and not obs.settled():
+            obs.check()
             time.sleep(0.05)
+        obs.check()
         snap = obs.snapshot()
+    finally:
+        obs.close(timeout_s=0.5)
     if args.json:
-        print(json.dumps(snap))
+        print(json.dumps(snap), flush=True)
     else:
         from rich.console import Console
 
-        from fleet.gcs.table import fleet_table
+        from fleet.gcs.table import alerts_table, fleet_table
 
         Console().print(fleet_table(snap))
+        if snap["alerts"]:
+            Console().print(alerts_table(snap))
     return 0
 
 
 def watch_main(args: argparse.Namespace) -> int:
+    """Ends non-zero (naming the thread) if the observer's thread dies."""
+    from rich.console import Group
     from rich.live import Live
 
     from fleet.gcs.observer import Observer
-    from fleet.gcs.table import fleet_table
+    from fleet.gcs.table import alerts_table, fleet_table
 
     from fleet.peer import zconf
 
@@ -106,11 +123,19 @@ def watch_main(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     end = None if args.seconds is None else time.monotonic() + args.seconds
     period = 1.0 / max(0.5, args.refresh_hz)
-    with Observer(cfg) as obs, Live(fleet_table(obs.snapshot()), refresh_per_second=8,
-                                    screen=False, transient=False,
-                                    redirect_stderr=False) as live:
-        while not stop.is_set() and (end is None or time.monotonic() < end):
-            live.update(fleet_table(obs.snapshot()))
-            stop.wait(period)
+
+    def view(snap):
+        return Group(fleet_table(snap), alerts_table(snap, args.alerts))
+
+    obs = Observer(cfg).start()
+    try:
+        with Live(view(obs.snapshot()), refresh_per_second=8, screen=False, transient=False,
+                  redirect_stderr=False) as live:
+            while not stop.is_set() and (end is None or time.monotonic() < end):
+                obs.check()
+                live.update(view(obs.snapshot()))
+                stop.wait(period)
+    finally:
+        obs.close(timeout_s=1.0)
     sys.stdout.flush()
     return 0

@@ -39,3 +39,23 @@ def fleet_table(snap: dict[str, Any]) -> Table:
         t.caption = (t.caption or "") + "gcs dropped: " + ", ".join(
             f"{k} {v}" for k, v in sorted(gbad.items()))
     return t
+
+
+_LEVEL = {"error": "bold red", "warning": "yellow", "info": "cyan"}
+
+
+def alerts_table(snap: dict[str, Any], n: int = 8) -> Table:
+    """The latest ``n`` alerts of a snapshot, newest last."""
+    import time
+
+    t = Table(title="alerts", expand=False)
+    for col in ("time", "uav", "kind", "what"):
+        t.add_column(col, no_wrap=col != "what")
+    for a in (snap.get("alerts") or [])[-n:]:
+        style = _LEVEL.get(a.get("level", ""), "")
+        t.add_row(time.strftime("%H:%M:%S", time.localtime(a["stamp_s"])),
+                  "-" if a.get("uav") is None else str(a["uav"]),
+                  f"[{style}]{a['kind']}[/]", a.get("text", ""))
+    if not snap.get("alerts"):
+        t.add_row("-", "-", "none", "")
+    return t

@@ -39,6 +39,7 @@ class CommandDesk:
         self.answered: collections.OrderedDict[str, m.CommandAck] = collections.OrderedDict()
         self.pending: dict[str, tuple[m.Command, float]] = {}
         self.counts: collections.Counter[str] = collections.Counter()
+        self._about: dict[str, tuple[list[int], str]] = {}  # cmd_id -> (addressed, operator)
 
     def on_command(self, cmd: m.Command, payload: bytes, worker_alive: bool, state: int,
                    now: float) -> None:
@@ -59,6 +60,8 @@ class CommandDesk:
             self.counts["duplicates"] += 1
             return
         _log.info("operator command %s (%s)", cmd.verb, cmd.cmd_id, extra={"uav": self.uav})
+        self._about[cmd.cmd_id] = ([cmd.uav] if cmd.uav is not None else list(cmd.uavs),
+                                   cmd.operator)
         if not worker_alive:
             self._answer(cmd.cmd_id, cmd.verb, "not_applicable", "no worker attached", state)
             return
@@ -94,8 +97,10 @@ class CommandDesk:
             self._answer(cid, cmd.verb, "not_applicable", "worker lost", state)
 
     def _answer(self, cmd_id: str, verb: str, result: str, why: str, state: int) -> None:
+        addressed, operator = self._about.pop(cmd_id, ([], ""))
         ack = m.CommandAck(uav=self.uav, cmd_id=cmd_id, verb=verb, result=result,
-                           stamp_s=self._wall(), why=why, state=state)
+                           stamp_s=self._wall(), why=why, state=state, addressed=addressed,
+                           operator=operator)
         self.answered[cmd_id] = ack
         while len(self.answered) > REMEMBERED:
             self.answered.popitem(last=False)

@@ -93,6 +93,7 @@ class Daemon:
         self.fleet: zenoh.Session | None = None
         self.local: zenoh.Session | None = None
         self.commands = CommandDesk(uav, self._put_ack, self._put_command, self.clock.wall)
+        self.sent: Counter[str] = Counter()  # puts on the fleet network per family
 
     # -- life cycle -------------------------------------------------------------------------
     def open(self) -> None:
@@ -196,8 +197,10 @@ class Daemon:
     def _periodic(self, name: str, now: float) -> None:
         if name == "state":
             self._state_pub.put(self._encoder.encode(self.compact_state(), self.clock.wall()))
+            self.sent["state"] += 1
         elif name == "telemetry":
             self._telemetry_pub.put(m.encode(self.telemetry(now)))
+            self.sent["telemetry"] += 1
         elif name == "local_view":
             assert self.local is not None
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
@@ -253,6 +256,7 @@ class Daemon:
     def _put_ack(self, ack: m.CommandAck) -> None:
         assert self.fleet is not None
         self.fleet.put(self.keys.ack(self.uav), m.encode(ack))
+        self.sent["ack"] += 1
 
     def _on_alive(self, item: Item, now: float) -> None:
         parts = self.keys.parse(item.key)
@@ -326,6 +330,7 @@ class Daemon:
         ev = m.Event(uav=self.uav, stamp_s=self.clock.wall(), kind=kind, text=text,
                      data=data or {})
         self.fleet.put(self.keys.uav(self.uav, "event"), m.encode(ev))
+        self.sent["event"] += 1
 
     def compact_state(self) -> CompactState:
         r = self.report
@@ -342,10 +347,12 @@ class Daemon:
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None
         carried = {f: getattr(r, f) for f in _CARRIED} if r else {}
+        work = sum(svc.status().get("work.out", 0) for svc in self.services)
         return m.Telemetry(
             uav=self.uav, stamp_s=self.clock.wall(), state=self.compact_state().state,
             worker_alive=self.worker_alive, uptime_s=now - self.started_mono,
-            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped, **carried)
+            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
+            sent={**self.sent, "work": work}, **carried)
 
     def fleet_view(self, now: float) -> m.FleetView:
         self.take_states()

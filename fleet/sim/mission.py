@@ -145,6 +145,8 @@ def main(args: argparse.Namespace) -> int:
                         "--gust-m-s2", str(args.gust_m_s2)])
     try:
         _wait_log(procs, "sim", "ready", 30.0)
+        procs.spawn("recorder", ["gcs", "record", "--config", args.config, "--field", args.field,
+                                 "--out", str(run / "mission.mcap")])  # fleet.gcs.record
         for u in cfg.roster:
             procs.spawn(f"peer{u}", ["peer", "--config", args.config, "--uav", str(u)])
         for k, u in enumerate(cfg.roster):
@@ -157,6 +159,7 @@ def main(args: argparse.Namespace) -> int:
         order = [n for n in procs.procs if n.startswith("worker")]
         codes = procs.stop(order)
         codes |= procs.stop([n for n in procs.procs if n.startswith("peer")])
+        recorder = procs.stop(["recorder"]) if "recorder" in procs.procs else {}
         codes |= procs.stop(["sim"])
     snap = result.get("world")
     end = time.time()
@@ -180,6 +183,7 @@ def main(args: argparse.Namespace) -> int:
                            for u, a, b in intervals],
         "zone_overlaps": overlaps(intervals, end),
         "exit_codes": codes, "logs": procs.logs, "run": str(run),
+        "recording": {"path": str(run / "mission.mcap"), "exit_code": recorder.get("recorder")},
     }
     (run / "report.json").write_text(json.dumps(report, indent=2))
     ok = (report["discs_delivered"] == args.discs and report["zone_overlaps"] == 0

@@ -1,0 +1,42 @@
+"""The ground station never waits on a hung drone: with one daemon SIGSTOPped among three,
+``fleet gcs snapshot --json`` returns within 3 s (before: about 10 s, the session's close
+waiting on the hung link), shows it stale or lost with its ``age_s``, the others alive, and
+lists the alert."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+
+import pytest
+
+from tests.fleetfile import make
+from tests.procs import run_fleet, snapshot, statuses, wait_until
+
+pytestmark = pytest.mark.system
+
+
+def test_snapshot_within_3_s_with_a_hung_daemon(tmp_path, fleet):
+    cfg, path = make(tmp_path, 3)
+    procs = {u: fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
+             for u in cfg.roster}
+    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 10, "fleet alive")
+    procs[2].signal(signal.SIGSTOP)
+    time.sleep(0.5)  # hung for a while: its last state ages
+    took = []
+    for _ in range(2):  # while the others still see its token, and once they have lost it
+        t0 = time.monotonic()
+        r = run_fleet(["gcs", "snapshot", "--config", str(path), "--json"], timeout_s=30)
+        took.append(time.monotonic() - t0)
+        assert r.returncode == 0, r.stderr
+        snap = json.loads(r.stdout)
+        by = {d["uav"]: d for d in snap["drones"]}
+        assert by[1]["status"] == by[3]["status"] == "alive", by
+        assert by[2]["status"] in ("stale", "lost"), by[2]
+        assert by[1]["age_s"] is not None and by[1]["age_s"] < 1.0, by[1]
+        hung = [a for a in snap["alerts"] if a["uav"] == 2]
+        assert hung and hung[-1]["kind"] in ("drone_stale", "drone_lost"), snap["alerts"]
+        time.sleep(cfg.zenoh.lease_ms / 1000)
+    assert max(took) < 3.0, took
+    procs[2].signal(signal.SIGCONT)
