@@ -15,7 +15,7 @@ from fleet.worker.operator import VERBS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command, record, replay, plot")
+    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command, record, replay, plot, bridge")
     gsub = p.add_subparsers(dest="gcs_command", metavar="COMMAND", required=True)
     w = gsub.add_parser("watch", help="live table of every roster drone")
     w.add_argument("-c", "--config", required=True)
@@ -44,8 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "apply an id once and answer it again)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=command_main)
-    from fleet.gcs import plot, record, replay
+    from fleet.gcs import bridge, plot, record, replay
 
+    bridge.register(gsub)
     record.register(gsub)
     replay.register(gsub)
     plot.register(gsub)

@@ -43,6 +43,8 @@ class RecorderDied(FleetError):
 class McapSink:
     """An MCAP writer with one schema per kind and one channel per topic, registered lazily."""
 
+    name = "recorder"
+
     def __init__(self, path: str, metadata: dict[str, str]) -> None:
         self._fh = open(path, "wb")
         self.w = Writer(self._fh, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
@@ -77,15 +79,18 @@ class McapSink:
 
 
 class Recorder:
-    def __init__(self, cfg: FleetConfig, out: str, flush_s: float = 1.0,
+    def __init__(self, cfg: FleetConfig, out: "str | Any", flush_s: float = 1.0,
                  inbox_size: int = 200_000, field_toml: str | None = None) -> None:
+        """``out``: an MCAP file's path, or a sink with :class:`McapSink`'s ``write``, ``flush``,
+        ``finish``, ``counts`` and ``lock`` (the Foxglove bridge's, :mod:`fleet.gcs.bridge`)."""
         self.cfg, self.flush_s = cfg, flush_s
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox(inbox_size)
         self.classifier = Classifier(cfg.fleet, cfg.signing_key())
-        self.sink = McapSink(out, {"fleet": cfg.fleet, "roster": json.dumps(cfg.roster),
-                                   "started_s": f"{time.time():.3f}"})
-        if field_toml is not None:
+        meta = {"fleet": cfg.fleet, "roster": json.dumps(cfg.roster),
+                "started_s": f"{time.time():.3f}"}
+        self.sink = McapSink(out, meta) if isinstance(out, str) else out
+        if field_toml is not None and isinstance(self.sink, McapSink):
             self.sink.w.add_metadata("fleet.field", {"toml": field_toml})
         self.undecodable = 0
         self.failure: BaseException | None = None
@@ -105,7 +110,8 @@ class Recorder:
             self.session.liveliness().declare_subscriber(self.keys.alive_all(),
                                                          zconf.direct(on_token), history=True),
         ]
-        self._thread = threading.Thread(target=self._run, name="gcs-recorder", daemon=True)
+        self._thread = threading.Thread(target=self._run, name=f"gcs-{self.sink.name}",
+                                        daemon=True)
 
     def start(self) -> "Recorder":
         self._thread.start()
@@ -130,7 +136,7 @@ class Recorder:
                         self.sink.flush()
                     next_flush = time.monotonic() + self.flush_s
         except BaseException as exc:  # noqa: BLE001 (raised in main by check())
-            _log.error("thread gcs-recorder died", exc_info=exc)
+            _log.error("thread %s died", self._thread.name, exc_info=exc)
             self.failure = exc
 
     def _write(self, item) -> None:

@@ -1,0 +1,98 @@
+"""`fleet gcs bridge` serves the live fleet over the Foxglove WebSocket protocol: a small client
+(the public protocol, with the `websockets` package) subscribes to a drone's location channel
+(``foxglove.LocationFix``) and receives its positions as the drone moves."""
+
+from __future__ import annotations
+
+import json
+import struct
+import subprocess
+import time
+
+import pytest
+
+from fleet import messages as m
+from fleet.peer.local import LocalClient
+from tests.fleetfile import make
+from tests.procs import FLEET, snapshot, statuses, wait_until
+
+pytestmark = pytest.mark.system
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+def _ws_url(proc: subprocess.Popen, timeout_s: float) -> str:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if line.startswith('{"bridge"'):
+            return json.loads(line)["bridge"]
+        if not line and proc.poll() is not None:
+            break
+    raise AssertionError("the bridge printed no address")
+
+
+@pytest.mark.timeout(90)
+def test_a_foxglove_client_receives_a_drones_positions(tmp_path, fleet):
+    from websockets.sync.client import connect
+
+    cfg, path = make(tmp_path, 2)
+    for u in cfg.roster:
+        fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
+    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 20, "fleet alive")
+    bridge = subprocess.Popen(FLEET + ["gcs", "bridge", "--config", str(path), "--port", "0"],
+                              stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        url = _ws_url(bridge, 30)
+        assert url.startswith("ws://127.0.0.1:")
+        with LocalClient(cfg.local_endpoint(1)) as worker:
+            lat = [22.3001]
+
+            def report():
+                lat[0] += 1e-5
+                worker.put_report(m.WorkerReport(stamp_s=time.time(), state=m.MissionState.SEARCH,
+                                                 lat_deg=lat[0], lon_deg=39.1, alt_m=13.0))
+
+            with connect(url, subprotocols=SUBPROTOCOLS, open_timeout=10) as ws:
+                chan = None
+                deadline = time.monotonic() + 20
+                while chan is None and time.monotonic() < deadline:
+                    report()
+                    try:
+                        msg = ws.recv(timeout=0.2)
+                    except TimeoutError:
+                        continue
+                    if isinstance(msg, str):
+                        d = json.loads(msg)
+                        if d.get("op") == "advertise":
+                            chan = next((c for c in d["channels"]
+                                         if c["topic"] == "/uav/1/location"), chan)
+                assert chan is not None, "no /uav/1/location channel advertised"
+                assert chan["schemaName"] == "foxglove.LocationFix"
+                assert chan["encoding"] == "json"
+                ws.send(json.dumps({"op": "subscribe",
+                                    "subscriptions": [{"id": 7, "channelId": chan["id"]}]}))
+                fixes = []
+                deadline = time.monotonic() + 20
+                while len(fixes) < 5 and time.monotonic() < deadline:
+                    report()
+                    try:
+                        msg = ws.recv(timeout=0.2)
+                    except TimeoutError:
+                        continue
+                    if isinstance(msg, bytes) and msg[0] == 0x01:
+                        sub_id, _log_ns = struct.unpack_from("<IQ", msg, 1)
+                        assert sub_id == 7
+                        fixes.append(json.loads(msg[13:]))
+        assert len(fixes) >= 5, fixes
+        lats = [f["latitude"] for f in fixes]
+        assert len(set(lats)) >= 3 and all(22.30 < x < 22.31 for x in lats), lats
+        assert all(f["longitude"] == pytest.approx(39.1) for f in fixes)
+        assert fixes[-1]["frame_id"] == "uav1"
+    finally:
+        bridge.terminate()
+        try:
+            bridge.wait(15)
+        except subprocess.TimeoutExpired:
+            bridge.kill()
+            bridge.wait(5)
+        bridge.stdout.close()
