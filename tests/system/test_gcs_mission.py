@@ -227,6 +227,8 @@ def _sequence(msgs, topic: str) -> list:
             d = x.json()
             if x.kind == "alive":
                 d = (d["uav"], d["worker"], d["alive"])
+            elif x.kind == "location":
+                d.pop("timestamp")  # when the state arrived: the replay's own time
             out.append(d)
     return out
 
@@ -244,7 +246,7 @@ def test_replay_reproduces_each_channel_with_its_timing_and_leaves_the_live_flee
     copy = ctx.tmp / "replayed.mcap"
     watcher = ctx.fleet.start("replay-recorder", ["gcs", "record", "--config", str(replay_cfg),
                                                   "--out", str(copy)])
-    speed = 3.0
+    speed = 4.0
     # the replay connects to the live fleet's daemons: beside it on the same network
     r = subprocess.run(FLEET + ["gcs", "replay", str(ctx.recording), "--config", str(ctx.path),
                                 "--speed", str(speed), "-l", endpoint, "--wait-s", "10"],
@@ -265,8 +267,9 @@ def test_replay_reproduces_each_channel_with_its_timing_and_leaves_the_live_flee
             assert topic not in got.topics(), topic
             continue
         want, seen = _sequence(rec.messages, topic), _sequence(got.messages, topic)
-        if kind == "alive":  # tokens the recorder already saw at its start come as history
-            assert seen[-len(want):] == want or seen == want, (topic, want, seen)
+        if kind == "alive":  # then the replay's end withdraws the tokens still declared
+            assert seen[:len(want)] == want and not any(a for _, _, a in seen[len(want):]), (
+                want, seen)
             continue
         assert seen == want, (topic, len(want), len(seen))
         if n >= 10:
