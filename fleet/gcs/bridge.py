@@ -60,16 +60,6 @@ class FoxgloveSink:
         self.server.stop()
 
 
-def register(gsub) -> None:
-    b = gsub.add_parser("bridge", help="serve the live fleet to Foxglove (WebSocket)")
-    b.add_argument("-c", "--config", required=True)
-    b.add_argument("--host", default="127.0.0.1", help="address to serve on (default: "
-                                                     "this machine only)")
-    b.add_argument("--port", type=int, default=8765, help="0: any free port")
-    b.add_argument("--seconds", type=float, default=None, help="stop after this long")
-    b.set_defaults(func=main)
-
-
 def main(args: argparse.Namespace) -> int:
     from fleet.gcs.record import Recorder
     from fleet.peer import zconf

@@ -44,12 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "apply an id once and answer it again)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=command_main)
-    from fleet.gcs import bridge, plot, record, replay
-
-    bridge.register(gsub)
-    record.register(gsub)
-    replay.register(gsub)
-    plot.register(gsub)
+    _register_recording(gsub)
 
 
 def command_main(args: argparse.Namespace) -> int:
@@ -112,6 +107,7 @@ def watch_main(args: argparse.Namespace) -> int:
     from rich.console import Group
     from rich.live import Live
 
+    from fleet.gcs.feed import pictures
     from fleet.gcs.observer import Observer
     from fleet.gcs.table import alerts_table, fleet_table
 
@@ -132,11 +128,58 @@ def watch_main(args: argparse.Namespace) -> int:
     try:
         with Live(view(obs.snapshot()), refresh_per_second=8, screen=False, transient=False,
                   redirect_stderr=False) as live:
-            while not stop.is_set() and (end is None or time.monotonic() < end):
-                obs.check()
-                live.update(view(obs.snapshot()))
-                stop.wait(period)
+            for snap in pictures(obs, period, stop):
+                live.update(view(snap))
+                if end is not None and time.monotonic() >= end:
+                    break
     finally:
         obs.close(timeout_s=1.0)
     sys.stdout.flush()
     return 0
+
+
+def _lazy(module: str):
+    """``module.main``, imported only when the command runs (``fleet gcs --help`` and the
+    quick commands stay quick: mcap, matplotlib and foxglove cost seconds on a busy board)."""
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+
+        return importlib.import_module(module).main(args)
+
+    return run
+
+
+def _register_recording(gsub) -> None:
+    """record (:mod:`fleet.gcs.record`), replay, plot and bridge."""
+    r = gsub.add_parser("record", help="record everything the fleet says into an MCAP file")
+    r.add_argument("-c", "--config", required=True)
+    r.add_argument("--out", required=True, help="FILE.mcap")
+    r.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    r.add_argument("--flush-s", type=float, default=1.0, help="finish a chunk this often")
+    r.add_argument("--field", default=None,
+                   help="field file to keep in the recording (for `fleet gcs plot`)")
+    r.set_defaults(func=_lazy("fleet.gcs.record"))
+    r = gsub.add_parser("replay", help="republish a recording with its timing under its own id")
+    r.add_argument("recording", metavar="FILE.mcap")
+    r.add_argument("-c", "--config", required=True,
+                   help="fleet file: zenoh endpoints to reach watchers and the signing key")
+    r.add_argument("--as-fleet", default=None, help="fleet id to replay under "
+                                                   "(default: <recorded fleet>-replay)")
+    r.add_argument("--speed", type=float, default=1.0)
+    r.add_argument("-l", "--listen", action="append", default=[],
+                   help="zenoh endpoint to listen on (for watchers to connect to)")
+    r.add_argument("--wait-s", type=float, default=0.0,
+                   help="wait up to this long for a subscriber to the replay before starting")
+    r.set_defaults(func=_lazy("fleet.gcs.replay"))
+    p = gsub.add_parser("plot", help="figures of a recorded mission (PNG)")
+    p.add_argument("recording", metavar="FILE.mcap")
+    p.add_argument("--out", required=True, help="folder for the figures")
+    p.add_argument("--field", default=None, help="field file (default: the recording's)")
+    p.set_defaults(func=_lazy("fleet.gcs.plot"))
+    b = gsub.add_parser("bridge", help="serve the live fleet to Foxglove (WebSocket)")
+    b.add_argument("-c", "--config", required=True)
+    b.add_argument("--host", default="127.0.0.1", help="address to serve on (default: "
+                                                     "this machine only)")
+    b.add_argument("--port", type=int, default=8765, help="0: any free port")
+    b.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    b.set_defaults(func=_lazy("fleet.gcs.bridge"))

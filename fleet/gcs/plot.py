@@ -27,14 +27,6 @@ from fleet.gcs import mcapio
 COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown"]
 
 
-def register(gsub) -> None:
-    p = gsub.add_parser("plot", help="figures of a recorded mission (PNG)")
-    p.add_argument("recording", metavar="FILE.mcap")
-    p.add_argument("--out", required=True, help="folder for the figures")
-    p.add_argument("--field", default=None, help="field file (default: the recording's)")
-    p.set_defaults(func=main)
-
-
 def _field(rec: mcapio.Recording, path: str | None):
     from fleet.mission import field as mfield
 

@@ -175,17 +175,6 @@ class Recorder:
         return stats
 
 
-def register(gsub) -> None:
-    r = gsub.add_parser("record", help="record everything the fleet says into an MCAP file")
-    r.add_argument("-c", "--config", required=True)
-    r.add_argument("--out", required=True, help="FILE.mcap")
-    r.add_argument("--seconds", type=float, default=None, help="stop after this long")
-    r.add_argument("--flush-s", type=float, default=1.0, help="finish a chunk this often")
-    r.add_argument("--field", default=None,
-                   help="field file to keep in the recording (for `fleet gcs plot`)")
-    r.set_defaults(func=main)
-
-
 def main(args: argparse.Namespace) -> int:
     cfg = fconfig.load(args.config)
     zconf.use_runtime_env(len(cfg.roster))

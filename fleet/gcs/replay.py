@@ -40,21 +40,6 @@ REPLAYED = {"state", "telemetry", "event", "ack", "work"}
 NEVER = {"command", "zone_clear", "lease"}  # operator commands and lease traffic
 
 
-def register(gsub) -> None:
-    r = gsub.add_parser("replay", help="republish a recording with its timing under its own id")
-    r.add_argument("recording", metavar="FILE.mcap")
-    r.add_argument("-c", "--config", required=True,
-                   help="fleet file: zenoh endpoints to reach watchers and the signing key")
-    r.add_argument("--as-fleet", default=None, help="fleet id to replay under "
-                                                   "(default: <recorded fleet>-replay)")
-    r.add_argument("--speed", type=float, default=1.0)
-    r.add_argument("-l", "--listen", action="append", default=[],
-                   help="zenoh endpoint to listen on (for watchers to connect to)")
-    r.add_argument("--wait-s", type=float, default=0.0,
-                   help="wait up to this long for a subscriber to the replay before starting")
-    r.set_defaults(func=main)
-
-
 def _payload(msg: mcapio.Msg, encoders: dict[int, StateEncoder], key: bytes) -> bytes:
     if msg.kind == "state":
         s = msgspec.json.decode(msg.data, type=channels.StateRecord)
