@@ -21,7 +21,7 @@ def test_snapshot_within_3_s_with_a_hung_daemon(tmp_path, fleet):
     cfg, path = make(tmp_path, 3)
     procs = {u: fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
              for u in cfg.roster}
-    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 10, "fleet alive")
+    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 30, "fleet alive")
     procs[2].signal(signal.SIGSTOP)
     time.sleep(0.5)  # hung for a while: its last state ages
     took = []

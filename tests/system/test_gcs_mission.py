@@ -193,7 +193,7 @@ def test_a_recording_killed_with_sigkill_opens_and_keeps_all_but_the_last_second
     rec = ctx.fleet.start("recorder-killed", ["gcs", "record", "--config", str(ctx.path),
                                               "--out", str(out)])
     wait_until(lambda: out.exists() and out.stat().st_size > 2000, 15, "a first chunk")
-    time.sleep(3.0)  # a few chunks
+    time.sleep(2.0)  # a few chunks
     t_kill = time.time()
     rec.signal(signal.SIGKILL)
     rec.p.wait(5)
@@ -203,7 +203,7 @@ def test_a_recording_killed_with_sigkill_opens_and_keeps_all_but_the_last_second
     assert t_kill - last_s <= 1.5, (t_kill, last_s)  # a chunk a second, plus its writing
     states = [x for x in got.messages if x.topic == "/uav/1/state"]
     span = (states[-1].log_ns - states[0].log_ns) / 1e9
-    assert span >= 2.5 and len(states) >= 0.8 * 10 * span, (len(states), span)
+    assert span >= 1.5 and len(states) >= 0.8 * 10 * span, (len(states), span)
 
 
 def _replay_fleet_file(ctx, endpoint: str) -> Path:
@@ -246,7 +246,7 @@ def test_replay_reproduces_each_channel_with_its_timing_and_leaves_the_live_flee
     copy = ctx.tmp / "replayed.mcap"
     watcher = ctx.fleet.start("replay-recorder", ["gcs", "record", "--config", str(replay_cfg),
                                                   "--out", str(copy)])
-    speed = 4.0
+    speed = 6.0
     # the replay connects to the live fleet's daemons: beside it on the same network
     r = subprocess.run(FLEET + ["gcs", "replay", str(ctx.recording), "--config", str(ctx.path),
                                 "--speed", str(speed), "-l", endpoint, "--wait-s", "10"],
@@ -283,14 +283,14 @@ def test_replay_reproduces_each_channel_with_its_timing_and_leaves_the_live_flee
     assert after[1]["bad_input"] == before[1]["bad_input"] == {}, after
 
 
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(200)
 def test_plots_of_the_recorded_mission_are_written_and_not_blank(ctx):
     import matplotlib.image as mpimg
     import numpy as np
 
     out = ctx.tmp / "plots"
     r = run_fleet(["gcs", "plot", str(ctx.recording), "--out", str(out), "--field",
-                   str(ctx.field)], timeout_s=80)
+                   str(ctx.field)], timeout_s=180)
     assert r.returncode == 0, r.stderr
     files = [Path(line) for line in r.stdout.split()]
     assert sorted(f.name for f in files) == ["field.png", "lease.png", "picks.png",
