@@ -228,7 +228,7 @@ def clear_main(args: argparse.Namespace) -> int:
         return 2
     views = _views(cfg)
     epoch = max((z.epoch for v in views for z in v.zones if z.zone == zone), default=0)
-    from fleet.gcs.command import new_cmd_id, send
+    from fleet.gcs.command import close_bounded, new_cmd_id, send
 
     cmd_id = new_cmd_id()
     clear = Clear(zone=zone, uav=0, epoch=epoch, stamp=int(time.time() * 1000) << 16,
@@ -236,9 +236,12 @@ def clear_main(args: argparse.Namespace) -> int:
     keys = Keys(cfg.fleet)
     others = [u for u, st in statuses.items() if st in ("alive", "stale")]  # who can answer
     connect = [ep for u in cfg.uav for ep in u.listen]
-    with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as s:
+    s = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
+    try:
         out = send(s, keys, keys.command("zone/clear"), encode(clear), "zone_clear", cmd_id,
                    others, args.deadline)
+    finally:
+        close_bounded(s)
     print(f"clear drone {args.uav} ({status}) from zone {zone} at epoch {epoch}: "
           + "; ".join(out.lines()))
     if not out.answers:

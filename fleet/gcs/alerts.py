@@ -36,6 +36,7 @@ class Alerts:
         self._worker: dict[int, bool] = {}
         self._bad: dict[Any, int] = {}
         self._low: set[int] = set()
+        self._worker_lost_s: dict[int, float] = {}
         self._done: set[str] = set()  # command ids already followed (bounded: see tick)
         self._clears: set[str] = set()  # zone clears already alerted (each daemon answers)
         # cmd_id -> (verb, sent wall s, drones still to answer)
@@ -61,7 +62,7 @@ class Alerts:
             self._status[u] = st
         worker = bool(d.get("worker_alive"))
         if self._worker.get(u) and not worker and st == "alive":
-            self.add("worker_lost", now, u, f"drone {u}: worker gone", "error")
+            self._worker_lost(u, f"drone {u}: worker gone", now)
         self._worker[u] = worker
         self.bad_counts(u, d.get("bad_input") or {}, now)
         batt = d.get("battery_pct")
@@ -85,9 +86,15 @@ class Alerts:
     def on_event(self, ev: Any, now: float) -> None:
         if ev.kind == "worker_lost":
             self._worker[ev.uav] = False
-            self.add("worker_lost", now, ev.uav, f"drone {ev.uav}: {ev.text}", "error")
+            self._worker_lost(ev.uav, f"drone {ev.uav}: {ev.text}", now)
         elif ev.kind == "warning" and "battery" in ev.text:
             self.add("low_battery", now, ev.uav, f"drone {ev.uav}: {ev.text}")
+
+    def _worker_lost(self, uav: int, text: str, now: float) -> None:
+        """Once per loss: the daemon's event and the token's end both tell of it."""
+        if now - self._worker_lost_s.get(uav, -1e9) > 5.0:
+            self._worker_lost_s[uav] = now
+            self.add("worker_lost", now, uav, text, "error")
 
     def on_command(self, verb: str, cmd_id: str, addressed: list[int], now: float) -> None:
         if verb == "zone_clear" and cmd_id not in self._clears:

@@ -52,7 +52,7 @@ def command_main(args: argparse.Namespace) -> int:
     answer by the deadline (named on stderr)."""
     import zenoh
 
-    from fleet.gcs.command import command
+    from fleet.gcs.command import close_bounded, command
     from fleet.peer import zconf
 
     cfg = fconfig.load(args.config)
@@ -60,9 +60,12 @@ def command_main(args: argparse.Namespace) -> int:
         cfg.member(u)  # a clear error for a drone outside the roster
     verb = args.verb.replace("-", "_")
     connect = [ep for u in cfg.uav for ep in u.listen]
-    with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as session:
+    session = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
+    try:
         out = command(session, cfg.fleet, verb, None if args.all else args.uav, cfg.roster,
                       args.deadline, args.operator, args.repeat, args.cmd_id)
+    finally:
+        close_bounded(session)
     if args.json:
         print(json.dumps(out.to_json()))
     else:

@@ -22,6 +22,16 @@ from fleet import messages as m
 from fleet.keys import Keys, parse_uav
 
 
+def close_bounded(session: zenoh.Session, timeout_s: float = 0.5) -> bool:
+    """Close ``session``, waiting at most ``timeout_s`` (True: closed).  zenoh closes each TCP
+    link with SO_LINGER, and a link to a hung drone holds the close about 10 s: a one-shot
+    command prints its answer and leaves the rest of the close to a daemon thread."""
+    t = threading.Thread(target=session.close, name="gcs-close", daemon=True)
+    t.start()
+    t.join(timeout_s)
+    return not t.is_alive()
+
+
 def new_cmd_id() -> str:
     return f"{time.time_ns():x}-{os.getpid():x}-{os.urandom(4).hex()}"
 

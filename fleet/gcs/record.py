@@ -28,6 +28,7 @@ from fleet import config as fconfig, log
 from fleet.config import FleetConfig
 from fleet.errors import FleetError
 from fleet.gcs.channels import Classifier, Record, schema_of
+from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.peer import zconf
 from fleet.peer.inbox import Inbox
@@ -169,9 +170,7 @@ class Recorder:
         stats = self.statistics()
         if self.failure is None:
             self.sink.finish(stats)
-        closer = threading.Thread(target=self.session.close, daemon=True)  # never wait long
-        closer.start()                                                    # on a hung drone
-        closer.join(0.5)
+        close_bounded(self.session)  # never long on a hung drone
         return stats
 
 

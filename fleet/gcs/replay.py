@@ -31,6 +31,7 @@ import zenoh
 from fleet import config as fconfig, log, messages as m
 from fleet.errors import ConfigError
 from fleet.gcs import channels, mcapio
+from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
@@ -150,8 +151,6 @@ def main(args: argparse.Namespace) -> int:
                   args.recording, len(rec.messages), recorded, as_fleet, args.speed)
         out = Replay(rec, session, as_fleet, cfg.signing_key(), args.speed).run(stop)
     finally:
-        closer = threading.Thread(target=session.close, daemon=True)
-        closer.start()
-        closer.join(0.5)
+        close_bounded(session)
     print(json.dumps({"replayed": args.recording, "complete": rec.complete, **out}), flush=True)
     return 0
