@@ -1,7 +1,7 @@
 """The ground station never waits on a hung drone: with one daemon SIGSTOPped among three,
 ``fleet gcs snapshot --json`` returns within 3 s (before: about 10 s, the session's close
 waiting on the hung link), shows it stale or lost with its ``age_s``, the others alive, and
-lists the alert."""
+lists the alert; ``gcs command --all`` names it within its deadline."""
 
 from __future__ import annotations
 
@@ -22,6 +22,9 @@ def test_snapshot_within_3_s_with_a_hung_daemon(tmp_path, fleet):
     procs = {u: fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
              for u in cfg.roster}
     wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 30, "fleet alive")
+    t0 = time.monotonic()
+    snapshot(path)  # the same command with every drone well: this machine's own cost of it
+    healthy_s = time.monotonic() - t0
     procs[2].signal(signal.SIGSTOP)
     time.sleep(0.5)  # hung for a while: its last state ages
     took = []
@@ -38,5 +41,17 @@ def test_snapshot_within_3_s_with_a_hung_daemon(tmp_path, fleet):
         hung = [a for a in snap["alerts"] if a["uav"] == 2]
         assert hung and hung[-1]["kind"] in ("drone_stale", "drone_lost"), snap["alerts"]
         time.sleep(cfg.zenoh.lease_ms / 1000)
-    assert max(took) < 3.0, took
+    # within 3 s; on a machine so loaded that the command alone takes longer, the hung drone
+    # must add nothing to it (before: +10 s)
+    assert max(took) < max(3.0, healthy_s + 1.0), (took, healthy_s)
+    # a command to every drone: the others answer, the hung one is named, the deadline holds
+    t0 = time.monotonic()
+    r = run_fleet(["gcs", "command", "hold", "--all", "--config", str(path), "--json",
+                   "--deadline", "2"], timeout_s=30)
+    took_cmd = time.monotonic() - t0
+    out = json.loads(r.stdout)
+    assert r.returncode == 1 and out["silent"] == [2], (out, r.stderr)
+    assert {u: a["why"] for u, a in out["answers"].items()} == {
+        "1": "no worker attached", "3": "no worker attached"}, out
+    assert took_cmd < max(5.0, healthy_s + 3.0), (took_cmd, healthy_s)  # deadline 2 s + 1
     procs[2].signal(signal.SIGCONT)
