@@ -64,6 +64,9 @@ class Telemetry(Msg, tag="telemetry"):
     uptime_s: float = 0.0
     bad_input: dict[str, int] = {}
     inbox_dropped: int = 0
+    # what this daemon has put on the fleet network so far, per family (state, telemetry,
+    # event, ack, work), this message not counted: a recording's counts are checked against it
+    sent: dict[str, int] = {}
 
 
 class Event(Msg, tag="event"):
@@ -147,11 +150,56 @@ class FleetView(Msg, tag="view"):
 
 
 class Command(Msg, tag="command"):
-    verb: str  # start | abort | hold | resume | go_home | clear_zone
+    verb: str  # start | hold | resume | go_home | land | abort (zone clear: consensus Clear)
     stamp_s: float
-    uav: int | None = None  # None: every drone
+    uav: int | None = None  # None: every drone (or those in ``uavs``)
     zone: str | None = None
     operator: str = ""
+    # the operator's id for this command: a daemon applies one id once however often it comes
+    # (the ground station resends until answered) and answers every copy; "": no answer wanted
+    cmd_id: str = ""
+    uavs: list[int] = []  # with ``uav`` None: only these drones ([]: every drone)
+
+    def addressed_to(self, uav: int) -> bool:
+        if self.uav is not None:
+            return self.uav == uav
+        return not self.uavs or uav in self.uavs
+
+
+ACK_RESULTS = ("accepted", "refused", "not_applicable")
+
+
+class CommandAck(Msg, tag="ack"):
+    """A daemon's answer to an operator command, on ``fleet/<f>/uav/<uav>/ack`` (its own key).
+
+    ``result`` is one of :data:`ACK_RESULTS`; ``why`` says why it was refused or not applicable
+    (or what accepting means, e.g. "after the drop"); ``duplicate``: a copy of a command id
+    already answered (not applied again); ``state``: the drone's mission state when it answered.
+    """
+
+    uav: int
+    cmd_id: str
+    verb: str
+    result: str
+    stamp_s: float
+    why: str = ""
+    state: int = MissionState.NO_WORKER
+    duplicate: bool = False
+    # the command as the daemon got it (whoever hears only the answers, such as a recorder
+    # or a watch not connected to the operator's session, learns it from them): who it was
+    # addressed to ([]: every drone) and the operator's name
+    addressed: list[int] = []
+    operator: str = ""
+
+
+class WorkerAck(Msg, tag="worker_ack"):
+    """Local interface, worker -> daemon, on ``local/worker/ack``: the worker's answer."""
+
+    cmd_id: str
+    verb: str
+    result: str
+    why: str = ""
+    state: int = MissionState.NO_WORKER
 
 
 class WorkerReport(Msg, tag="report"):

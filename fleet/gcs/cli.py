@@ -6,106 +6,114 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import threading
 import time
 
 from fleet import config as fconfig
+from fleet.worker.operator import VERBS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("gcs", help="ground station: watch, snapshot")
+    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command, record, replay, plot, bridge")
     gsub = p.add_subparsers(dest="gcs_command", metavar="COMMAND", required=True)
     w = gsub.add_parser("watch", help="live table of every roster drone")
     w.add_argument("-c", "--config", required=True)
     w.add_argument("--seconds", type=float, default=None, help="stop after this long")
     w.add_argument("--refresh-hz", type=float, default=4.0)
+    w.add_argument("--alerts", type=int, default=8, help="how many of the latest alerts to show")
     w.set_defaults(func=watch_main)
     s = gsub.add_parser("snapshot", help="print the fleet once and exit")
     s.add_argument("-c", "--config", required=True)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--wait", type=float, default=3.0, help="longest wait for the fleet, s")
     s.set_defaults(func=snapshot_main)
-    c = gsub.add_parser("command", help="send an operator command to one drone or all")
+    c = gsub.add_parser("command", help="send an operator command; print who answered")
+    c.add_argument("verb", choices=[v.replace("_", "-") for v in VERBS])
     c.add_argument("-c", "--config", required=True)
-    c.add_argument("verb", choices=list(VERBS))
-    c.add_argument("--uav", type=int, default=None, help="this drone only (default: every one)")
-    c.add_argument("--wait", type=float, default=10.0,
-                   help="longest wait for the drones to be reachable, s")
-    c.add_argument("--operator", default="", help="who sends it (shown in the drones' logs)")
+    to = c.add_mutually_exclusive_group(required=True)
+    to.add_argument("--uav", type=int, action="append", help="a drone (repeat for several)")
+    to.add_argument("--all", action="store_true", help="every roster drone")
+    c.add_argument("--deadline", type=float, default=3.0,
+                   help="seconds to wait for every addressed drone's answer")
+    c.add_argument("--repeat", type=int, default=1,
+                   help="put the command this many times at once (lossy links; applied once)")
+    c.add_argument("--operator", default=os.environ.get("USER", ""))
+    c.add_argument("--cmd-id", default=None,
+                   help="reuse a command's id (resend one that went unanswered: the daemons "
+                        "apply an id once and answer it again)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=command_main)
-
-
-VERBS = ("start", "hold", "resume", "go_home", "abort")
+    _register_recording(gsub)
 
 
 def command_main(args: argparse.Namespace) -> int:
-    """Publish the command once every drone it is for is alive (their daemons pass it to their
-    workers); exit 1 when some of them are not reachable within ``--wait`` (sent to the rest)."""
+    """Exit 0: every addressed drone answered and none refused; 3: one refused; 1: one did not
+    answer by the deadline (named on stderr)."""
     import zenoh
 
-    from fleet import messages as m
-    from fleet.keys import Keys, parse_uav
+    from fleet.gcs.command import close_bounded, command
     from fleet.peer import zconf
 
     cfg = fconfig.load(args.config)
-    wanted = {args.uav} if args.uav is not None else set(cfg.roster)
-    if args.uav is not None:
-        cfg.member(args.uav)
-    keys = Keys(cfg.fleet)
-    with zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet gcs command") as s:
-        pub = s.declare_publisher(keys.command(args.verb), express=True,
-                                  congestion_control=zenoh.CongestionControl.BLOCK)
-        deadline = time.monotonic() + args.wait
-        alive: set[int] = set()
-        while True:  # the drones' liveliness, then their subscriptions, with a deadline
-            for reply in s.liveliness().get(keys.alive_all(), timeout=1.0):
-                if reply.ok is not None:
-                    rest = str(reply.ok.key_expr).split("/alive/", 1)[-1]
-                    u = parse_uav(rest.split("/", 1)[0])
-                    if u is not None:
-                        alive.add(u)
-            if (wanted <= alive and pub.matching_status.matching) \
-                    or time.monotonic() > deadline:
-                break
-            time.sleep(0.1)
-        missing = sorted(wanted - alive)
-        cmd = m.Command(verb=args.verb, stamp_s=time.time(), uav=args.uav,
-                        operator=args.operator or "fleet gcs command")
-        if alive & wanted:
-            pub.put(m.encode(cmd))
-        pub.undeclare()
-    print(json.dumps({"verb": args.verb, "uav": args.uav, "sent_to": sorted(alive & wanted),
-                      "unreachable": missing}))
-    return 1 if missing else 0
+    for u in args.uav or []:
+        cfg.member(u)  # a clear error for a drone outside the roster
+    verb = args.verb.replace("-", "_")
+    session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet gcs command")
+    try:
+        out = command(session, cfg.fleet, verb, None if args.all else args.uav, cfg.roster,
+                      args.deadline, args.operator, args.repeat, args.cmd_id)
+    finally:
+        close_bounded(session)
+    if args.json:
+        print(json.dumps(out.to_json()))
+    else:
+        print(f"{args.verb}: " + "; ".join(out.lines()))
+    if out.silent:
+        print(f"fleet: no answer to {args.verb} from drone(s) "
+              f"{', '.join(map(str, out.silent))} within {args.deadline:g} s", file=sys.stderr)
+    return out.exit_code()
 
 
 def snapshot_main(args: argparse.Namespace) -> int:
+    """Prints within ``--wait`` (plus the session's start) whatever a drone does: a hung one is
+    shown stale or lost, and the session's close is not waited for past 0.5 s."""
     from fleet.gcs.observer import Observer
 
     cfg = fconfig.load(args.config)
-    with Observer(cfg) as obs:
+    obs = Observer(cfg).start()
+    try:
         deadline = time.monotonic() + args.wait
         while time.monotonic() < deadline and not obs.settled():
+            obs.check()
             time.sleep(0.05)
+        obs.check()
         snap = obs.snapshot()
+    finally:
+        obs.close(timeout_s=0.5)
     if args.json:
-        print(json.dumps(snap))
+        print(json.dumps(snap), flush=True)
     else:
         from rich.console import Console
 
-        from fleet.gcs.table import fleet_table
+        from fleet.gcs.table import alerts_table, fleet_table
 
         Console().print(fleet_table(snap))
+        if snap["alerts"]:
+            Console().print(alerts_table(snap))
     return 0
 
 
 def watch_main(args: argparse.Namespace) -> int:
+    """Ends non-zero (naming the thread) if the observer's thread dies."""
+    from rich.console import Group
     from rich.live import Live
 
+    from fleet.gcs.feed import pictures
     from fleet.gcs.observer import Observer
-    from fleet.gcs.table import fleet_table
+    from fleet.gcs.table import alerts_table, fleet_table
 
     from fleet.peer import zconf
 
@@ -116,11 +124,66 @@ def watch_main(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     end = None if args.seconds is None else time.monotonic() + args.seconds
     period = 1.0 / max(0.5, args.refresh_hz)
-    with Observer(cfg) as obs, Live(fleet_table(obs.snapshot()), refresh_per_second=8,
-                                    screen=False, transient=False,
-                                    redirect_stderr=False) as live:
-        while not stop.is_set() and (end is None or time.monotonic() < end):
-            live.update(fleet_table(obs.snapshot()))
-            stop.wait(period)
+
+    def view(snap):
+        return Group(fleet_table(snap), alerts_table(snap, args.alerts))
+
+    obs = Observer(cfg).start()
+    try:
+        with Live(view(obs.snapshot()), refresh_per_second=8, screen=False, transient=False,
+                  redirect_stderr=False) as live:
+            for snap in pictures(obs, period, stop):
+                live.update(view(snap))
+                if end is not None and time.monotonic() >= end:
+                    break
+    finally:
+        obs.close(timeout_s=1.0)
     sys.stdout.flush()
     return 0
+
+
+def _lazy(module: str):
+    """``module.main``, imported only when the command runs (``fleet gcs --help`` and the
+    quick commands stay quick: mcap, matplotlib and foxglove cost seconds on a busy board)."""
+    def run(args: argparse.Namespace) -> int:
+        import importlib
+
+        return importlib.import_module(module).main(args)
+
+    return run
+
+
+def _register_recording(gsub) -> None:
+    """record (:mod:`fleet.gcs.record`), replay, plot and bridge."""
+    r = gsub.add_parser("record", help="record everything the fleet says into an MCAP file")
+    r.add_argument("-c", "--config", required=True)
+    r.add_argument("--out", required=True, help="FILE.mcap")
+    r.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    r.add_argument("--flush-s", type=float, default=1.0, help="finish a chunk this often")
+    r.add_argument("--field", default=None,
+                   help="field file to keep in the recording (for `fleet gcs plot`)")
+    r.set_defaults(func=_lazy("fleet.gcs.record"))
+    r = gsub.add_parser("replay", help="republish a recording with its timing under its own id")
+    r.add_argument("recording", metavar="FILE.mcap")
+    r.add_argument("-c", "--config", required=True,
+                   help="fleet file: zenoh endpoints to reach watchers and the signing key")
+    r.add_argument("--as-fleet", default=None, help="fleet id to replay under "
+                                                   "(default: <recorded fleet>-replay)")
+    r.add_argument("--speed", type=float, default=1.0)
+    r.add_argument("-l", "--listen", action="append", default=[],
+                   help="zenoh endpoint to listen on (for watchers to connect to)")
+    r.add_argument("--wait-s", type=float, default=0.0,
+                   help="wait up to this long for a subscriber to the replay before starting")
+    r.set_defaults(func=_lazy("fleet.gcs.replay"))
+    p = gsub.add_parser("plot", help="figures of a recorded mission (PNG)")
+    p.add_argument("recording", metavar="FILE.mcap")
+    p.add_argument("--out", required=True, help="folder for the figures")
+    p.add_argument("--field", default=None, help="field file (default: the recording's)")
+    p.set_defaults(func=_lazy("fleet.gcs.plot"))
+    b = gsub.add_parser("bridge", help="serve the live fleet to Foxglove (WebSocket)")
+    b.add_argument("-c", "--config", required=True)
+    b.add_argument("--host", default="127.0.0.1", help="address to serve on (default: "
+                                                     "this machine only)")
+    b.add_argument("--port", type=int, default=8765, help="0: any free port")
+    b.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    b.set_defaults(func=_lazy("fleet.gcs.bridge"))

@@ -28,7 +28,8 @@ from fleet.errors import DecodeError, LinkError
 from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
-from fleet.peer.callbacks import query_offer, sample_offer, token_offer, uav_offer
+from fleet.peer.commands import CommandDesk
+from fleet.peer.offers import query_offer, sample_offer, token_offer, uav_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
@@ -92,6 +93,8 @@ class Daemon:
         self._worker_token: zenoh.LivelinessToken | None = None
         self.fleet: zenoh.Session | None = None
         self.local: zenoh.Session | None = None
+        self.commands = CommandDesk(uav, self._put_ack, self._put_command, self.clock.wall)
+        self.sent: Counter[str] = Counter()  # puts on the fleet network per family
 
     # -- life cycle -------------------------------------------------------------------------
     def open(self) -> None:
@@ -124,6 +127,7 @@ class Daemon:
             f.declare_queryable(k.uav(self.uav, "view"), query_offer(inbox, "view_query")),
             loc.declare_subscriber(LocalKeys.REPORT, sample_offer(inbox, "report")),
             loc.declare_subscriber(LocalKeys.EVENT, sample_offer(inbox, "worker_event")),
+            loc.declare_subscriber(LocalKeys.ACK, sample_offer(inbox, "worker_ack")),
             loc.liveliness().declare_subscriber(LocalKeys.WORKER_ALIVE,
                                                 token_offer(inbox, "worker_alive"), history=True),
             loc.declare_queryable(LocalKeys.VIEW, query_offer(inbox, "local_view_query")),
@@ -195,8 +199,10 @@ class Daemon:
     def _periodic(self, name: str, now: float) -> None:
         if name == "state":
             self._state_pub.put(self._encoder.encode(self.compact_state(), self.clock.wall()))
+            self.sent["state"] += 1
         elif name == "telemetry":
             self._telemetry_pub.put(m.encode(self.telemetry(now)))
+            self.sent["telemetry"] += 1
         elif name == "local_view":
             assert self.local is not None
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
@@ -204,6 +210,7 @@ class Daemon:
             self.take_states()
             for svc in self.services:
                 svc.tick(now)
+            self.commands.tick(now, self.compact_state().state)
 
     def take_states(self) -> None:
         """Move the states the callback kept into the view and the services (owner only)."""
@@ -237,10 +244,21 @@ class Daemon:
 
     def _on_command(self, item: Item, now: float) -> None:
         acc = self.intake.accept(item.key, item.payload, self.clock.wall())
-        if acc is not None and acc.msg.uav in (None, self.uav):
-            _log.info("operator command %s", acc.msg.verb, extra={"uav": self.uav})
-            assert self.local is not None
-            self.local.put(LocalKeys.COMMAND, item.payload)
+        if acc is not None:
+            self.commands.on_command(acc.msg, item.payload, self.worker_alive,
+                                     self.compact_state().state, now)
+
+    def _on_worker_ack(self, item: Item, now: float) -> None:
+        self.commands.on_worker_ack(item.payload, self.intake.drop)
+
+    def _put_command(self, payload: bytes) -> None:
+        assert self.local is not None
+        self.local.put(LocalKeys.COMMAND, payload)
+
+    def _put_ack(self, ack: m.CommandAck) -> None:
+        assert self.fleet is not None
+        self.fleet.put(self.keys.ack(self.uav), m.encode(ack))
+        self.sent["ack"] += 1
 
     def _on_alive(self, item: Item, now: float) -> None:
         parts = self.keys.parse(item.key)
@@ -304,6 +322,7 @@ class Daemon:
             self._worker_lost_mono = self.clock.monotonic()
             for svc in self.services:
                 svc.worker_lost()
+            self.commands.worker_lost(m.MissionState.NO_WORKER)
             _log.warning("worker lost", extra={"uav": self.uav})
             self.publish_event("worker_lost", "worker process gone; daemon keeps running")
 
@@ -313,6 +332,7 @@ class Daemon:
         ev = m.Event(uav=self.uav, stamp_s=self.clock.wall(), kind=kind, text=text,
                      data=data or {})
         self.fleet.put(self.keys.uav(self.uav, "event"), m.encode(ev))
+        self.sent["event"] += 1
 
     def compact_state(self) -> CompactState:
         r = self.report
@@ -329,10 +349,12 @@ class Daemon:
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None
         carried = {f: getattr(r, f) for f in _CARRIED} if r else {}
+        work = sum(svc.status().get("work.out", 0) for svc in self.services)
         return m.Telemetry(
             uav=self.uav, stamp_s=self.clock.wall(), state=self.compact_state().state,
             worker_alive=self.worker_alive, uptime_s=now - self.started_mono,
-            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped, **carried)
+            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
+            sent={**self.sent, "work": work}, **carried)
 
     def fleet_view(self, now: float) -> m.FleetView:
         self.take_states()
@@ -348,6 +370,7 @@ class Daemon:
             members.append(mv)
         zones = [z for svc in self.services for z in svc.zone_views(now)]
         stats = {k: v for svc in self.services for k, v in svc.status().items()}
+        stats.update(self.commands.statistics())
         return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
                            zones=zones, zone_stats=stats, worker_attaches=self.worker_attaches,
@@ -368,5 +391,6 @@ _HANDLERS = {
     "local_view_query": "_on_local_view_query",
     "report": "_on_report",
     "worker_event": "_on_worker_event",
+    "worker_ack": "_on_worker_ack",
     "worker_alive": "_on_worker_alive",
 }

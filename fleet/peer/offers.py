@@ -1,9 +1,6 @@
-"""zenoh callbacks that only offer: each copies key, payload (or query) and kind out of the
-sample and offers it to an owner's inbox or latest-value slot without waiting, then returns.
-
-Shared by every process that listens to the fleet (the daemon, the ground station).  Every one is
-direct (``zconf.direct``): zenoh runs it on its own thread, where nothing may block.
-"""
+"""The zenoh callbacks of the daemon and the ground station: each copies key and payload out and
+offers them to an inbox (or a latest-value slot) without waiting, then returns (STYLE.md point
+3); each is direct (:func:`fleet.peer.zconf.direct`), run on zenoh's receiving thread."""
 
 from __future__ import annotations
 
