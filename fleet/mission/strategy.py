@@ -2,19 +2,21 @@
 
 Each drone is stepped on its own clock: every 0.05 s (20 Hz camera and control) while picking or
 at the drop zone, every 0.25 s while searching or in transit, so a mission of several minutes
-takes well under a second.  Strategies:
+takes about a second.  Strategies:
 
 * ``riscuer``: the paper - static partitions, pick at once, return and resume, home when done;
 * ``scan-first``: everyone scans its partition without picking, then the sighted discs (merged
   across drones) are shared out greedily by estimated cost and collected by spot searches;
-* ``shared``: :mod:`fleet.mission.sharing` over an in-process bus.  A disc seen further than
-  ``pick_now_within_m`` from the drop zone becomes a spot lane at the end of the finder's list
-  (closer ones are picked at once); drones with nothing left claim spots first, then the tail of
-  the lanes of the drone expected to finish last; a lost drone's lanes are adopted, and a drone
-  that heads home (``go_home_at_s``: an operator's go-home, or its area done) retires and hands
-  back what it holds.  :meth:`Sim.settle` delivers what is still on the bus (for tests).
+* ``shared``: the worker's own sharing shell (:class:`fleet.worker.sharing.WorkSharing`, its
+  loss, rejoin and minority rules) over :mod:`fleet.mission.simworker`'s in-process daemon link;
+  who picks a disc seen is :mod:`fleet.mission.discs`' decision;
+* ``oracle``: a lower bound - every disc's position known at the start, assigned and ordered by
+  :mod:`fleet.mission.oracle`, collected by spot searches, no scan.
 
-The lease is the in-process first-come-first-served :class:`~fleet.mission.lease.FcfsMutex`.
+The lease is the real lease core (:mod:`fleet.mission.lease_net`), with the fleet file's
+timing.  A drone only picks the discs the worker would (its partition for ``riscuer``,
+``WorkSharing.mine`` for ``shared``).  Pick, detection and wind figures: :mod:`simkin`.
+:meth:`Sim.settle` delivers what is still on the bus (for tests).
 """
 
 from __future__ import annotations
@@ -23,17 +25,25 @@ import math
 import random
 from dataclasses import dataclass
 
-from fleet.mission import fsm, simkin
-from fleet.mission.commands import (Delivered, GotoEnu, HandOver, Inputs, Land, LaneDone, Picked, Release,
-                                    ReleaseLease, RenewLease, RequestLease, Sighting, WorkUpdate)
-from fleet.mission.errors import MissionError
-from fleet.mission.lease import FcfsMutex
-from fleet.mission.plan import Plan, mission_config
-from fleet.mission.shared_work import RETIRED, SharedWork, busy_s, sharing_inputs, spot_lane
-from fleet.mission.sharing import Send, SharingCore, Work
+import msgspec
+from shapely.geometry import Point
+from shapely.prepared import prep
 
-STRATEGIES = ("riscuer", "scan-first", "shared")
+from fleet.config import Lease
+from fleet.mission import discs, fsm, oracle, simkin
+from fleet.mission.commands import (GotoEnu, Inputs, Land, Release, ReleaseLease, RenewLease,
+                                    RequestLease, Sighting, WorkUpdate)
+from fleet.mission.errors import MissionError
+from fleet.mission.lease_net import CoreLease, zone_inside
+from fleet.mission.plan import Plan, mission_config
+from fleet.mission.shared_work import spot_lane
+from fleet.mission.sharing import Send, SharingCore
+from fleet.mission.simworker import Fleet, LinkTiming, SimLink
+from fleet.worker.sharing import WorkSharing
+
+STRATEGIES = ("riscuer", "scan-first", "shared", "oracle")
 FINE = {"picking", "drop", "waiting", "hold"}
+MINE_REUSE_M = 0.3
 
 
 @dataclass
@@ -44,9 +54,14 @@ class Agent:
     drone: simkin.Drone
     t_next: float = 0.0
     work: WorkUpdate | None = None
-    core: SharingCore | None = None
-    shared: SharedWork | None = None
-    last_report_s: float = -1e9
+    ws: WorkSharing | None = None
+    link: SimLink | None = None
+    mine: object = None
+    mine_cache: tuple | None = None
+
+    @property
+    def core(self) -> SharingCore | None:
+        return self.ws.core if self.ws is not None else None
 
 
 @dataclass
@@ -65,44 +80,63 @@ class Result:
         return self.delivered == self.discs
 
 
+def worker_config(plan: Plan, uav: int, lc: Lease = Lease()) -> fsm.MissionConfig:
+    """The mission FSM's configuration as ``fleet worker`` builds it (the fleet file's lease)."""
+    return msgspec.structs.replace(mission_config(plan, uav), enter_margin_s=lc.enter_margin_s,
+                                   renew_below_s=lc.renew_before_s, exit_margin_s=0.3)
+
+
 class Sim:
     def __init__(self, plan: Plan, strategy: str, seed: int, n_discs: int = 6,
                  lose_at_s: float | None = None, lose_uav: int | None = None,
                  params: simkin.SimParams = simkin.SimParams(), max_time_s: float = 2400.0,
-                 bus_delay_s: float = 0.05, lost_after_s: float = 3.0, hand_over: bool = True,
-                 pick_now_within_m: float = 20.0, go_home_at_s: float | None = None,
-                 go_home_uav: int | None = None) -> None:
+                 timing: LinkTiming = LinkTiming(), go_home_at_s: float | None = None,
+                 go_home_uav: int | None = None, layout: list[tuple[float, float]] | None = None,
+                 policy: discs.Policy = discs.Policy()) -> None:
         if strategy not in STRATEGIES:
             raise MissionError(f"unknown strategy {strategy!r}; expected one of {', '.join(STRATEGIES)}")
         self.plan, self.strategy, self.p = plan, strategy, params
         self.rng = random.Random(seed)
-        layout = random.Random(seed * 7919 + 1)
-        self.discs = simkin.place_discs(layout, n_discs, plan.field.area, plan.field.drop_zone)
+        if layout is None:
+            self.discs = simkin.place_discs(random.Random(seed * 7919 + 1), n_discs, plan.field.area,
+                                            plan.field.drop_zone)
+        else:
+            self.discs = [simkin.Disc(i, x, y) for i, (x, y) in enumerate(layout)]
         self.zone = plan.field.drop_zone.bounds
-        self.mutex = FcfsMutex()
         self.max_time_s = max_time_s
         self.lose_at_s, self.lose_uav = lose_at_s, lose_uav
         self.go_home_at_s, self.go_home_uav = go_home_at_s, go_home_uav
-        self.bus: list[tuple[float, int, object]] = []
-        self.bus_delay_s, self.lost_after_s = bus_delay_s, lost_after_s
-        self.hand_over = hand_over  # shared: leave discs seen as spot lanes (claimable) ...
-        self.pick_now_within_m = pick_now_within_m  # ... unless this close to the drop zone
+        ids = [u.uav for u in plan.uavs]
+        self.fleet = Fleet(ids, timing)
+        in_zone = zone_inside(self.zone)
+        self.lease = CoreLease(ids, random.Random(seed * 104729 + 3),
+                               lambda u: self.by_uav[u].drone.alive and in_zone(self.by_uav[u].drone.pos))
         self.sightings: list[list[float]] = []  # x, y, count (scan-first)
         self.assigned = False
         self.now = 0.0
         self.steps = 0
         self.overlap_s = 0.0
         self.ungranted_s = 0.0
-        lanes_of, ends = sharing_inputs(plan)
         self.agents: list[Agent] = []
-        for u in plan.uavs:
-            cfg = mission_config(plan, u.uav)
-            st = fsm.initial(u.lanes, pick_on_sight=strategy != "scan-first")
-            core = (SharingCore(u.uav, lanes_of, ends, speed_m_s=plan.field.mission.speed_m_s)
-                    if strategy == "shared" else None)
+        assign = oracle.assign(plan, [(d.x_m, d.y_m) for d in self.discs]) if strategy == "oracle" else {}
+        for k, u in enumerate(plan.uavs):
+            cfg = worker_config(plan, u.uav)
+            lanes = u.lanes
+            if strategy == "oracle":
+                lanes = tuple(spot_lane(-1000 - j, xy) for j, xy in enumerate(assign.get(u.uav, [])))
+            st = fsm.initial(lanes, pick_on_sight=strategy != "scan-first")
             drone = simkin.Drone(u.uav, [u.home_xy[0], u.home_xy[1], 0.0])
-            self.agents.append(Agent(u.uav, cfg, st, drone, core=core,
-                                     shared=SharedWork(plan, core) if core else None))
+            a = Agent(u.uav, cfg, st, drone)
+            if strategy == "shared":
+                a.link = SimLink(u.uav, self.fleet, view_phase_s=0.17 * k)
+                a.ws = WorkSharing(u.uav, plan, ids, a.link, cfg, hand_over_beyond_m=policy.pick_now_within_m)
+                a.mine = a.ws.mine
+            elif strategy == "riscuer":
+                area = prep(u.partition)  # the worker's static rule: its own partition's discs
+                a.mine = lambda e, n, area=area: area.contains(Point(e, n))
+            self.agents.append(a)
+        self.by_uav = {a.uav: a for a in self.agents}
+        self.policy = policy
 
     # ------------------------------------------------------------------------------------
     def run(self) -> Result:
@@ -111,80 +145,73 @@ class Sim:
             if not live:
                 break
             a = min(live, key=lambda x: x.t_next)
-            self.now = a.t_next
+            self.now = self.fleet.now = a.t_next
             if self.now > self.max_time_s:
                 break
             if self.lose_at_s is not None and self.now >= self.lose_at_s:
                 self._lose(self.lose_uav)
                 self.lose_at_s = None
                 continue
-            self._deliver(a)
             self._step(a)
         done = all(a.state.mode == "done" or not a.drone.alive for a in self.agents)
         delivered = sum(d.delivered for d in self.discs)
         return Result(min(self.now, self.max_time_s), delivered, len(self.discs), done,
-                      self.overlap_s, self.ungranted_s, self.mutex.grants, self.steps)
+                      self.overlap_s, self.ungranted_s, self.lease.grants, self.steps)
 
     def settle(self) -> None:
         """Deliver everything still on the bus, in time order, to every drone still up (its
         FSM is not stepped), until nothing is left: the state the protocol converges to."""
-        while self.bus:
-            self.now = max(self.now, min(m[0] for m in self.bus))
+        bus = self.fleet.bus
+        while bus:
+            self.now = self.fleet.now = max(self.now, min(m[0] for m in bus))
             for a in self.agents:
-                if a.drone.alive and a.core is not None:
-                    self._deliver(a)
-            self.bus = [m for m in self.bus if any(a.uav == m[1] and a.drone.alive for a in self.agents)]
+                if a.drone.alive and a.link is not None:
+                    for msg in a.link.work_nowait():
+                        for e in a.ws.core.receive(msg, self.now):
+                            if isinstance(e, Send):
+                                a.link.put_work(e.msg)
+            bus[:] = [m for m in bus if self.fleet.alive(m[1])]
 
     def _lose(self, uav: int | None) -> None:
-        for a in self.agents:
-            if a.uav == uav and a.drone.alive:
-                a.drone.alive = False
-                if a.drone.holding is not None:
-                    simkin.release(a.drone, in_zone=False)  # falls where the drone went down
-                for b in self.agents:
-                    if b is not a and b.core is not None:
-                        self.bus.append((self.now + self.lost_after_s, b.uav, ("lost", uav)))
-
-    def _deliver(self, a: Agent) -> None:
-        if not self.bus:
+        a = self.by_uav.get(uav)
+        if a is None or not a.drone.alive:
             return
-        due = [m for m in self.bus if m[1] == a.uav and m[0] <= self.now]
-        if not due:
-            return
-        self.bus = [m for m in self.bus if not (m[1] == a.uav and m[0] <= self.now)]
-        for _t, _dst, msg in sorted(due, key=lambda m: m[0]):
-            if isinstance(msg, tuple):
-                self._effects(a, a.core.peer_lost(msg[1], self.now))
-            else:
-                self._effects(a, a.core.receive(msg, self.now))
-
-    def _effects(self, a: Agent, effects) -> None:
-        for e in effects:
-            if isinstance(e, Send):
-                for b in self.agents:
-                    if b is not a and b.drone.alive:
-                        self.bus.append((self.now + self.bus_delay_s, b.uav, e.msg))
-            elif isinstance(e, Work) and a.shared is not None:
-                a.work = a.shared.update(e)
+        a.drone.alive = False
+        if a.drone.holding is not None:
+            simkin.release(a.drone, in_zone=False)  # falls where the drone went down
+        self.fleet.lost_at_s[uav] = self.now
+        self.lease.lose(uav)
 
     def _inputs(self, a: Agent) -> Inputs:
         d = a.drone
         obj = simkin.detect(d, self.discs, self.p, self.rng)
+        if obj is not None and a.mine is not None and not self._mine(a, obj):
+            obj = None  # perception's filter: not this drone's to pick
         more = delegate = False
-        if a.core is not None:
-            more = a.core.more_work_expected()
-            far = math.dist((d.pos[0], d.pos[1]), self.plan.drop_xy) > self.pick_now_within_m
-            delegate = self.hand_over and far
+        w, a.work = a.work, None
+        if a.ws is not None:
+            w, more, delegate = a.ws.inputs(a.state, d.pos, self.now)
         elif self.strategy == "scan-first":
             more = not self.assigned
-        w, a.work = a.work, None
         battery = 1.0 - d.flown_s / self.p.battery_s
         home = self.go_home_at_s is not None and a.uav == self.go_home_uav and self.now >= self.go_home_at_s
         return Inputs((d.pos[0], d.pos[1], d.pos[2]), (d.vel[0], d.vel[1], d.vel[2]),
                       landed=d.landed, battery_frac=battery, seen=obj is not None, object_xy=obj,
                       gripper_picked=d.holding is not None,
-                      lease=self.mutex.status(a.uav, self.now), work=w, more_work_expected=more,
+                      lease=self.lease.status(a.uav, self.now), work=w, more_work_expected=more,
                       delegate=delegate, operator="go_home" if home else None)
+
+    def _mine(self, a: Agent, obj) -> bool:
+        """``a.mine`` (perception's filter), asked again only when the estimate moves more than
+        ``MINE_REUSE_M`` or the drone's work changed: the worker's nearest-lane search is the
+        simulator's most costly call, and at 20 Hz over one disc it answers the same."""
+        key = (a.core.version, len(a.core.done)) if a.core is not None else None
+        c = a.mine_cache
+        if c is not None and c[0] == key and math.dist(c[1], obj) < MINE_REUSE_M:
+            return c[2]
+        verdict = bool(a.mine(*obj))
+        a.mine_cache = (key, obj, verdict)
+        return verdict
 
     def _step(self, a: Agent) -> None:
         self.steps += 1
@@ -192,12 +219,8 @@ class Sim:
         a.state, cmds = fsm.step(a.state, self._inputs(a), self.now, a.cfg)
         for c in cmds:
             self._apply(a, c)
-        if a.core is not None and a.state.mode in RETIRED and not a.core.retired:
-            self._effects(a, a.core.retire(self.now))
-        if a.core is not None and self.now - a.last_report_s >= 1.0:
-            a.last_report_s = self.now
-            self._effects(a, a.core.report((d.pos[0], d.pos[1]), d.holding is not None, self.now,
-                                           busy_s(a.state, (d.pos[0], d.pos[1]), a.cfg)))
+        if a.ws is not None:
+            a.ws.commands(cmds, self.now)
         if self.strategy == "scan-first" and not self.assigned:
             self._maybe_assign()
         dt = 0.05 if a.state.mode in FINE else 0.25
@@ -214,18 +237,12 @@ class Sim:
             d.landing = True
         elif isinstance(c, Release):
             simkin.release(d, self._in_zone(d))
-        elif isinstance(c, RequestLease):
-            self.mutex.request(a.uav, self.now)
-        elif isinstance(c, RenewLease):
-            self.mutex.renew(a.uav, self.now)
+        elif isinstance(c, (RequestLease, RenewLease)):
+            self.lease.request(a.uav, self.now)  # the daemon renews on its own
         elif isinstance(c, ReleaseLease):
-            self.mutex.release(a.uav, self.now)
-        elif isinstance(c, (LaneDone, HandOver)) and a.shared is not None:
-            self._effects(a, a.shared.command(c, self.now))
+            self.lease.release(a.uav, self.now)
         elif isinstance(c, Sighting) and self.strategy == "scan-first" and not self.assigned:
             self._sighted(c.x_m, c.y_m)
-        elif isinstance(c, (Picked, Delivered)):
-            pass
 
     def _in_zone(self, d: simkin.Drone) -> bool:
         x0, y0, x1, y1 = self.zone
@@ -236,7 +253,8 @@ class Sim:
                   and self._in_zone(b.drone)]
         if len(inside) > 1:
             self.overlap_s += dt
-        if any(b.uav != self.mutex.holder for b in inside):
+        holder = self.lease.holder
+        if any(b.uav != holder for b in inside):
             self.ungranted_s += dt  # in the zone without holding the lease
 
     # ---- scan-first ---------------------------------------------------------------------
