@@ -1,9 +1,12 @@
-"""Strategy benchmark: riscuer (the paper) vs scan-first vs shared, in the fast simulator.
+"""Strategy benchmark: riscuer (the paper) vs scan-first vs shared vs the oracle, fast simulator.
 
 Prints JSON only.  For each case and strategy, over ``--layouts`` seeded disc layouts (the same
 layouts for every strategy): completion time median/p90 (all live drones landed), discs
-delivered (mean), the share of runs that delivered every disc, and the speed-up of ``shared`` over
-``riscuer`` (ratio of medians; the baseline is measured in the same run).
+delivered (mean), the share of runs that delivered every disc, each median over the oracle's
+(``over_oracle``: the lower bound of :mod:`fleet.mission.oracle`, every disc known at the start),
+and the speed-up of ``shared`` over ``riscuer`` and ``scan-first`` (ratios of medians; the
+baselines are measured in the same run).  ``c.both_delivered``: the medians of ``shared`` and
+``scan-first`` over the layouts where both delivered every disc.
 Cases: (a) 3 uavs, 6 discs, 90 x 60 m; (b) 3 uavs, 6 discs, the paper's ~40 x 35 m field;
 (c) case (a) with one uav lost at a random time (uniform 20-300 s, a random uav).
 ``zone_overlap_s`` (two drones in the zone) and ``in_zone_without_lease_s`` must be 0.
@@ -91,13 +94,29 @@ def main() -> int:
                         "all_delivered_rate": round(sum(r[5] for r in rs) / len(rs), 3),
                         "zone_overlap_s": round(sum(r[6] for r in rs), 2),
                         "in_zone_without_lease_s": round(sum(r[8] for r in rs), 2), "runs": len(rs)}
+        bound = block["oracle"]["median_s"]
+        for s in STRATEGIES:
+            block[s]["over_oracle"] = round(block[s]["median_s"] / bound, 3)
         base, ours = block["riscuer"]["median_s"], block["shared"]["median_s"]
         block["speedup_shared_vs_riscuer"] = round(base / ours, 3)
         block["faster_pct_shared_vs_riscuer"] = round(100 * (1 - ours / base), 1)
+        block["faster_pct_shared_vs_scan_first"] = round(
+            100 * (1 - ours / block["scan-first"]["median_s"]), 1)
         block["setup"] = CASES[case]
         out[case] = block
-    out["targets"] = {"a_shared_faster_by_15pct": out["a"]["faster_pct_shared_vs_riscuer"] >= 15.0,
-                      "c_shared_all_delivered_95pct": out["c"]["shared"]["all_delivered_rate"] >= 0.95}
+    both = [seed for seed in range(args.layouts)
+            if all(r[5] for r in rows if r[0] == "c" and r[2] == seed and r[1] in ("shared", "scan-first"))]
+    pair = {s: [r[3] for r in rows if r[0] == "c" and r[1] == s and r[2] in both]
+            for s in ("shared", "scan-first")}
+    out["c"]["both_delivered"] = {"runs": len(both), **{
+        s: round(statistics.median(ts), 1) if ts else None for s, ts in pair.items()}}
+    bd = out["c"]["both_delivered"]
+    out["targets"] = {
+        "a_shared_faster_than_riscuer_by_25pct": out["a"]["faster_pct_shared_vs_riscuer"] >= 25.0,
+        "a_shared_faster_than_scan_first": out["a"]["faster_pct_shared_vs_scan_first"] > 0,
+        "b_shared_faster_than_scan_first": out["b"]["faster_pct_shared_vs_scan_first"] > 0,
+        "c_shared_all_delivered_95pct": out["c"]["shared"]["all_delivered_rate"] >= 0.95,
+        "c_both_delivered_shared_no_slower": bool(bd["runs"]) and bd["shared"] <= bd["scan-first"]}
     out["runs"] = len(rows)
     out["wall_s"] = round(wall, 1)
     out["virtual_over_wall"] = round(sim_s / max(sum(r[7] for r in rows), 1e-9), 0)

@@ -23,8 +23,9 @@ from typing import Callable
 
 from fleet import messages as m
 from fleet.config import Lease, Zone
-from fleet.consensus import (AskReceived, DroneCore, Entered, LeaseConfig, MustExit, NoteReceived,
+from fleet.consensus import (AskReceived, ClearReceived, DroneCore, Entered, LeaseConfig, MustExit, NoteReceived,
                              Now, Occupancy, Publish, QueryVoters, Renewed, Reply, VoteReceived)
+from fleet.consensus.messages import Clear, encode
 from fleet.mission.commands import LeaseStatus
 from fleet.worker.lease import LeaseTracker
 
@@ -45,7 +46,8 @@ class CoreLease:
 
     def __init__(self, roster: list[int], rng: random.Random, inside: Callable[[int], bool],
                  cfg: LeaseConfig | None = None, delay_s: tuple[float, float] = (0.002, 0.03),
-                 local_delay_s: float = 0.005, tick_s: float = 0.05, report_s: float = 0.1) -> None:
+                 local_delay_s: float = 0.005, tick_s: float = 0.05, report_s: float = 0.1,
+                 operator_clear_s: float = 30.0) -> None:
         self.cfg = cfg or lease_config()
         self.rng, self.inside = rng, inside
         self.delay_s, self.local_delay_s = delay_s, local_delay_s
@@ -66,6 +68,8 @@ class CoreLease:
         self.active_until = -1.0
         self.grants = 0
         self.messages = 0
+        self.operator_clear_s = operator_clear_s
+        self.clears: list[tuple[float, int]] = []  # (when, uav) operator clears to come
 
     # ---- the worker's API --------------------------------------------------------------
     def request(self, uav: int, now: float) -> None:
@@ -96,8 +100,11 @@ class CoreLease:
         return tr.status(MONO0_S + now)
 
     def lose(self, uav: int) -> None:
-        """The drone is powered off: its core, voter and worker are gone."""
-        self.cores.pop(uav, None)
+        """The drone is powered off: its core, voter and worker are gone.  If it went down
+        inside the zone its last known position blocks every grant (safety over liveness):
+        the operator clears it from the ground station ``operator_clear_s`` later."""
+        if self.cores.pop(uav, None) is not None and self.inside(uav):
+            self.clears.append((self.t + self.operator_clear_s, uav))
 
     @property
     def holder(self) -> int | None:
@@ -127,6 +134,12 @@ class CoreLease:
 
     def advance(self, now: float) -> None:
         """Run the bus and the cores' ticks up to ``now``."""
+        for when, uav in [c for c in self.clears if c[0] <= now]:
+            self.clears.remove((when, uav))
+            payload = encode(Clear(ZONE, 0, 0, 0, uav))
+            for core in self.cores.values():
+                core.handle(ClearReceived(payload), self._now(max(when, self.t)))
+            self._wake()
         while True:
             te = self.heap[0][0] if self.heap else float("inf")
             tt = self.next_tick if self.next_tick <= self.active_until else float("inf")

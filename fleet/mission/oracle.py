@@ -70,7 +70,6 @@ def makespan(plan: Plan, assignment: dict[int, list[Xy]], pick_s: float = PICK_S
     for u in plan.uavs:
         ds = assignment.get(u.uav, [])
         if not ds:
-            end = max(end, 0.0)
             continue
         last = trips(u.home_xy, u.wait_xy, ds, speed, pick_s)[-1]
         end = max(end, last + delay[u.uav] + drop_s + math.dist(u.wait_xy, u.home_xy) / speed)
@@ -81,6 +80,7 @@ def _plan_of(plan: Plan, groups: dict[int, list[Xy]]) -> dict[int, list[Xy]]:
     return {u.uav: order(u.home_xy, u.wait_xy, groups.get(u.uav, [])) for u in plan.uavs}
 
 
+
 def _cost(plan: Plan, groups: dict[int, list[Xy]], pick_s: float, drop_s: float) -> tuple:
     a = _plan_of(plan, groups)
     return (round(makespan(plan, a, pick_s, drop_s), 6), round(sum(
@@ -88,9 +88,10 @@ def _cost(plan: Plan, groups: dict[int, list[Xy]], pick_s: float, drop_s: float)
 
 
 def assign(plan: Plan, discs: Sequence[Xy], pick_s: float = PICK_S, drop_s: float = DROP_S,
-           exhaustive_max: int = 5000) -> dict[int, list[Xy]]:
-    """uav -> its discs in flying order (see the module docstring)."""
-    ids = [u.uav for u in plan.uavs]
+           exhaustive_max: int = 5000, without: int | None = None) -> dict[int, list[Xy]]:
+    """uav -> its discs in flying order (see the module docstring); ``without``: a drone the
+    oracle knows will be lost, given nothing."""
+    ids = [u.uav for u in plan.uavs if u.uav != without]
     discs = list(discs)
     if not discs or not ids:
         return {u: [] for u in ids}

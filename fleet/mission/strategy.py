@@ -74,6 +74,7 @@ class Result:
     ungranted_s: float
     lease_grants: int
     steps: int
+    all_delivered_s: float | None = None  # when the last disc was released in the zone
 
     @property
     def all_delivered(self) -> bool:
@@ -92,7 +93,8 @@ class Sim:
                  params: simkin.SimParams = simkin.SimParams(), max_time_s: float = 2400.0,
                  timing: LinkTiming = LinkTiming(), go_home_at_s: float | None = None,
                  go_home_uav: int | None = None, layout: list[tuple[float, float]] | None = None,
-                 policy: discs.Policy = discs.Policy()) -> None:
+                 pick_now_within_m: float = discs.PICK_NOW_WITHIN_M,
+                 home_when_delivered: bool = False) -> None:
         if strategy not in STRATEGIES:
             raise MissionError(f"unknown strategy {strategy!r}; expected one of {', '.join(STRATEGIES)}")
         self.plan, self.strategy, self.p = plan, strategy, params
@@ -111,6 +113,9 @@ class Sim:
         in_zone = zone_inside(self.zone)
         self.lease = CoreLease(ids, random.Random(seed * 104729 + 3),
                                lambda u: self.by_uav[u].drone.alive and in_zone(self.by_uav[u].drone.pos))
+        # the operator of ``fleet sim mission``: go_home to all once every disc is delivered
+        self.home_when_delivered = home_when_delivered
+        self.all_delivered_s: float | None = None
         self.sightings: list[list[float]] = []  # x, y, count (scan-first)
         self.assigned = False
         self.now = 0.0
@@ -118,7 +123,10 @@ class Sim:
         self.overlap_s = 0.0
         self.ungranted_s = 0.0
         self.agents: list[Agent] = []
-        assign = oracle.assign(plan, [(d.x_m, d.y_m) for d in self.discs]) if strategy == "oracle" else {}
+        assign = {}
+        if strategy == "oracle":  # it knows the loss too: the lost drone is given nothing
+            assign = oracle.assign(plan, [(d.x_m, d.y_m) for d in self.discs],
+                                   without=lose_uav if lose_at_s is not None else None)
         for k, u in enumerate(plan.uavs):
             cfg = worker_config(plan, u.uav)
             lanes = u.lanes
@@ -129,14 +137,13 @@ class Sim:
             a = Agent(u.uav, cfg, st, drone)
             if strategy == "shared":
                 a.link = SimLink(u.uav, self.fleet, view_phase_s=0.17 * k)
-                a.ws = WorkSharing(u.uav, plan, ids, a.link, cfg, hand_over_beyond_m=policy.pick_now_within_m)
+                a.ws = WorkSharing(u.uav, plan, ids, a.link, cfg, hand_over_beyond_m=pick_now_within_m)
                 a.mine = a.ws.mine
             elif strategy == "riscuer":
                 area = prep(u.partition)  # the worker's static rule: its own partition's discs
                 a.mine = lambda e, n, area=area: area.contains(Point(e, n))
             self.agents.append(a)
         self.by_uav = {a.uav: a for a in self.agents}
-        self.policy = policy
 
     # ------------------------------------------------------------------------------------
     def run(self) -> Result:
@@ -156,7 +163,8 @@ class Sim:
         done = all(a.state.mode == "done" or not a.drone.alive for a in self.agents)
         delivered = sum(d.delivered for d in self.discs)
         return Result(min(self.now, self.max_time_s), delivered, len(self.discs), done,
-                      self.overlap_s, self.ungranted_s, self.lease.grants, self.steps)
+                      self.overlap_s, self.ungranted_s, self.lease.grants, self.steps,
+                      self.all_delivered_s)
 
     def settle(self) -> None:
         """Deliver everything still on the bus, in time order, to every drone still up (its
@@ -176,11 +184,12 @@ class Sim:
         a = self.by_uav.get(uav)
         if a is None or not a.drone.alive:
             return
+        self.lease.advance(self.now)
+        self.lease.lose(uav)  # while its position is still known (inside the zone or not)
         a.drone.alive = False
         if a.drone.holding is not None:
             simkin.release(a.drone, in_zone=False)  # falls where the drone went down
         self.fleet.lost_at_s[uav] = self.now
-        self.lease.lose(uav)
 
     def _inputs(self, a: Agent) -> Inputs:
         d = a.drone
@@ -194,7 +203,8 @@ class Sim:
         elif self.strategy == "scan-first":
             more = not self.assigned
         battery = 1.0 - d.flown_s / self.p.battery_s
-        home = self.go_home_at_s is not None and a.uav == self.go_home_uav and self.now >= self.go_home_at_s
+        home = (self.go_home_at_s is not None and a.uav == self.go_home_uav and self.now >= self.go_home_at_s
+                or self.home_when_delivered and self.all_delivered_s is not None)
         return Inputs((d.pos[0], d.pos[1], d.pos[2]), (d.vel[0], d.vel[1], d.vel[2]),
                       landed=d.landed, battery_frac=battery, seen=obj is not None, object_xy=obj,
                       gripper_picked=d.holding is not None,
@@ -237,6 +247,8 @@ class Sim:
             d.landing = True
         elif isinstance(c, Release):
             simkin.release(d, self._in_zone(d))
+            if self.all_delivered_s is None and all(x.delivered for x in self.discs):
+                self.all_delivered_s = self.now
         elif isinstance(c, (RequestLease, RenewLease)):
             self.lease.request(a.uav, self.now)  # the daemon renews on its own
         elif isinstance(c, ReleaseLease):

@@ -11,8 +11,9 @@ the core asks of its shell, on the worker's one thread, once per tick:
   a row (a drone without its worker streams no setpoints: PX4 leaves OFFBOARD and holds, returns
   or lands, it flies none of its lanes);
   ``report(pos, carrying, busy_s)`` once a second, else ``tick(now)``; the newest ``Work`` as the
-  FSM's ``WorkUpdate``, with ``more_work_expected`` and ``delegate`` (a peer is idle and the
-  disc is far from the drop zone: leave it as a spot lane for the peer to claim);
+  FSM's ``WorkUpdate``, with ``more_work_expected`` and ``delegate``
+  (:func:`fleet.mission.discs.hand_on`: the disc is far from the drop zone, so leave it as a
+  spot lane, collected after the lanes or claimed by an idle peer);
 * after it (:meth:`WorkSharing.commands`): the FSM's ``LaneDone`` and ``HandOver``.
 
 Every ``Send`` goes to the daemon with ``put_work`` (:mod:`fleet.peer.work` publishes it).
@@ -78,7 +79,7 @@ from typing import Sequence
 
 from fleet import log
 from fleet.errors import LinkError
-from fleet.mission import fsm
+from fleet.mission import discs, fsm
 from fleet.mission.commands import WorkUpdate
 from fleet.mission.plan import Plan
 from fleet.mission.shared_work import RETIRED, SharedWork, busy_s, sharing_inputs
@@ -95,7 +96,7 @@ MINORITY_WAIT_S = 60.0  # a drone seeing fewer than a majority adopts lost drone
 # a peer's daemon lost this long counts (a partition's links do not all drop at the same
 # moment: deciding at the first would see a majority that is about to go too)
 LOST_CONFIRM_S = 1.5
-HAND_OVER_BEYOND_M = 20.0  # the simulator's pick_now_within_m: closer discs are picked at once
+HAND_OVER_BEYOND_M = discs.PICK_NOW_WITHIN_M  # closer discs are picked at once (discs.hand_on)
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
 
 
@@ -175,8 +176,7 @@ class WorkSharing:
         else:
             self._run(core.tick(now))
         w, self._work = self._work, None
-        far = math.dist(xy, self.drop_xy) > self.hand_over_beyond_m
-        return w, core.more_work_expected(), far and core.idle_peers() > 0
+        return w, core.more_work_expected(), discs.hand_on(xy, self.drop_xy, self.hand_over_beyond_m)
 
     def commands(self, cmds, now: float) -> None:
         for c in cmds:
