@@ -6,8 +6,8 @@ worker: ``put_work`` (broadcast to the other drones over the simulator's delayed
 ``work_nowait`` (what has arrived), ``latest_view`` (the daemon's ``FleetView``, refreshed at
 the fleet file's ``local_view_hz``) and ``put_event``.  The view follows what a daemon sees
 when a drone is powered off at ``lost_at_s``: its state stops, so it is ``stale`` after
-``stale_after_s`` and ``lost`` (liveliness token gone) after the zenoh transport lease, and its
-worker is not seen alive from then on.  So the worker's own rules decide when a drone counts as
+``stale_after_s``, and ``lost`` with its worker not alive when its liveliness tokens go with the
+zenoh session, after the transport lease.  So the worker's own rules decide when a drone counts as
 lost (``LOST_CONFIRM_S`` after that), who is in a minority and who rejoins.  Timing defaults
 come from ``deploy/local.toml`` (2 s lease, 1 s stale, 2 Hz view).
 """
@@ -46,12 +46,10 @@ class Fleet:
     def status(self, uav: int, t: float) -> tuple[str, bool]:
         """(daemon status, worker alive) of ``uav`` as a daemon sees it at time ``t``."""
         down = self.lost_at_s.get(uav)
-        if down is None or t < down:
+        if down is None or t < down + self.timing.stale_after_s:
             return "alive", True
-        if t < down + self.timing.stale_after_s:
-            return "alive", False
         if t < down + self.timing.transport_lease_s:
-            return "stale", False
+            return "stale", True  # its tokens (daemon and worker) go with the zenoh session
         return "lost", False
 
 

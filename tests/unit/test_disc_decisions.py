@@ -1,0 +1,152 @@
+"""Who picks a found disc (fleet.mission.discs) and what happens to it when its finder is lost;
+the oracle's assignment.  Seeded random schedules: the seed is in every failure message."""
+
+from __future__ import annotations
+
+import heapq
+import math
+import random
+
+import pytest
+
+from fleet.mission import discs, oracle
+from fleet.mission.field import field_from_enu, rectangle
+from fleet.mission.plan import build_plan
+from fleet.mission.sharing import SPOT_BASE, Send, SharingCore
+from fleet.mission.strategy import Sim
+
+LANES = {1: tuple(range(0, 10)), 2: tuple(range(10, 20)), 3: tuple(range(20, 30))}
+ENDS = {ln: ((float(ln), 0.0), (float(ln), 20.0)) for u in LANES for ln in LANES[u]}
+SMALL = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)], rectangle(15, 2.5, 4, 4)), 3)
+
+
+class Bus:
+    """Every Send to every other live core, each copy with its own seeded delay (so reordered)."""
+
+    def __init__(self, cs: dict[int, SharingCore], rng: random.Random) -> None:
+        self.cs, self.rng, self.heap, self.seq, self.up = cs, rng, [], 0, set(cs)
+
+    def post(self, src: int, effects, now: float) -> None:
+        for e in effects:
+            if isinstance(e, Send):
+                for dst in self.up - {src}:
+                    self.seq += 1
+                    heapq.heappush(self.heap, (now + self.rng.uniform(0.01, 0.3), self.seq, dst, e.msg))
+
+    def run(self, until_s: float) -> float:
+        now = 0.0
+        for _ in range(100_000):  # bounded: the protocol goes quiet long before
+            if not self.heap or self.heap[0][0] > until_s:
+                return now
+            now, _, dst, msg = heapq.heappop(self.heap)
+            if dst in self.up:
+                self.post(dst, self.cs[dst].receive(msg, now), now)
+                self.post(dst, self.cs[dst].tick(now), now)
+        raise AssertionError("the bus never went quiet")
+
+
+def test_a_disc_near_the_drop_zone_is_picked_at_once_and_a_far_one_handed_on():
+    drop = (0.0, 0.0)
+    assert not discs.hand_on((3.0, 4.0), drop)
+    assert not discs.hand_on((discs.PICK_NOW_WITHIN_M, 0.0), drop), "the limit itself: picked at once"
+    assert discs.hand_on((discs.PICK_NOW_WITHIN_M + 0.01, 0.0), drop)
+    assert discs.hand_on((9.0, 12.0), drop, pick_now_within_m=14.0)
+    assert not discs.hand_on((9.0, 12.0), drop, pick_now_within_m=16.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_handed_on_disc_is_collected_by_exactly_one_drone(seed):
+    rng = random.Random(seed)
+    lanes = {1: (0,), 2: (10,), 3: (20,)}  # nothing worth claiming but the spots
+    cs = {u: SharingCore(u, lanes, ENDS) for u in lanes}
+    bus = Bus(cs, rng)
+    idle = rng.sample([2, 3], rng.randint(0, 2))  # peers that finished their lanes
+    for u in idle:
+        for ln in list(cs[u].own):
+            bus.post(u, cs[u].lane_done(ln, 0.0), 0.0)
+    for u in LANES:
+        bus.post(u, cs[u].report((rng.uniform(0, 30), rng.uniform(0, 20)), False, 0.1), 0.1)
+    bus.run(1.0)
+    spots = [(rng.uniform(0, 30), rng.uniform(0, 20)) for _ in range(rng.randint(1, 3))]
+    for k, xy in enumerate(spots):
+        bus.post(1, cs[1].hand_over(xy, 1.0 + k), 1.0 + k)
+    t = bus.run(30.0)
+    for u in LANES:  # a few report cycles for late claims
+        bus.post(u, cs[u].report(cs[u].pos, False, t + 1.0), t + 1.0)
+    bus.run(60.0)
+    ids = [cs[1].me * SPOT_BASE + k + 1 for k in range(len(spots))]
+    where = f"seed {seed}: idle {idle}, spots {spots}"
+    for sid in ids:
+        owners = [u for u in LANES if sid in cs[u].own]
+        assert len(owners) == 1, f"{where}: spot {sid} owned by {owners}"
+        if not idle:
+            assert owners == [1], f"{where}: nobody idle, the finder keeps it"
+            assert cs[1].own.index(sid) > cs[1].own.index(0), \
+                f"{where}: the finder collects it after its lanes"
+    if idle:
+        assert any(sid in cs[u].own for sid in ids for u in idle), f"{where}: no idle peer took one"
+        assert all(cs[u].own for u in idle) or all(sid not in cs[1].own for sid in ids[1:]), \
+            f"{where}: a peer stayed idle while the finder kept spots it is not flying"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_disc_handed_on_by_a_finder_that_is_lost_goes_to_exactly_one_survivor(seed):
+    rng = random.Random(seed)
+    cs = {u: SharingCore(u, LANES, ENDS) for u in LANES}
+    bus = Bus(cs, rng)
+    finder = rng.choice(list(LANES))
+    flown = rng.randint(0, 5)
+    for ln in LANES[finder][:flown]:
+        bus.post(finder, cs[finder].lane_done(ln, 0.0), 0.0)
+    spots = [(rng.uniform(0, 30), rng.uniform(0, 20)) for _ in range(rng.randint(1, 3))]
+    for k, xy in enumerate(spots):
+        bus.post(finder, cs[finder].hand_over(xy, 0.5 + k), 0.5 + k)
+    bus.run(10.0)
+    bus.up.discard(finder)  # powered off: the survivors notice at different moments
+    survivors = sorted(bus.up)
+    for k, u in enumerate(survivors):
+        t = 10.0 + rng.uniform(0.0, 2.0)
+        bus.post(u, cs[u].peer_lost(finder, t), t)
+    bus.run(60.0)
+    where = f"seed {seed}: finder {finder} lost after {flown} lanes and {len(spots)} spots"
+    ids = [finder * SPOT_BASE + k + 1 for k in range(len(spots))]
+    for sid in ids:
+        owners = [u for u in survivors if sid in cs[u].own]
+        assert len(owners) == 1, f"{where}: spot {sid} owned by {owners}"
+        assert cs[owners[0]].lane_ends[sid][0] == pytest.approx(spots[ids.index(sid)]), where
+    left = [ln for ln in LANES[finder][flown:] if not any(ln in cs[u].own for u in survivors)]
+    assert not left, f"{where}: its lanes {left} with nobody"
+
+
+def test_in_the_simulator_a_disc_left_by_a_lost_finder_is_still_delivered():
+    seed, uav, t = 3, 1, 50.0  # on this layout uav 1 has handed a disc on by 50 s
+    before = Sim(SMALL, "shared", seed, n_discs=4, max_time_s=t)
+    before.run()
+    assert any(ln >= SPOT_BASE for ln in before.by_uav[uav].core.own), \
+        f"seed {seed}: uav {uav} holds no handed-on disc at {t} s (the layout changed?)"
+    r = Sim(SMALL, "shared", seed, n_discs=4, lose_at_s=t, lose_uav=uav).run()
+    assert r.completed and r.all_delivered, f"seed {seed}: uav {uav} lost at {t} s holding a spot: {r}"
+    assert r.zone_overlap_s == 0.0 and r.ungranted_s == 0.0
+
+
+def test_the_oracle_balances_discs_and_orders_each_drone_from_home():
+    plan = SMALL
+    rng = random.Random(5)
+    pts = [(rng.uniform(1, 29), rng.uniform(8, 23)) for _ in range(6)]
+    got = oracle.assign(plan, pts)
+    flat = sorted(p for ps in got.values() for p in ps)
+    assert flat == sorted(pts), "every disc once"
+    best = oracle.makespan(plan, got)
+    for u in plan.uavs:  # no single move makes the makespan shorter
+        for p in got[u.uav]:
+            for v in plan.uavs:
+                if v.uav != u.uav:
+                    moved = {**got, u.uav: [x for x in got[u.uav] if x != p], v.uav: got[v.uav] + [p]}
+                    moved = {k: oracle.order(plan.for_uav(k).home_xy, plan.for_uav(k).wait_xy, ps)
+                             for k, ps in moved.items()}
+                    assert oracle.makespan(plan, moved) >= best - 1e-6
+    assert oracle.assign(plan, pts, without=2)[2] == [], "a drone known lost gets nothing"
+    home, wait = (0.0, 0.0), (10.0, 0.0)
+    first = oracle.order(home, wait, [(11.0, 1.0), (1.0, 1.0)])[0]
+    assert first == (1.0, 1.0), "the disc that saves most from home goes first"
+    assert math.isclose(oracle.makespan(plan, {}), 0.0)
