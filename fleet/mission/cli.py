@@ -27,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sm.add_argument("--field", required=True)
     sm.add_argument("--uavs", type=int, default=3)
     sm.add_argument("--discs", type=int, default=6)
-    sm.add_argument("--strategy", default="shared", choices=["riscuer", "scan-first", "shared"])
+    sm.add_argument("--strategy", default="shared", choices=["riscuer", "scan-first", "shared", "oracle"])
     sm.add_argument("--seed", type=int, default=1)
     sm.add_argument("--lose-uav", type=int, default=None)
     sm.add_argument("--lose-at-s", type=float, default=None)

@@ -61,10 +61,10 @@ def test_shared_survives_a_lost_drone_while_riscuer_leaves_its_area():
 
 
 def test_the_simulator_runs_far_faster_than_real_time():
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # this process's CPU time: the machine's other load does not count
     r = Sim(SMALL, "riscuer", 3, n_discs=4).run()
-    wall = time.perf_counter() - t0
-    assert r.time_s / wall > 300, f"only {r.time_s / wall:.0f}x real time ({r.time_s:.0f} s in {wall:.2f} s)"
+    cpu = time.process_time() - t0
+    assert r.time_s / cpu > 300, f"only {r.time_s / cpu:.0f}x real time ({r.time_s:.0f} s in {cpu:.2f} s CPU)"
 
 
 def test_unknown_strategy_is_refused():
@@ -91,3 +91,12 @@ def test_cli_reports_a_bad_field_file_with_exit_code_2(tmp_path, capsys):
 def test_paper_field_plan_matches_the_deploy_file():
     plan = build_plan(load(ROOT / "deploy/field-paper.toml"), 3)
     assert [round(u.partition.area) for u in plan.uavs] == [round(plan.uavs[0].partition.area)] * 3
+
+
+def test_predict_flies_the_given_layout_and_sends_everyone_home_once_all_are_delivered():
+    from fleet.mission.predict import predict
+
+    out = predict(SMALL.field, [(5.0, 20.0), (25.0, 18.0)], 3, runs=1)
+    assert out["discs"] == 2 and out["all_delivered_rate"] == 1.0, out
+    assert out["all_delivered_s"] < out["mission_s"] < out["all_delivered_s"] + 60.0, \
+        "the operator's go_home: landed soon after the last delivery, not after the whole scan"
