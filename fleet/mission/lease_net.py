@@ -3,7 +3,8 @@
 One :class:`fleet.consensus.DroneCore` per drone (voter and requester, the configured roster's
 majority, the fleet file's timing from :class:`fleet.config.Lease`) exchanging asks, votes and
 notes with a delay drawn per message, occupancy reports from the drones' true positions (the
-zone rectangle grown by :attr:`fleet.config.Zone.margin_m`, as the peer daemon computes them),
+zone rectangle grown by :attr:`fleet.config.Zone.margin_m`, as the peer daemon computes them;
+on every change and once a second, the shell's contract),
 ticked at 20 Hz while anything may change.  The worker's side is the worker's own
 :class:`fleet.worker.lease.LeaseTracker`, fed the ``LeaseUpdate`` that the daemon would send
 (the shell's shape: event, phase, holding, remaining and deadline), so the FSM sees the lease
@@ -46,7 +47,7 @@ class CoreLease:
 
     def __init__(self, roster: list[int], rng: random.Random, inside: Callable[[int], bool],
                  cfg: LeaseConfig | None = None, delay_s: tuple[float, float] = (0.002, 0.03),
-                 local_delay_s: float = 0.005, tick_s: float = 0.05, report_s: float = 0.1,
+                 local_delay_s: float = 0.005, tick_s: float = 0.05, report_s: float = 1.0,
                  operator_clear_s: float = 30.0) -> None:
         self.cfg = cfg or lease_config()
         self.rng, self.inside = rng, inside
@@ -65,6 +66,7 @@ class CoreLease:
         self.next_tick = 0.0
         self.next_report = 0.0
         self.next_status = 0.0
+        self.last_inside: dict[int, bool] = {}
         self.active_until = -1.0
         self.grants = 0
         self.messages = 0
@@ -152,9 +154,10 @@ class CoreLease:
                 self._deliver(dst, event)
                 continue
             self.next_tick = t + self.tick_s
-            if t >= self.next_report:
+            periodic = t >= self.next_report
+            if periodic:
                 self.next_report = t + self.report_s
-                self._reports()
+            self._reports(periodic)
             status = t >= self.next_status
             if status:
                 self.next_status = t + STATUS_PERIOD_S
@@ -166,10 +169,15 @@ class CoreLease:
                 self._wake()
         self.t = max(self.t, now)
 
-    def _reports(self) -> None:
+    def _reports(self, periodic: bool) -> None:
+        """Occupancy as the shell feeds it: every change of ``inside``, and once a second."""
         for u, core in self.cores.items():
+            inside = self.inside(u)
+            if not periodic and self.last_inside.get(u) == inside:
+                continue
+            self.last_inside[u] = inside
             stamp = core.hlc.now(self._now(self.t).wall_s).pack()
-            occ = Occupancy(ZONE, u, self.inside(u), stamp)
+            occ = Occupancy(ZONE, u, inside, stamp)
             for v in self.cores:
                 self._send(u, v, occ)
 
