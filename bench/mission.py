@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 
 from fleet.mission.field import load  # noqa: E402
 from fleet.mission.plan import build_plan  # noqa: E402
-from fleet.mission.strategy import STRATEGIES, Sim  # noqa: E402
+from fleet.fastsim.strategy import STRATEGIES, Sim  # noqa: E402
 
 CASES = {
     "a": {"field": "deploy/field-90x60.toml", "uavs": 3, "discs": 6, "lose": False},

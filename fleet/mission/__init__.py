@@ -6,6 +6,7 @@
   ``commands``: its inputs and commands.
 - ``sharing``: the work-sharing protocol core; ``sharing_messages``: what its transport carries;
   ``shared_work``: the core in the plan's terms (shared by the simulator and the worker).
-- ``strategy.Sim``: the fast strategy simulator (with ``simkin`` physics and the ``lease`` mutex);
-  ``plot.draw``: a plan as a PNG; ``cli``: ``fleet mission plan|sim``.
+- ``discs``: who picks a found disc (the hand-on rule); ``oracle``: the lower bound's assignment;
+  ``plot.draw``: a plan as a PNG; ``cli``: ``fleet mission plan|sim``.  The fast strategy
+  simulator that flies these is :mod:`fleet.fastsim`.
 """

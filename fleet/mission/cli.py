@@ -52,7 +52,7 @@ def main(args: argparse.Namespace) -> int:
                              "home_enu": [round(v, 2) for v in u.home_xy]} for u in plan.uavs]}
         print(json.dumps(summary), file=sys.stdout)
         return 0
-    from fleet.mission.strategy import Sim
+    from fleet.fastsim.strategy import Sim
 
     r = Sim(plan, args.strategy, args.seed, n_discs=args.discs, lose_at_s=args.lose_at_s,
             lose_uav=args.lose_uav).run()

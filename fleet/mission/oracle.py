@@ -12,7 +12,7 @@ drone: round trips through the zone make every order cost the same but the first
 the last (to home), so the disc that saves most from home goes first and the rest follow nearest
 first.  Pure and deterministic (ties by uav id, then disc index).
 
-The simulator flies the result with the real FSMs and lease (:mod:`fleet.mission.strategy`,
+The simulator flies the result with the real FSMs and lease (:mod:`fleet.fastsim.strategy`,
 strategy ``oracle``): the bound is measured, not estimated.
 """
 

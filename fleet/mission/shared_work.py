@@ -1,6 +1,6 @@
 """One drone's :class:`~fleet.mission.sharing.SharingCore` in the plan's terms; pure.
 
-The glue that the fast simulator (:mod:`fleet.mission.strategy`) and the worker
+The glue that the fast simulator (:mod:`fleet.fastsim.strategy`) and the worker
 (:mod:`fleet.worker.sharing`) share, so that both drive the core the same way:
 
 * :func:`sharing_inputs` - the core's ``lanes_of`` and ``lane_ends`` from the common plan, keyed

@@ -20,7 +20,8 @@ LAYERS: dict[str, int] = {
     "config": 3,
     "peer": 4,
     "worker": 5, "gcs": 5, "sim": 5,
-    "app": 6,
+    "fastsim": 6,
+    "app": 7,
 }
 MAX_LINES, MAX_DOC_LINES = 400, 30
 

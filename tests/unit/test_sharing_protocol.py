@@ -11,7 +11,7 @@ from fleet.mission.field import load
 from fleet.mission.plan import build_plan
 from fleet.mission.sharing import (SPOT_BASE, Adopt, Claim, ClaimReply, Progress, Send, SharingCore,
                                    Work, split_by_length)
-from fleet.mission.strategy import Sim
+from fleet.fastsim.strategy import Sim
 from tests.conftest import ROOT
 
 LANES = {1: tuple(range(0, 10)), 2: tuple(range(10, 20)), 3: tuple(range(20, 30)),

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import random
 
-from fleet.mission.lease_net import CoreLease, zone_inside
-from fleet.mission.simworker import Fleet, SimLink
+from fleet.fastsim.lease_net import CoreLease, zone_inside
+from fleet.fastsim.simworker import Fleet, SimLink
 from fleet.worker.sharing import LOST_CONFIRM_S
 
 

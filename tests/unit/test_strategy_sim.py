@@ -7,31 +7,12 @@ import time
 import pytest
 
 from fleet.cli import main as fleet_main
+from fleet.fastsim.strategy import STRATEGIES, Sim
 from fleet.mission.field import field_from_enu, load, rectangle
-from fleet.mission.lease import FcfsMutex
 from fleet.mission.plan import build_plan
-from fleet.mission.strategy import STRATEGIES, Sim
 from tests.conftest import ROOT
 
 SMALL = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)], rectangle(15, 2.5, 4, 4)), 3)
-
-
-def test_mutex_is_first_come_first_served_and_expires_a_silent_holder():
-    m = FcfsMutex(duration_s=10.0)
-    m.request(2, 0.0)
-    m.request(1, 0.1)
-    m.request(3, 0.2)
-    assert m.status(2, 0.3).state == "granted" and m.status(2, 0.3).remaining_s == pytest.approx(9.7)
-    assert m.status(1, 0.3).state == "pending" and m.status(3, 0.3).state == "pending"
-    m.renew(2, 5.0)
-    assert m.status(2, 6.0).remaining_s == pytest.approx(9.0)
-    m.release(2, 7.0)
-    assert m.status(1, 7.0).state == "granted", "next in request order"
-    assert m.status(2, 7.0).state == "none"
-    assert m.status(3, 17.5).state == "granted", "a holder that never renews loses it at expiry"
-    m.release(3, 18.0)
-    m.release(3, 18.0)
-    assert m.holder is None and m.grants == 3
 
 
 @pytest.mark.parametrize("strategy", STRATEGIES)
@@ -94,7 +75,7 @@ def test_paper_field_plan_matches_the_deploy_file():
 
 
 def test_predict_flies_the_given_layout_and_sends_everyone_home_once_all_are_delivered():
-    from fleet.mission.predict import predict
+    from fleet.fastsim.predict import predict
 
     out = predict(SMALL.field, [(5.0, 20.0), (25.0, 18.0)], 3, runs=1)
     assert out["discs"] == 2 and out["all_delivered_rate"] == 1.0, out

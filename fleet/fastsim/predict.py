@@ -1,6 +1,6 @@
 """The fast simulator's prediction of a full-stack mission (``fleet sim mission``).
 
-:func:`predict` runs :class:`fleet.mission.strategy.Sim` on the layout the full stack flies (the
+:func:`predict` runs :class:`fleet.fastsim.strategy.Sim` on the layout the full stack flies (the
 same field, roster size and disc positions), as ``fleet sim mission`` runs it: the operator
 sends ``go_home`` to every drone once every disc is delivered, the mission ends when all have
 landed.  It runs ``runs`` seeds (the noise of detection, picks and gusts; the layout stays) and
@@ -24,8 +24,8 @@ from typing import Sequence
 
 from fleet.mission.field import Field
 from fleet.mission.plan import build_plan
-from fleet.mission.simkin import SimParams
-from fleet.mission.strategy import Sim
+from fleet.fastsim.simkin import SimParams
+from fleet.fastsim.strategy import Sim
 
 FULL_STACK_CALM = SimParams(grip_radius_m=0.06, gust_m_s=0.03)
 FULL_STACK_GUSTS = SimParams(grip_radius_m=0.06, gust_m_s=0.08)

@@ -8,12 +8,12 @@ takes about a second.  Strategies:
 * ``scan-first``: everyone scans its partition without picking, then the sighted discs (merged
   across drones) are shared out greedily by estimated cost and collected by spot searches;
 * ``shared``: the worker's own sharing shell (:class:`fleet.worker.sharing.WorkSharing`, its
-  loss, rejoin and minority rules) over :mod:`fleet.mission.simworker`'s in-process daemon link;
+  loss, rejoin and minority rules) over :mod:`fleet.fastsim.simworker`'s in-process daemon link;
   who picks a disc seen is :mod:`fleet.mission.discs`' decision;
 * ``oracle``: a lower bound - every disc's position known at the start, assigned and ordered by
   :mod:`fleet.mission.oracle`, collected by spot searches, no scan.
 
-The lease is the real lease core (:mod:`fleet.mission.lease_net`), with the fleet file's
+The lease is the real lease core (:mod:`fleet.fastsim.lease_net`), with the fleet file's
 timing.  A drone only picks the discs the worker would (its partition for ``riscuer``,
 ``WorkSharing.mine`` for ``shared``).  Pick, detection and wind figures: :mod:`simkin`.
 :meth:`Sim.settle` delivers what is still on the bus (for tests).
@@ -30,15 +30,16 @@ from shapely.geometry import Point
 from shapely.prepared import prep
 
 from fleet.config import Lease
-from fleet.mission import discs, fsm, oracle, simkin
+from fleet.fastsim import simkin
+from fleet.mission import discs, fsm, oracle
 from fleet.mission.commands import (GotoEnu, Inputs, Land, Release, ReleaseLease, RenewLease,
                                     RequestLease, Sighting, WorkUpdate)
 from fleet.mission.errors import MissionError
-from fleet.mission.lease_net import CoreLease, zone_inside
+from fleet.fastsim.lease_net import CoreLease, zone_inside
 from fleet.mission.plan import Plan, mission_config
 from fleet.mission.shared_work import spot_lane
 from fleet.mission.sharing import Send, SharingCore
-from fleet.mission.simworker import Fleet, LinkTiming, SimLink
+from fleet.fastsim.simworker import Fleet, LinkTiming, SimLink
 from fleet.worker.sharing import WorkSharing
 
 STRATEGIES = ("riscuer", "scan-first", "shared", "oracle")
