@@ -1,5 +1,5 @@
 """Pure sensor models for the simulated vehicle: GPS (noise, rate, fix), the estimator's
-local position, and the downward LiDAR.  Each takes the true state and a seeded RNG."""
+local position (a wandering bias plus noise), and the downward LiDAR.  Each takes the true state and a seeded RNG."""
 
 from __future__ import annotations
 
@@ -21,8 +21,14 @@ class GpsSpec:
 
 @dataclass(frozen=True, slots=True)
 class EstimatorSpec:
-    sigma_m: float = 0.03  # EKF2 position noise once GPS, IMU and baro are fused
-    tau_s: float = 3.0
+    """The error of EKF2's position on GPS without RTK: a bias that wanders slowly (the GPS's
+    own, about a metre horizontally) plus fast noise.  Seeded by the vehicle's RNG."""
+
+    bias_sigma_h_m: float = 0.7  # per axis: about 1 m RMS horizontally
+    bias_sigma_v_m: float = 0.3  # baro drift
+    bias_tau_s: float = 60.0
+    noise_sigma_m: float = 0.04
+    noise_tau_s: float = 0.3
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,6 +46,14 @@ class Error3:
     e: float = 0.0
     n: float = 0.0
     u: float = 0.0
+
+    @classmethod
+    def stationary(cls, sigma_h: float, sigma_v: float, rng: random.Random) -> "Error3":
+        """A draw from the process's steady state (a GPS error is already there at boot)."""
+        return cls(rng.gauss(0, sigma_h), rng.gauss(0, sigma_h), rng.gauss(0, sigma_v))
+
+    def plus(self, other: "Error3") -> "Error3":
+        return Error3(self.e + other.e, self.n + other.n, self.u + other.u)
 
     def step(self, dt: float, tau_s: float, sigma_h: float, sigma_v: float,
              rng: random.Random) -> "Error3":

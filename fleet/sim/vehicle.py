@@ -14,7 +14,7 @@ import os
 import random
 import socket
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import common as mav
 
@@ -65,9 +65,12 @@ class SimVehicle:
         self.ap = Autopilot(self.params, now, cfg.gps_warmup_s)
         self.ap.home_amsl_m = cfg.alt_m
         self.s = physics.State()
-        self.est_err = Error3()
-        self.gps_err = Error3()
         self.gps_spec, self.est_spec, self.lidar_spec = GpsSpec(), EstimatorSpec(), LidarSpec()
+        es = self.est_spec
+        self.est_bias = Error3.stationary(es.bias_sigma_h_m, es.bias_sigma_v_m, self.rng)
+        self.est_noise = Error3()
+        self.est_err = self.est_bias  # estimate - truth: what LOCAL/GLOBAL_POSITION report
+        self.gps_err = Error3()
         self.gps_fix_lla = (self.lat0, self.lon0, self.alt0)
         self.lidar_m = 0.1
         self._next_gps = now
@@ -101,6 +104,13 @@ class SimVehicle:
     def world_pose(self) -> tuple[float, float, float]:
         """Where the pad is in the world frame (ENU metres)."""
         return self.magnet.pose_enu()
+
+    def world_truth(self) -> tuple:
+        """For the world channel: true pad position, roll, pitch (NED), ENU yaw, and the
+        estimate's error (e, n, u)."""
+        roll, pitch = self.tilt()
+        err = self.est_err
+        return (*self.magnet.pose_enu(), roll, pitch, self.s.yaw_rad, (err.e, err.n, err.u))
 
     def _open_gripper_pty(self, directory: str) -> None:
         """The simulated gripper Arduino on a pty; DIR/gripper-<instance> links to it."""
@@ -270,12 +280,23 @@ class SimVehicle:
 
     # ------------------------------------------------------------------ physics tick
     def step(self, now: float, dt: float) -> None:
-        inputs = self.ap.tick(now, self.s)
+        # PX4 flies its estimate to the set-point: the autopilot sees the estimated position,
+        # and its position targets are moved back into the true frame for the physics
+        err = self.est_err
         old = self.s
+        est = replace(old, e_m=old.e_m + err.e, n_m=old.n_m + err.n, u_m=old.u_m + err.u)
+        inputs = self.ap.tick(now, est)
+        inputs = replace(inputs, **{k: getattr(inputs, k) - d for k, d in
+                                    (("e_m", err.e), ("n_m", err.n), ("u_m", err.u))
+                                    if getattr(inputs, k) is not None})
         self.s = physics.step(old, inputs, dt, self.rng, weather=self.cfg.weather)
         self._acc = ((self.s.ve_m_s - old.ve_m_s) / dt, (self.s.vn_m_s - old.vn_m_s) / dt)
-        self.est_err = self.est_err.step(dt, self.est_spec.tau_s, self.est_spec.sigma_m,
-                                         self.est_spec.sigma_m, self.rng)
+        es = self.est_spec
+        self.est_bias = self.est_bias.step(dt, es.bias_tau_s, es.bias_sigma_h_m,
+                                           es.bias_sigma_v_m, self.rng)
+        self.est_noise = self.est_noise.step(dt, es.noise_tau_s, es.noise_sigma_m,
+                                             es.noise_sigma_m, self.rng)
+        self.est_err = self.est_bias.plus(self.est_noise)
         if now >= self._next_gps:
             self._next_gps = now + 1.0 / self.gps_spec.rate_hz
             g = self.gps_err = self.gps_err.step(1.0 / self.gps_spec.rate_hz,

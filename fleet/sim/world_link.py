@@ -1,17 +1,19 @@
 """The simulated world's loopback channel: what the simulator knows that a camera needs.
 
-A simulated camera (``fleet worker --camera sim``) renders the discs and drop zones of the
-simulator's :class:`~fleet.sim.world.World`, whose discs move (a disc rides on the drone that
-holds it and falls where it is released).  The simulator process serves that state on one UDP
-socket on 127.0.0.1 (``--world-port``, default 14600); nothing else ever reads it, and a real
-drone has no such channel (its camera looks at the real field).
+The simulator's camera renderers (``fleet sim camera``, :mod:`fleet.sim.camera_server`) draw the
+discs and drop zones of the simulator's :class:`~fleet.sim.world.World` (a disc rides on the
+drone that holds it and falls where it is released) from each vehicle's true pose.  The
+simulator process serves that state on one UDP socket on 127.0.0.1 (``--world-port``, default
+14600) to its own side only: the renderers and the mission launcher's bookkeeping.  A worker
+never opens it (it gets pixels from a camera backend; ``tests/system/test_camera_sim.py``
+watches a real worker process to show it), and a real drone has no such channel.
 
 Protocol (msgpack, one msgspec encoder/decoder each way, one datagram per message):
 
 * client -> server: ``WorldQuery(seq)``, any time, from any socket;
 * server -> that address: ``WorldSnapshot(seq, stamp_s, discs, zones, vehicles, ...)``: every disc
-  (position, colour, holder, delivered), the drop zones, each vehicle's true position in the
-  world frame, and the simulator's bookkeeping for reports: who picked and delivered what and
+  (position, colour, holder, delivered), the drop zones, each vehicle's true position and
+  attitude in the world frame and its estimate's error, and the simulator's bookkeeping for reports: who picked and delivered what and
   the true intervals each vehicle spent over a drop zone (``zone_intervals``, ``[uav, enter_s,
   exit_s]`` on the simulator's wall clock; an open interval has ``exit_s`` None).
 
@@ -59,10 +61,17 @@ class ZoneState(msgspec.Struct, frozen=True):
 
 
 class VehicleTruth(msgspec.Struct, frozen=True):
+    """Where a vehicle's pad truly is, its attitude (roll and pitch as PX4 reports them, NED;
+    ENU yaw), and the error of the position estimate it reports over MAVLink."""
+
     uav: int
     e_m: float
     n_m: float
     u_m: float
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    est_err_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # estimate - truth, ENU
 
 
 class WorldSnapshot(msgspec.Struct, frozen=True, tag="world_snapshot"):
@@ -74,6 +83,7 @@ class WorldSnapshot(msgspec.Struct, frozen=True, tag="world_snapshot"):
     picks: dict[int, int] = {}  # uav -> discs it picked up (true magnet contacts that held)
     delivered_by: dict[int, int] = {}  # disc id -> uav that released it inside a zone
     zone_intervals: list[tuple[int, float, float | None]] = []
+    mono_s: float = 0.0  # the simulator's time.monotonic() when the snapshot was taken
 
     def world(self) -> World:
         """A :class:`World` to render (discs on a drone are not drawn by the camera)."""
@@ -90,14 +100,15 @@ _dec_snap = msgspec.msgpack.Decoder(WorldSnapshot)
 class WorldServer:
     """Serves ``world`` to :class:`WorldClient` s and keeps the report's bookkeeping.
 
-    ``vehicles`` maps uav -> a callable giving that vehicle's true (e, n, u) in the world frame.
+    ``vehicles`` maps uav -> a callable giving that vehicle's true (e, n, u) in the world frame,
+    or (e, n, u, roll, pitch, yaw, (est_err_e, est_err_n, est_err_u)).
     """
 
     gripper = None  # the runner looks for a vehicle's gripper device
 
     def __init__(self, world: World, vehicles: dict, port: int = DEFAULT_PORT,
-                 host: str = "127.0.0.1", wall=time.time) -> None:
-        self.world, self.vehicles, self.wall = world, vehicles, wall
+                 host: str = "127.0.0.1", wall=time.time, mono=time.monotonic) -> None:
+        self.world, self.vehicles, self.wall, self.mono = world, vehicles, wall, mono
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind((host, port))
         self.sock.setblocking(False)
@@ -137,7 +148,7 @@ class WorldServer:
             self._holder[d.id] = d.held_by
         wall = self.wall()
         for uav, pose in self.vehicles.items():
-            e, n, u = pose()
+            e, n, u = pose()[:3]
             inside = u > 0.2 and any(z.contains(e, n) for z in self.world.zones)
             open_ = self._inside.get(uav)
             if inside and open_ is None:
@@ -159,7 +170,7 @@ class WorldServer:
             [ZoneState(z.name, z.e_m, z.n_m, z.width_m, z.length_m) for z in w.zones],
             [VehicleTruth(uav, *pose()) for uav, pose in self.vehicles.items()],
             dict(self.picks), dict(self.delivered_by),
-            [(a, b, c) for a, b, c in self.intervals])
+            [(a, b, c) for a, b, c in self.intervals], self.mono())
 
     def statistics(self) -> dict[str, int]:
         return dict(self.stats)

@@ -1,25 +1,52 @@
-"""Camera backends of the worker: something that gives the latest downward image.
+"""Camera backends of the worker: pixels and the instant they were captured, nothing else.
 
-A backend offers ``lens`` (a :class:`~fleet.worker.perception.Lens`: the pixel-to-ground model
-and image size the localisation needs), ``frame_nowait(pose, yaw_rad)`` (the newest BGR image, or
-None when there is none yet; never blocks on the world) and ``close()``.
+The contract every backend keeps (the simulator's, a V4L2/OpenCV one, a bridge):
 
-``sim``: renders with :class:`fleet.sim.camera.Camera` from the vehicle pose that the worker
-reads from PX4 telemetry and from the simulated world's disc states, which it asks the simulator
-for over the world channel (:mod:`fleet.sim.world_link`, UDP on 127.0.0.1).  The image is
-480 x 360 by default (the paper's lens model scaled: about half the cost of a full frame, and discs 2.5 m off the track at 3 m are still found);
-``--camera-size 640x480`` renders the paper's full frame.  A real camera backend (V4L2 through
-``cv2.VideoCapture``, with the calibrated model) fits the same three names.
+* ``lens``: the calibrated :class:`~fleet.worker.perception.Lens` the worker localises with,
+  read from a calibration file (:func:`load_calibration`), never from whatever made the image;
+* ``read_nowait() -> Frame | None``: the newest frame not returned before (older ones not yet
+  read are skipped: a worker that falls behind drops frames, it never queues them); never blocks;
+* ``close()``; and ``statistics()`` (frames, gaps in ``seq``, bad input, reconnects).
+
+:func:`open_camera` picks the backend from a spec: ``sim:<unix socket path or TCP port>`` is the
+simulator's renderer (:mod:`fleet.sim.camera_server`) over :mod:`fleet.worker.camera_wire`.
+The simulator's frames are rendered from the vehicle's true pose, so the image disagrees with
+the worker's estimate exactly as a real camera's would.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
+
+import msgspec
 import numpy as np
 
+from fleet.errors import ConfigError
 from fleet.vision.model import GroundModel
 from fleet.worker.perception import Lens
 
 PAPER_WIDTH_PX = 640
+DEFAULT_CALIBRATION = Path(__file__).resolve().parent.parent.parent / "deploy" / "camera-sim.toml"
+
+
+@dataclass(frozen=True)
+class Frame:
+    image: np.ndarray  # H x W x 3 BGR uint8
+    capture_s: float  # exposure instant on this host's time.monotonic() clock
+    seq: int  # grows by one per frame taken; a gap is a frame dropped before it reached us
+
+
+class Calibration(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
+    """A camera's calibration file: image size and the fitted pixel-to-ground model."""
+
+    width_px: int
+    height_px: int
+    model: GroundModel
+    source: str = ""  # how it was made (the field tool's fit, a lab bench)
+
+    def lens(self) -> Lens:
+        return Lens(self.model, self.width_px, self.height_px)
 
 
 def scaled_model(width_px: int, model: GroundModel = GroundModel()) -> GroundModel:
@@ -28,49 +55,30 @@ def scaled_model(width_px: int, model: GroundModel = GroundModel()) -> GroundMod
     return GroundModel(model.a_cm_px2 / (k * k), model.b_cm_px / k, model.calib_alt_m)
 
 
-class SimCamera:
-    def __init__(self, world_port: int, width_px: int = 480, height_px: int = 360,
-                 seed: int = 0, query_every: int = 2) -> None:
-        from fleet.sim.camera import Camera
-        from fleet.sim.texture_light import Light
-        from fleet.sim.world_link import WorldClient
+def load_calibration(path: str | Path) -> Calibration:
+    from fleet.config import convert_toml
 
-        self.lens = Lens(scaled_model(width_px), width_px, height_px)
-        self._cam = Camera(width_px, height_px, self.lens.model, texture_seed=0)
-        self._light = Light()
-        self._rng = np.random.default_rng(seed)
-        self._world = WorldClient(world_port)
-        self._every = max(1, query_every)
-        self._n = 0
-        self.frames = 0
-
-    def wait_world(self, timeout_s: float) -> bool:
-        return self._world.wait_snapshot(timeout_s) is not None
-
-    def frame_nowait(self, pose: tuple[float, float, float], yaw_rad: float):
-        from fleet.sim.camera import Pose
-
-        if self._n % self._every == 0:
-            self._world.query_nowait()
-        self._n += 1
-        snap = self._world.latest_nowait()
-        if snap is None or pose[2] <= 0.05:
-            return None
-        self.frames += 1
-        frame = self._cam.render(Pose(pose[0], pose[1], pose[2], yaw_rad), snap.world(),
-                                 self._light, self._rng)
-        return frame.image
-
-    def statistics(self) -> dict[str, int]:
-        return {"frames": self.frames, **self._world.statistics()}
-
-    def close(self) -> None:
-        self._world.close()
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError("--camera-calibration", f"cannot read {p}: {exc.strerror}") from None
+    cal = convert_toml(text, Calibration, str(p))
+    if cal.width_px <= 0 or cal.height_px <= 0:
+        raise ConfigError("$.width_px", f"image size must be positive, got "
+                                        f"{cal.width_px}x{cal.height_px}", str(p))
+    return cal
 
 
-def open_camera(kind: str, world_port: int, size: tuple[int, int], seed: int):
+def open_camera(spec: str, calibration: str | Path | None = None, **kw):
+    """The backend named by ``spec`` with the lens of ``calibration`` (a file path)."""
+    kind, _, where = spec.partition(":")
+    cal = load_calibration(calibration or DEFAULT_CALIBRATION)
     if kind == "sim":
-        return SimCamera(world_port, size[0], size[1], seed)
-    from fleet.errors import ConfigError
+        if not where:
+            raise ConfigError("--camera", "expected sim:<socket path or port>, got 'sim'")
+        from fleet.worker.camera_socket import SocketCamera
 
-    raise ConfigError("--camera", f"unknown camera backend {kind!r} (this build has: sim)")
+        return SocketCamera(where, cal.lens(), **kw)
+    raise ConfigError("--camera", f"unknown camera backend {kind!r} in {spec!r} "
+                                  f"(this build has: sim:<socket path or port>)")

@@ -39,6 +39,11 @@ class Recorded(SimVehicle):
         self.now = 0.0
         self.out: list = []
 
+    def est(self) -> tuple[float, float, float]:
+        """The position estimate PX4 reports and flies to its set-points (truth + its error)."""
+        return (self.s.e_m + self.est_err.e, self.s.n_m + self.est_err.n,
+                self.s.u_m + self.est_err.u)
+
     def send(self, msg) -> None:
         self.out.append(mav.MAVLink(None).parse_buffer(msg.pack(self.mav))[0])
 
@@ -79,7 +84,7 @@ def _airborne(v: Recorded, alt=3.0) -> None:
     assert v.command(ARM, 1) == A
     assert v.command(mav.MAV_CMD_NAV_TAKEOFF, *packets.takeoff_params(488.0 + alt)) == A
     v.run(8.0)
-    assert v.ap.mode == modes.HOLD and abs(v.s.u_m - alt) < 0.1
+    assert v.ap.mode == modes.HOLD and abs(v.est()[2] - alt) < 0.2  # its estimate is noisy
 
 
 def test_no_arming_without_gps_fix_then_arms():
@@ -116,7 +121,7 @@ def test_offboard_loss_failsafe_holds_then_lands_then_disarms():
     v.setpoint(2.0, 0.0, 3.0)
     assert v.command(SET_MODE, *packets.set_mode_params(modes.OFFBOARD)) == A
     v.run(3.0, every=lambda x: round(x.now * 100) % 5 or x.setpoint(2.0, 0.0, 3.0))
-    assert v.ap.mode == modes.OFFBOARD and abs(v.s.e_m - 2.0) < 0.3
+    assert v.ap.mode == modes.OFFBOARD and abs(v.est()[0] - 2.0) < 0.3
     last_sp = v.now
     seen = {}
 
@@ -130,7 +135,7 @@ def test_offboard_loss_failsafe_holds_then_lands_then_disarms():
     assert 1.0 <= hold_at <= 1.0 + 2 * DT  # COM_OF_LOSS_T
     assert seen[modes.LAND] - seen[modes.HOLD] == pytest.approx(5.0, abs=2 * DT)  # COM_FAIL_ACT_T
     assert "disarmed" in seen and v.s.on_ground
-    assert abs(v.s.e_m - 2.0) < 0.3  # held and landed where it was
+    assert abs(v.est()[0] - 2.0) < 0.3  # held and landed where it was
 
 
 def test_land_then_auto_disarm_after_com_disarm_land():
@@ -161,12 +166,12 @@ def test_return_climbs_flies_home_and_lands():
     v.setpoint(8.0, 6.0, 3.0)
     v.command(SET_MODE, *packets.set_mode_params(modes.OFFBOARD))
     v.run(6.0, every=lambda x: round(x.now * 100) % 5 or x.setpoint(8.0, 6.0, 3.0))
-    assert math.hypot(v.s.e_m - 8.0, v.s.n_m - 6.0) < 0.3
+    assert math.hypot(v.est()[0] - 8.0, v.est()[1] - 6.0) < 0.3
     assert v.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == A
     top = []
-    v.run(30.0, every=lambda x: top.append(x.s.u_m))
+    v.run(30.0, every=lambda x: top.append(x.est()[2]))
     assert max(top) == pytest.approx(6.0, abs=0.3)
-    assert math.hypot(v.s.e_m, v.s.n_m) < 0.6 and v.s.on_ground and not v.ap.armed
+    assert math.hypot(*v.est()[:2]) < 0.6 and v.s.on_ground and not v.ap.armed
 
 
 def test_speed_and_acceleration_limits():
@@ -252,7 +257,7 @@ def test_parameter_protocol():
     v.command(ARM, 1)
     v.command(mav.MAV_CMD_NAV_TAKEOFF, *[float("nan")] * 7)  # NaN altitude: MIS_TAKEOFF_ALT
     v.run(8.0)
-    assert v.s.u_m == pytest.approx(4.0, abs=0.1)
+    assert v.est()[2] == pytest.approx(4.0, abs=0.1)
 
 
 def test_same_seed_same_flight_and_other_instances_differ():
@@ -263,6 +268,37 @@ def test_same_seed_same_flight_and_other_instances_differ():
         return v.s
     assert flight(0) == flight(0)
     assert flight(0) != flight(1)
+
+
+def test_the_estimate_carries_a_wandering_metre_scale_error_the_truth_does_not():
+    """The estimator's error model: about a metre RMS horizontally (over 400 seeded vehicles'
+    boot draws), wandering by tens of centimetres a minute; one vehicle flies its estimate."""
+    import random
+
+    from fleet.sim.sensors import EstimatorSpec, Error3
+
+    es = EstimatorSpec()
+    boots = [Error3.stationary(es.bias_sigma_h_m, es.bias_sigma_v_m, random.Random(k))
+             for k in range(400)]
+    rms = math.sqrt(sum(b.e * b.e + b.n * b.n for b in boots) / len(boots))
+    assert 0.7 < rms < 1.3, f"horizontal error RMS {rms:.2f} m"
+    rng, b = random.Random(5), boots[0]
+    walk = []
+    for _ in range(20):  # 20 minutes in 0.5 s steps, the distance wandered each minute
+        b0 = b
+        for _ in range(120):
+            b = b.step(0.5, es.bias_tau_s, es.bias_sigma_h_m, es.bias_sigma_v_m, rng)
+        walk.append(math.hypot(b.e - b0.e, b.n - b0.n))
+    assert 0.2 < sorted(walk)[10] < 1.5, f"wandered per minute: {walk}"
+    v = Recorded(seed=4)
+    _airborne(v)
+    v.setpoint(2.0, 1.0, 3.0)
+    v.command(SET_MODE, *packets.set_mode_params(modes.OFFBOARD))
+    v.run(8.0, every=lambda x: round(x.now * 100) % 5 or x.setpoint(2.0, 1.0, 3.0))
+    assert math.dist(v.est()[:2], (2.0, 1.0)) < 0.3  # PX4 flies its estimate to the set-point
+    assert math.hypot(v.s.e_m - 2.0, v.s.n_m - 1.0) > 0.3  # so the truth is off by the error
+    lp = [m for m in v.out if m.get_type() == "LOCAL_POSITION_NED"][-1]
+    assert math.isclose(lp.y, v.est()[0], abs_tol=0.05)  # and reports the estimate
 
 
 def test_reposition_by_command_int_goes_to_the_gps_point():
@@ -278,7 +314,7 @@ def test_reposition_by_command_int_goes_to_the_gps_point():
     [ack] = [m for m in v.out if m.get_type() == "COMMAND_ACK"]
     assert ack.result == A and v.ap.mode == modes.HOLD
     v.run(10.0)
-    assert math.dist((v.s.e_m, v.s.n_m, v.s.u_m), (-6.0, 3.0, 5.0)) < 0.2
+    assert math.dist(v.est(), (-6.0, 3.0, 5.0)) < 0.2
 
 
 def test_offboard_velocity_setpoints_are_flown_in_enu():

@@ -1,0 +1,124 @@
+"""The ``sim:`` camera backend: frames from a stream socket (:mod:`fleet.worker.camera_wire`).
+
+A reader thread (``camera-reader``) connects to the camera's socket (again and again while it
+is not there: the renderer may start after the worker, or restart), reads frames and keeps the
+newest; :meth:`SocketCamera.read_nowait` hands each frame out once.  A frame whose size is not
+the calibration's is dropped and counted (its lens would be wrong); a broken stream is counted
+and reconnected.  Anything else that kills the thread is raised by the next ``read_nowait``.
+"""
+
+from __future__ import annotations
+
+import socket
+import threading
+
+from fleet import log
+from fleet.errors import FleetError
+from fleet.worker import camera_wire
+from fleet.worker.camera import Frame
+from fleet.worker.perception import Lens
+
+_log = log.get("fleet.worker.camera")
+RETRY_S = 0.2
+
+
+class CameraError(FleetError):
+    """The camera's reader thread died."""
+
+
+class SocketCamera:
+    def __init__(self, address: str, lens: Lens) -> None:
+        self.address, self.lens = address, lens
+        self._lock = threading.Lock()
+        self._latest: Frame | None = None
+        self._handed_seq = -1
+        self._last_seq: int | None = None
+        self._sock: socket.socket | None = None
+        self._stop = threading.Event()
+        self._failure: BaseException | None = None
+        self.stats = {"frames": 0, "gaps": 0, "missed": 0, "bad_size": 0, "bad_stream": 0,
+                      "connects": 0}
+        self._thread = threading.Thread(target=self._guard, name="camera-reader", daemon=True)
+        self._thread.start()
+
+    def read_nowait(self) -> Frame | None:
+        if self._failure is not None:
+            raise CameraError(f"camera reader thread died: {self._failure!r}") from self._failure
+        with self._lock:
+            f = self._latest
+            if f is None or f.seq == self._handed_seq:
+                return None
+            self._handed_seq = f.seq
+            return f
+
+    def statistics(self) -> dict[str, int]:
+        with self._lock:
+            return dict(self.stats)
+
+    def close(self) -> None:
+        self._stop.set()
+        s = self._sock
+        if s is not None:
+            try:
+                s.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+        self._thread.join(timeout=2.0)
+
+    # -- the reader thread ----------------------------------------------------------------------
+    def _guard(self) -> None:
+        try:
+            self._run()
+        except BaseException as exc:  # reaches the caller through read_nowait
+            self._failure = exc
+            _log.exception("camera reader thread died")
+
+    def _run(self) -> None:
+        warned = False
+        while not self._stop.is_set():
+            try:
+                sock = camera_wire.connect(self.address)
+            except OSError as exc:
+                if not warned:
+                    warned = True
+                    _log.info("camera %s not there yet (%s); retrying", self.address, exc)
+                self._stop.wait(RETRY_S)
+                continue
+            sock.settimeout(None)
+            self._sock = sock
+            with self._lock:  # a restarted camera counts its frames from 0 again
+                self.stats["connects"] += 1
+                self._latest, self._last_seq, self._handed_seq = None, None, -1
+            _log.info("camera %s connected", self.address)
+            try:
+                self._read_all(sock)
+            except (OSError, camera_wire.FrameWireError) as exc:
+                if not self._stop.is_set():
+                    with self._lock:
+                        self.stats["bad_stream"] += 1
+                    _log.warning("camera %s: %s; reconnecting", self.address, exc)
+            finally:
+                self._sock = None
+                sock.close()
+            self._stop.wait(RETRY_S)
+
+    def _read_all(self, sock: socket.socket) -> None:
+        while not self._stop.is_set():
+            got = camera_wire.read_frame(sock)
+            if got is None:
+                _log.info("camera %s closed the stream", self.address)
+                return
+            seq, capture_s, image = got
+            with self._lock:
+                if image.shape[:2] != (self.lens.height_px, self.lens.width_px):
+                    self.stats["bad_size"] += 1
+                    continue
+                st = self.stats
+                st["frames"] += 1
+                if self._last_seq is not None and seq > self._last_seq + 1:
+                    st["gaps"] += seq - self._last_seq - 1
+                if self._latest is not None and self._latest.seq != self._handed_seq:
+                    st["missed"] += 1  # never read: the worker was busy
+                self._last_seq = seq
+                self._latest = Frame(image, capture_s, seq)
+
