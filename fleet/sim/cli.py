@@ -30,10 +30,11 @@ def register(subparsers) -> None:
                       help="homes east of each other by this much")
     _common(many)
     many.set_defaults(func=main_vehicles)
-    from fleet.sim import mission, mission_world
+    from fleet.sim import camera_server, mission, mission_world
 
     mission.register(sub)  # the whole simulated mission (sim world, peers, workers, report)
     mission_world.register(sub)  # its simulated side: vehicles at the field's homes, world
+    camera_server.register(sub)  # one drone's camera, rendered from the truth, on a socket
 
 
 def _common(p: argparse.ArgumentParser) -> None:

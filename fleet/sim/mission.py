@@ -5,12 +5,15 @@ It starts, each as a real process in its own process group with its log in the r
 * ``fleet sim world`` (:mod:`fleet.sim.mission_world`): the N simulated PX4 vehicles at the
   plan's homes, the discs of a seeded layout, the grippers on ptys, the world channel;
 * one ``fleet peer`` per roster drone (the fleet file's loopback endpoints);
-* one ``fleet worker`` per drone, with the simulated camera and the pty gripper.
+* one ``fleet sim camera`` per drone (:mod:`fleet.sim.camera_server`): its camera, rendered
+  from the vehicle's true pose, served on a Unix socket in the run folder;
+* one ``fleet worker`` per drone, with that camera (``--camera sim:SOCKET``) and the pty
+  gripper.
 
 It watches the fleet with the ground station's observer (a rich Live table, or a log line every
 10 s with ``--no-live``) and the simulator's truth over the world channel, and stops when every
 disc is delivered and every drone has landed, when a process exits, or at ``--time-limit-s``.
-Workers get SIGTERM first, then the peers, then the simulator.  ``runs/mission-<time>/
+Workers get SIGTERM first, then the cameras, the peers, then the simulator.  ``runs/mission-<time>/
 report.json`` holds the discs delivered, picks per drone, completion time, the true intervals
 each drone spent over the drop zone and their overlaps (must be 0), exit codes and log paths.
 Real time only: PX4's behaviour is never sped up (``--speedup none`` is the one choice).
@@ -22,9 +25,11 @@ import argparse
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -137,6 +142,7 @@ def main(args: argparse.Namespace) -> int:
     world_port = free_udp_block(1)
     pty_dir = str((run / "pty").resolve())
     procs = Procs(run)
+    cam_dir = None
     t0 = time.time()
     procs.spawn("sim", ["sim", "world", "--config", args.config, "--field", args.field,
                         "--discs", str(args.discs), "--seed", str(args.seed),
@@ -147,17 +153,25 @@ def main(args: argparse.Namespace) -> int:
         _wait_log(procs, "sim", "ready", 30.0)
         for u in cfg.roster:
             procs.spawn(f"peer{u}", ["peer", "--config", args.config, "--uav", str(u)])
+        cam_dir = Path(tempfile.mkdtemp(prefix="fleet-cam-"))  # short: a socket path <= 107
+        for u in cfg.roster:
+            procs.spawn(f"camera{u}", ["sim", "camera", "--uav", str(u), "--world-port",
+                                       str(world_port), "--socket", str(cam_dir / f"{u}.sock"),
+                                       "--seed", str(args.seed)])
         for k, u in enumerate(cfg.roster):
             procs.spawn(f"worker{u}", ["worker", "--config", args.config, "--uav", str(u),
-                                       "--field", args.field, "--camera", "sim",
-                                       "--world-port", str(world_port),
+                                       "--field", args.field,
+                                       "--camera", f"sim:{cam_dir / f'{u}.sock'}",
                                        "--gripper", f"{pty_dir}/gripper-{k}"])
         result = _watch(cfg, procs, world_port, args, t0)
     finally:
         order = [n for n in procs.procs if n.startswith("worker")]
         codes = procs.stop(order)
+        codes |= procs.stop([n for n in procs.procs if n.startswith("camera")])
         codes |= procs.stop([n for n in procs.procs if n.startswith("peer")])
         codes |= procs.stop(["sim"])
+        if cam_dir is not None:
+            shutil.rmtree(cam_dir, ignore_errors=True)
     snap = result.get("world")
     end = time.time()
     intervals = [tuple(i) for i in (snap.zone_intervals if snap else [])]

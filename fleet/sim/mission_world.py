@@ -115,7 +115,7 @@ def main(args: argparse.Namespace) -> int:
         v = SimVehicle(vc, now, world)
         v.place_in_world(he, hn)
         vehicles.append(v)
-        poses[k + 1] = v.world_pose
+        poses[k + 1] = v.world_truth
         _log.info("vehicle instance %d (uav %d): home %.1f E %.1f N, sends to 127.0.0.1:%d, "
                   "gripper on %s", k, u.id, he, hn, port, v.gripper_path, extra={"uav": u.id})
     server = WorldServer(world, {cfg.uav[k].id: poses[k + 1] for k in range(len(cfg.uav))},

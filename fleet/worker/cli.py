@@ -1,12 +1,13 @@
 """``fleet worker``: the worker process of one drone (vision, mission FSM, PX4 offboard).
 
-    fleet worker --config FLEET.toml --uav N --field FIELD.toml --gripper PORT [--camera sim]
-                 [--strategy static|shared]
+    fleet worker --config FLEET.toml --uav N --field FIELD.toml --gripper PORT
+                 --camera sim:SOCKET [--camera-calibration CAL.toml] [--strategy static|shared]
 
 It connects to its own peer daemon (the local interface of ``fleet peer``; it waits for it),
 to PX4 at the drone's ``mavlink`` address (``udpin:HOST:PORT`` with PX4 SITL's convention
 instance = uav - 1, or ``serial:DEVICE[:BAUD]``), to the gripper's Arduino on a serial port, and
-to a camera backend.  Then: arm, take off to the search altitude, OFFBOARD, and the owner loop
+to a camera backend (pixels and capture instants only: the worker never sees the simulator's
+world).  Then: arm, take off to the search altitude, OFFBOARD, and the owner loop
 (:mod:`fleet.worker.shell`) until SIGTERM/SIGINT.  ``--wait-start`` waits for the operator's
 ``start`` command before arming (use it on real drones).  Exit 0 on a signal, non-zero when a
 thread or the link fails.
@@ -30,10 +31,11 @@ def register(sub) -> None:
     p.add_argument("-c", "--config", required=True, help="fleet file")
     p.add_argument("--uav", type=int, required=True)
     p.add_argument("--field", required=True, help="field file (corners, drop zone, mission)")
-    p.add_argument("--camera", default="sim", help="camera backend (this build: sim)")
-    p.add_argument("--camera-size", default="480x360", help="WIDTHxHEIGHT of the image")
-    p.add_argument("--world-port", type=int, default=14600,
-                   help="sim camera: the simulator's world channel on 127.0.0.1")
+    p.add_argument("--camera", required=True,
+                   help="camera backend: sim:<socket path or port> (`fleet sim camera`)")
+    p.add_argument("--camera-calibration", default=None,
+                   help="the camera's calibration file (image size, ground model); default: "
+                        "deploy/camera-sim.toml")
     p.add_argument("--gripper", required=True, help="the gripper Arduino's serial port")
     p.add_argument("--thresholds", default=None, help="vision thresholds file (default: "
                                                         "the built-in deploy/thresholds.toml)")
@@ -41,6 +43,10 @@ def register(sub) -> None:
                    help="height of a disc's top above the ground (the paper's 0.3 m stands)")
     p.add_argument("--camera-above-pad-m", type=float, default=0.2,
                    help="height of the camera's lens above the gripper's pad (the drone's feet)")
+    p.add_argument("--lidar-above-pad-m", type=float, default=0.1,
+                   help="height of the downward range sensor above the pad")
+    p.add_argument("--lidar-below-m", type=float, default=4.0,
+                   help="below this height the range sensor gives the height, not the estimate")
     p.add_argument("--mavlink", default=None, help="override the fleet file's mavlink address")
     p.add_argument("--strategy", choices=["static", "shared"], default="shared",
                    help="static: the paper's fixed partitions; shared: drones that finish take "
@@ -73,14 +79,6 @@ def _partition_test(polygon, margin_m: float):
 
     area = prep(polygon.buffer(margin_m))
     return lambda e, n: area.contains(Point(e, n))
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ConfigError("--camera-size", f"expected WIDTHxHEIGHT, got {text!r}") from None
-    return w, h
 
 
 def main(args: argparse.Namespace) -> int:
@@ -117,7 +115,7 @@ def main(args: argparse.Namespace) -> int:
     uav = args.uav
     extra = {"uav": uav}
     detector = FastDetector(th)
-    camera = open_camera(args.camera, args.world_port, _size(args.camera_size), seed=uav)
+    camera = open_camera(args.camera, args.camera_calibration)
     gripper = SerialGripper(args.gripper)
     started_mono = time.monotonic()  # before the local session declares this worker alive
     client = LocalClient(cfg.local_endpoint(uav))
@@ -132,8 +130,6 @@ def main(args: argparse.Namespace) -> int:
         frame = HomeFrame.of(tel.home[0], tel.home[1], field.origin.lat_deg, field.origin.lon_deg)
         _log.info("uav %d: PX4 ready, home at %.2f E %.2f N of the field; lanes %d, strategy %s",
                   uav, frame.home_e_m, frame.home_n_m, len(up.lanes), args.strategy, extra=extra)
-        if hasattr(camera, "wait_world") and not camera.wait_world(10.0):
-            _log.warning("uav %d: no world from the simulator yet", uav, extra=extra)
         sharing = None
         lanes = up.lanes
         mine = _partition_test(up.partition, PARTITION_MARGIN_M)
@@ -154,7 +150,8 @@ def main(args: argparse.Namespace) -> int:
         worker = Worker(uav, link, camera, detector, gripper, client, frame, mission,
                         fsm.initial(lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
                         args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m,
-                        mine=mine, sharing=sharing)
+                        mine=mine, sharing=sharing, lidar_above_pad_m=args.lidar_above_pad_m,
+                        lidar_below_m=args.lidar_below_m)
         if not _preflight(worker, link, mission.search_alt_m, args.wait_start, stop):
             return 0
         worker.emit("worker_started", f"in OFFBOARD at {mission.search_alt_m:g} m")

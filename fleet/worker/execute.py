@@ -3,7 +3,8 @@ lease requests to the peer daemon and events.
 
 Set-points: only the last ``GotoEnu``/``VelocityEnu`` of a step counts; a far target becomes a
 carrot (:func:`fleet.worker.frames.carrot`) so the drone flies at the FSM's speed; the field frame
-is converted to the vehicle's local frame here.  ``Land`` is sent to PX4 once (again after 2 s if
+is converted to the vehicle's local frame here (heights by ``z_offset_m``: the FSM flies the
+range sensor's height, PX4 its own estimate's).  ``Land`` is sent to PX4 once (again after 2 s if
 PX4 is not landing).  A refused or silent command, a gripper error: a warning event, never an
 exception.  Lease renewals are the daemon's job; a ``RenewLease`` re-asks, which the daemon
 ignores while it wants or holds the lease.
@@ -29,6 +30,7 @@ class Executor:
         self.uav, self.link, self.gripper, self.client = uav, link, gripper, client
         self.frame, self.zone, self.emit = frame, zone, emit
         self._land_sent_s = -1e9
+        self.z_offset_m = 0.0  # PX4's height minus the FSM's (range sensor) height, per tick
         self.counts = {"setpoints": 0, "grip": 0, "release": 0, "lease_requests": 0,
                        "lease_releases": 0, "failures": 0}
 
@@ -60,7 +62,8 @@ class Executor:
             self.link.set_velocity_enu(cmd.vx_m_s, cmd.vy_m_s, cmd.vz_m_s)
             return
         sp = carrot(pos, (cmd.x_m, cmd.y_m, cmd.z_m), cmd.speed_m_s)
-        self.link.set_position_enu(*self.frame.to_local(sp))
+        e, n, u = self.frame.to_local(sp)
+        self.link.set_position_enu(e, n, u + self.z_offset_m)
 
     def _land(self, mode: str, now: float) -> None:
         if mode == modes.LAND or now - self._land_sent_s < LAND_RETRY_S:

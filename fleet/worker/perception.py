@@ -1,6 +1,8 @@
 """From one camera frame's detections to the mission FSM's ``seen`` and ``object_xy``.
 
-The detector returns discs sorted by distance to the image centre; the closest disc whose
+The vision thread localises every detection of a frame (:func:`localise`); the owner loop then
+picks the object (:func:`choose`).  The detector returns discs sorted by distance to the image
+centre; the closest disc whose
 localised position is outside the drop zone (grown by ``zone_margin_m``) and that is this
 drone's to pick (``mine(e, n)``: inside its own partition) is the object.  Discs in the drop zone
 are delivered ones, never picked again; discs in a neighbour's partition (the wide lens sees
@@ -35,22 +37,49 @@ class Lens(msgspec.Struct, frozen=True):
     height_px: int
 
 
-def observe(result: Result | None, pose: tuple[float, float, float], yaw_rad: float, lens: Lens,
-            zone_box: Box | None, object_height_m: float, zone_margin_m: float = 0.5,
-            min_height_m: float = 0.05, mine: Callable[[float, float], bool] | None = None) -> Sight:
-    """``pose`` is the camera's field-frame position (``u`` = height above the ground)."""
+class Fix(msgspec.Struct, frozen=True):
+    """One detection localised on the ground (field frame)."""
+
+    e_m: float
+    n_m: float
+    color: str
+
+
+def localise(result: Result | None, pose: tuple[float, float, float], yaw_rad: float, lens: Lens,
+             object_height_m: float, min_height_m: float = 0.05) -> list[Fix]:
+    """Every detection on the ground; ``pose`` is the camera's field-frame position (``u`` =
+    height above the ground).  The vision thread's part: pure, no fleet state."""
     if result is None or pose[2] - object_height_m < min_height_m:
-        return Sight(False)
-    ignored = 0
+        return []
+    out = []
     for det in result.detections:
         fix = locate(det.x, det.y, pose[0], pose[1], pose[2], yaw_rad, lens.model, lens.width_px,
                      lens.height_px, object_height_m)
+        out.append(Fix(fix.e_m, fix.n_m, det.color))
+    return out
+
+
+def choose(fixes: list[Fix] | tuple[Fix, ...], zone_box: Box | None, zone_margin_m: float = 0.5,
+           mine: Callable[[float, float], bool] | None = None) -> Sight:
+    """The object among ``fixes``: the first outside the drop zone that is this drone's."""
+    ignored = 0
+    for fix in fixes:
         if (zone_box is not None and _inside(fix.e_m, fix.n_m, zone_box, zone_margin_m)) \
                 or (mine is not None and not mine(fix.e_m, fix.n_m)):
             ignored += 1
             continue
-        return Sight(True, (fix.e_m, fix.n_m), det.color, ignored)
+        return Sight(True, (fix.e_m, fix.n_m), fix.color, ignored)
     return Sight(False, None, "", ignored)
+
+
+def observe(result: Result | None, pose: tuple[float, float, float], yaw_rad: float, lens: Lens,
+            zone_box: Box | None, object_height_m: float, zone_margin_m: float = 0.5,
+            min_height_m: float = 0.05, mine: Callable[[float, float], bool] | None = None) -> Sight:
+    """:func:`localise` then :func:`choose`, for one frame."""
+    if result is None or pose[2] - object_height_m < min_height_m:
+        return Sight(False)
+    return choose(localise(result, pose, yaw_rad, lens, object_height_m, min_height_m),
+                  zone_box, zone_margin_m, mine)
 
 
 def _inside(e: float, n: float, box: Box, margin: float) -> bool:

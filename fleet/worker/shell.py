@@ -1,7 +1,9 @@
 """The worker's owner loop: one thread, 20 Hz, that does every step of the drone's mission.
 
-Per tick: PX4 telemetry and events (:class:`fleet.px4.Px4Link`), a camera frame, the fast
-detector and localisation (:mod:`fleet.worker.perception`), the gripper's button, the lease
+Per tick: PX4 telemetry and events (:class:`fleet.px4.Px4Link`), the pose into the pose
+history, the newest result of the vision thread (:mod:`fleet.worker.vision_loop`: detection and
+localisation at each frame's capture instant, never waited for) turned into the FSM's sighting
+(:mod:`fleet.worker.perception`), the gripper's button, the lease
 updates and operator commands from the peer daemon (:class:`fleet.peer.local.LocalClient`), one
 step of the mission FSM (:func:`fleet.mission.fsm.step`), its commands executed
 (:mod:`fleet.worker.execute`), and the ``WorkerReport`` at the fleet's state rate.  With work
@@ -10,7 +12,9 @@ FSM's lane commands.
 
 Loss of OFFBOARD is an FSM input (it holds); loss of the daemon makes the shell ask the FSM to
 hold (after leaving the drop zone: the lease counts as lost at once) and to resume when the
-daemon is back.  A thread of the link that dies is raised here and ends the process non-zero.
+daemon is back.  A thread of the link or the vision thread that dies is raised here and ends
+the process non-zero.  Below ``lidar_below_m`` the height is the downward range sensor's
+(DISTANCE_SENSOR), as in the paper; the executor moves height targets back into PX4's frame.
 """
 
 from __future__ import annotations
@@ -28,9 +32,12 @@ from fleet.worker import perception
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
 from fleet.worker.lease import LeaseTracker
+from fleet.worker.pose_history import Pose, PoseHistory
+from fleet.worker.vision_loop import VisionLoop
 
 _log = log.get("fleet.worker")
 PERIOD_S = 0.05
+LOOK_FRESH_S = 0.35  # a vision result older than this (since it was ready) is no sighting
 OPERATOR_VERBS = ("hold", "resume", "abort", "go_home")
 WIRE_STATE = {
     "takeoff": m.MissionState.TAKEOFF, "go_to_start": m.MissionState.SEARCH,
@@ -47,7 +54,8 @@ class Worker:
     def __init__(self, uav: int, link, camera, detector, gripper, client, frame: HomeFrame,
                  mission: fsm.MissionConfig, state: fsm.MissionState, zone: str,
                  zone_box, object_height_m: float, state_hz: float,
-                 camera_above_pad_m: float = 0.2, mine=None, sharing=None) -> None:
+                 camera_above_pad_m: float = 0.2, mine=None, sharing=None,
+                 lidar_above_pad_m: float = 0.1, lidar_below_m: float = 4.0) -> None:
         self.uav, self.link, self.camera, self.detector = uav, link, camera, detector
         self.gripper, self.client, self.frame = gripper, client, frame
         self.cfg, self.state, self.zone, self.zone_box = mission, state, zone, zone_box
@@ -55,6 +63,11 @@ class Worker:
         self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
         self.mine = mine  # (e, n) -> is this object this drone's to pick (its partition)
         self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
+        self.lidar_above_pad_m, self.lidar_below_m = lidar_above_pad_m, lidar_below_m
+        self.poses = PoseHistory()
+        self.vision = VisionLoop(camera, detector, self.poses, object_height_m,
+                                 camera_above_pad_m)
+        self._look_seq = -1
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()
         self.execute = Executor(uav, link, gripper, client, frame, zone, self.emit)
@@ -89,28 +102,35 @@ class Worker:
 
     # -- the loop -----------------------------------------------------------------------------
     def run(self, stop: threading.Event) -> None:
-        next_t = time.monotonic()
-        while not stop.is_set():
-            self.tick(time.monotonic())
-            next_t += PERIOD_S
-            delay = next_t - time.monotonic()
-            if delay > 0:
-                stop.wait(delay)
-            else:
-                self.stats["late"] += 1
-                next_t = time.monotonic()
+        self.vision.start()
+        try:
+            next_t = time.monotonic()
+            while not stop.is_set():
+                self.tick(time.monotonic())
+                next_t += PERIOD_S
+                delay = next_t - time.monotonic()
+                if delay > 0:
+                    stop.wait(delay)
+                else:
+                    self.stats["late"] += 1
+                    next_t = time.monotonic()
+        finally:
+            self.vision.stop()
 
     def tick(self, now: float) -> None:
         self.link.check()
+        self.vision.check()
         self.stats["ticks"] += 1
         tel = self.link.telemetry()
         self._link_events()
         if tel.position_enu_m is None:
             return
-        pos = self.frame.to_field(tel.position_enu_m)
+        pos, self.execute.z_offset_m = self._height(self.frame.to_field(tel.position_enu_m),
+                                                    tel, now)
         vel = tel.velocity_enu_m_s or (0.0, 0.0, 0.0)
-        yaw = tel.attitude_rad[2] if tel.attitude_rad else 0.0
-        sight = self._look(pos, yaw)
+        att = tel.attitude_rad or (0.0, 0.0, 0.0)
+        self.poses.add(tel.stamps.get("LOCAL_POSITION_NED", now), Pose(*pos, *att))
+        sight = self._sight(now)
         self._held = self._button(now)
         self.lease.feed(self.client.lease_updates_nowait(self.zone))
         alive = self.client.daemon_alive
@@ -142,15 +162,25 @@ class Worker:
             self._next_report = now + self.report_period_s
             self.report(tel, pos)
 
-    def _look(self, pos, yaw) -> perception.Sight:
-        pos = (pos[0], pos[1], pos[2] + self.camera_above_pad_m)  # the camera's position
-        image = self.camera.frame_nowait(pos, yaw)
-        if image is None:
+    def _height(self, est, tel, now: float):
+        """The pose the FSM works with and PX4's height minus it: below ``lidar_below_m`` the
+        range sensor's height above the ground (it is fresh), else the estimate's."""
+        if tel.lidar_m is not None and now - tel.stamps.get("DISTANCE_SENSOR", -1e9) < 0.5:
+            h = tel.lidar_m - self.lidar_above_pad_m
+            if h < self.lidar_below_m:
+                return (est[0], est[1], h), est[2] - h
+        return est, 0.0
+
+    def _sight(self, now: float) -> perception.Sight:
+        """The FSM's sighting from the vision thread's newest result (not waited for)."""
+        look = self.vision.latest_nowait()
+        if look is None or now - look.done_s > LOOK_FRESH_S:
             return perception.Sight(False)
-        self.stats["frames"] += 1
-        sight = perception.observe(self.detector.detect(image), pos, yaw, self.camera.lens,
-                                   self.zone_box, self.object_height_m, mine=self.mine)
-        self.stats["seen"] += sight.seen
+        sight = perception.choose(look.fixes, self.zone_box, mine=self.mine)
+        if look.seq != self._look_seq:
+            self._look_seq = look.seq
+            self.stats["frames"] += 1
+            self.stats["seen"] += sight.seen
         return sight
 
     def _button(self, now: float) -> bool:
@@ -202,7 +232,7 @@ class Worker:
 
     def statistics(self) -> dict[str, Any]:
         out = {**self.stats, **self.execute.counts, "camera": self.camera.statistics(),
-               "link": self.link.statistics()}
+               "vision": self.vision.statistics(), "link": self.link.statistics()}
         if self.sharing is not None:
             out["sharing"] = self.sharing.statistics()
         return out

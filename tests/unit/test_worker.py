@@ -174,7 +174,8 @@ class LoopLink(FakeLink):
         self.tel = SimpleNamespace(position_enu_m=pos, velocity_enu_m_s=(0.0, 0.0, 0.0),
                                    attitude_rad=(0.0, 0.0, 0.0), mode=modes.OFFBOARD,
                                    landed=False, armed=True, battery_remaining=0.9,
-                                   global_position=(22.3, 39.1, 13.0, 3.0))
+                                   global_position=(22.3, 39.1, 13.0, 3.0), lidar_m=None,
+                                   stamps={})
 
     def check(self):
         pass
@@ -192,7 +193,7 @@ class LoopLink(FakeLink):
 class NoCamera:
     lens = LENS
 
-    def frame_nowait(self, pos, yaw):
+    def read_nowait(self):
         return None
 
     def statistics(self):
