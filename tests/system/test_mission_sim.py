@@ -78,7 +78,8 @@ def test_two_drones_deliver_every_disc_without_sharing_the_zone(tmp_path):
     assert report["zone_overlaps"] == 0 and len(report["zone_intervals"]) >= 2, why
     assert all(i["exit_s"] is not None for i in report["zone_intervals"]), why
     assert report["exit_codes"] == {n: 0 for n in report["exit_codes"]}, why
-    assert set(report["exit_codes"]) == {"sim", "peer1", "peer2", "worker1", "worker2"}, why
+    assert set(report["exit_codes"]) == {"sim", "camera1", "camera2", "peer1", "peer2", "worker1",
+                                         "worker2"}, why
     assert report["stopped_because"] == "all delivered and landed", why
     assert sum(report["deliveries_per_drone"].values()) == 2, why
     assert proc.returncode == 0, why
