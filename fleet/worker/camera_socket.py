@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import socket
 import threading
+import time
 
 from fleet import log
 from fleet.errors import FleetError
@@ -38,6 +39,7 @@ class SocketCamera:
         self._failure: BaseException | None = None
         self.stats = {"frames": 0, "gaps": 0, "missed": 0, "bad_size": 0, "bad_stream": 0,
                       "connects": 0}
+        self._latency_s = [0.0, 0.0]  # sum and max of arrival - capture
         self._thread = threading.Thread(target=self._guard, name="camera-reader", daemon=True)
         self._thread.start()
 
@@ -51,9 +53,11 @@ class SocketCamera:
             self._handed_seq = f.seq
             return f
 
-    def statistics(self) -> dict[str, int]:
+    def statistics(self) -> dict[str, float]:
         with self._lock:
-            return dict(self.stats)
+            total, top = self._latency_s
+            return {**self.stats, "latency_ms_mean": round(1000 * total / max(1, self.stats[
+                "frames"]), 1), "latency_ms_max": round(1000 * top, 1)}
 
     def close(self) -> None:
         self._stop.set()
@@ -109,6 +113,7 @@ class SocketCamera:
                 _log.info("camera %s closed the stream", self.address)
                 return
             seq, capture_s, image = got
+            latency = time.monotonic() - capture_s
             with self._lock:
                 if image.shape[:2] != (self.lens.height_px, self.lens.width_px):
                     self.stats["bad_size"] += 1
@@ -121,4 +126,6 @@ class SocketCamera:
                     st["missed"] += 1  # never read: the worker was busy
                 self._last_seq = seq
                 self._latest = Frame(image, capture_s, seq)
+                self._latency_s[0] += latency
+                self._latency_s[1] = max(self._latency_s[1], latency)
 
