@@ -12,7 +12,7 @@ the simulator, about 46 % and 195 MB were measured): the baseline for the ratio.
 (This script is the camera/worker part of issue 11's benchmark; the mission figures of that
 issue are measured by the mission's own benchmark code.)
 
-    .venv/bin/python bench/mission_sim.py [--runs 5] [--seed0 0] [-- extra fleet sim mission args]
+    .venv/bin/python bench/mission_sim.py [--runs 5] [--seed0 0] [--out DIR] [-- more args]
 """
 
 from __future__ import annotations
@@ -136,11 +136,16 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--seed0", type=int, default=0)
+    ap.add_argument("--out", default=None, help="keep the run folders here (default: a "
+                                                "temporary folder, removed)")
     ap.add_argument("extra", nargs="*", help="after --: more `fleet sim mission` arguments")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-") as tmp:
-        runs = [run_once(args.seed0 + k, args.extra, Path(tmp)) for k in range(args.runs)]
+        out = Path(args.out) if args.out else Path(tmp)
+        out.mkdir(parents=True, exist_ok=True)
+        runs = [run_once(args.seed0 + k, args.extra, out) for k in range(args.runs)]
     print(json.dumps({
+        "load_average_1min_at_end": round(os.getloadavg()[0], 1), "cores": os.cpu_count(),
         "runs": [{k: r[k] for k in ("seed", "exit", "discs", "delivered", "completion_s",
                                     "wall_s")} for r in runs],
         "per_process_kind": summarise(runs),
