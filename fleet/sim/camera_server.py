@@ -172,8 +172,7 @@ def main(args: argparse.Namespace) -> int:
 
 def _truth(world, uav: int, timeout_s: float = 0.05):
     """Ask the world now; the vehicle's truth and the simulator's instant of it, or None."""
-    world.query_nowait()
-    want = world._seq
+    want = world.query_nowait()
     deadline = time.monotonic() + timeout_s
     while True:
         snap = world.latest_nowait()

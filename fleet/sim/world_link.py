@@ -191,13 +191,15 @@ class WorldClient:
         self._latest: WorldSnapshot | None = None
         self.stats = {"sent": 0, "received": 0, "bad": 0}
 
-    def query_nowait(self) -> None:
+    def query_nowait(self) -> int:
+        """Ask for a snapshot; returns the query's seq (the answer carries it)."""
         self._seq += 1
         try:
             self.sock.sendto(_enc.encode(WorldQuery(self._seq)), self.addr)
             self.stats["sent"] += 1
         except OSError:  # the simulator is not up (yet): the next query tries again
             pass
+        return self._seq
 
     def latest_nowait(self) -> WorldSnapshot | None:
         while True:

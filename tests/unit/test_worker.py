@@ -7,6 +7,8 @@ import collections
 import math
 from types import SimpleNamespace
 
+import pytest
+
 from fleet import messages as m
 from fleet.gripper import GripperError
 from fleet.mission import commands as c, fsm
@@ -261,3 +263,23 @@ def test_observe_leaves_a_neighbours_disc_to_its_owner():
     s = perception.observe(Result(dets, None), (0.0, 0.0, 3.0), math.pi / 2, LENS, None, 0.3,
                            mine=lambda e, n: True)
     assert s.seen
+
+
+def test_below_a_few_metres_the_height_is_the_range_sensors_and_setpoints_move_back():
+    """The FSM flies the range sensor's height; PX4 gets its own frame's height: the estimate
+    reads 3.4 m where the LiDAR (0.1 m above the pad) reads 2.6 m, so every position set-point
+    is 0.9 m higher than the FSM's target; above lidar_below_m the estimate is used."""
+    heights = []
+    for lidar in (None, 2.6, 4.6):
+        w, link, client = _worker("search", pos=(5.0, 5.0, 3.4))
+        link.tel.lidar_m, link.tel.stamps = lidar, {"DISTANCE_SENSOR": 1.0}
+        w.tick(1.0)
+        heights.append((w.poses.at(1.0).u_m, link.setpoints[-1][2]))
+    (u0, sp0), (u1, sp1), (u2, sp2) = heights
+    assert u0 == 3.4 and u1 == pytest.approx(2.5) and u2 == 3.4
+    assert sp1 == pytest.approx(sp0 + 0.9, abs=0.05)  # the same FSM target, in PX4's frame
+    assert sp2 == pytest.approx(sp0)
+    w, link, client = _worker("search", pos=(5.0, 5.0, 3.4))
+    link.tel.lidar_m, link.tel.stamps = 2.6, {"DISTANCE_SENSOR": 0.0}
+    w.tick(1.0)  # a LiDAR reading 1 s old is not used
+    assert w.poses.at(1.0).u_m == 3.4
