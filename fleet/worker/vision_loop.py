@@ -100,4 +100,7 @@ class VisionLoop:
         cam = camera_position(pose, self.above_pad_m)
         fixes = perception.localise(result, cam, pose.yaw_rad, self.camera.lens,
                                     self.object_height_m)
-        self._latest = Look(tuple(fixes), frame.capture_s, frame.seq, time.monotonic())
+        self._latest = look = Look(tuple(fixes), frame.capture_s, frame.seq, time.monotonic())
+        if st["frames"] == 1:
+            _log.info("vision: first frame (seq %d) localised %.0f ms after its capture",
+                      frame.seq, 1000 * (look.done_s - frame.capture_s))

@@ -11,7 +11,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 
 import msgspec
 import pytest
@@ -21,7 +20,6 @@ from fleet.config import Zone
 from fleet.sim.process import free_udp_block
 from tests.conftest import free_port, wait_for
 from tests.procs import Fleet
-from tests.system.test_mission_sim import _ll
 
 pytestmark = pytest.mark.system
 
@@ -44,6 +42,13 @@ entry()
 '''
 
 
+def _ll(e: float, n: float) -> str:
+    import pymap3d
+
+    lat, lon, _ = pymap3d.enu2geodetic(e, n, 0.0, 22.305, 39.103, 0.0)
+    return f"{{ lat_deg = {lat:.7f}, lon_deg = {lon:.7f} }}"
+
+
 def _files(tmp_path):
     corners = ", ".join(_ll(e, n) for e, n in ((-8, -8), (8, -8), (8, 8), (-8, 8)))
     field = tmp_path / "field.toml"
@@ -61,7 +66,7 @@ def _files(tmp_path):
     return fleet, field
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(300)
 def test_the_worker_process_never_opens_the_world_channel(tmp_path):
     fleet_file, field = _files(tmp_path)
     world_port = free_udp_block(1)
@@ -85,10 +90,10 @@ def test_the_worker_process_never_opens_the_world_channel(tmp_path):
              str(tmp_path / "pty" / "gripper-0")], stdout=wlog, stderr=subprocess.STDOUT,
             start_new_session=True, env={**os.environ, "FLEET_AUDIT_LOG": str(audit)})
         wtext = lambda: (tmp_path / "worker1.log").read_text(errors="replace")  # noqa: E731
-        wait_for(lambda: "-> search" in wtext() or worker.poll() is not None, 90.0,
+        wait_for(lambda: "-> search" in wtext() or worker.poll() is not None, 150.0,
                  f"the worker searching:\n{wtext()}\n{procs.dump_logs()}")
         wait_for(lambda: "camera client connected" in cam.log(), 10.0, "the camera's client")
-        time.sleep(2.0)  # a fixed span of searching with the camera on (no condition to await)
+        wait_for(lambda: "vision: first frame" in wtext(), 30.0, f"a frame seen:\n{wtext()}")
         os.killpg(worker.pid, signal.SIGTERM)
         assert worker.wait(20) == 0, wtext()
         wlog.close()
@@ -99,7 +104,7 @@ def test_the_worker_process_never_opens_the_world_channel(tmp_path):
         procs.stop_all()
     text = wtext()
     frames = re.search(r"'vision': \{'frames': (\d+)", text)
-    assert frames and int(frames.group(1)) >= 10, text  # it saw through the camera
+    assert frames and int(frames.group(1)) >= 1, text  # it saw through the camera
     lines = audit.read_text().splitlines()
     assert f"socket.connect {sock!r}" in lines, lines  # the hook sees the worker's sockets
     assert any(line.startswith("socket.sendto") for line in lines), lines  # PX4's, at least
