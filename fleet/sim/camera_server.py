@@ -125,6 +125,7 @@ def main(args: argparse.Namespace) -> int:
     pending: list = []
     period = 1.0 / args.fps
     next_cap = time.monotonic()
+    used_seq = 0
     try:
         while not stop.is_set():
             now = time.monotonic()
@@ -133,10 +134,12 @@ def main(args: argparse.Namespace) -> int:
                     stats["late_starts"] += 1
                     next_cap = now
                 next_cap += period
-                truth, cap_s = _truth(world, args.uav)
-                if truth is None:
+                got = _truth(world, args.uav, used_seq)
+                if got is None:
                     stats["no_truth"] += 1
                 else:
+                    truth, snap = got
+                    cap_s, used_seq = snap.mono_s, snap.seq
                     stats["taken"] += 1
                     seq = stats["taken"]
                     due = delivery.due_s(cap_s)
@@ -146,7 +149,7 @@ def main(args: argparse.Namespace) -> int:
                         pose = camera_pose(truth.e_m, truth.n_m, truth.u_m, truth.roll_rad,
                                            truth.pitch_rad, truth.yaw_rad,
                                            args.camera_above_pad_m)
-                        image = np.ascontiguousarray(cam.render(pose, world.latest_nowait().world(), light,
+                        image = np.ascontiguousarray(cam.render(pose, snap.world(), light,
                                            np_rng).image)
                         heapq.heappush(pending, (due, seq, cap_s, image))
             now = time.monotonic()
@@ -170,20 +173,22 @@ def main(args: argparse.Namespace) -> int:
     return 0
 
 
-def _truth(world, uav: int, timeout_s: float = 0.05):
-    """Ask the world now; the vehicle's truth and the simulator's instant of it, or None."""
+def _truth(world, uav: int, after_seq: int, timeout_s: float = 0.03):
+    """Ask the world now and wait a little for the answer; else take the newest answer not used
+    yet (its instant is still the truth's).  (vehicle truth, the snapshot), or None when there
+    is nothing new."""
     want = world.query_nowait()
     deadline = time.monotonic() + timeout_s
     while True:
         snap = world.latest_nowait()
-        if snap is not None and snap.seq >= want:
+        left = deadline - time.monotonic()
+        if snap is not None and (snap.seq >= want or (left <= 0 and snap.seq > after_seq)):
             for v in snap.vehicles:
                 if v.uav == uav:
-                    return v, snap.mono_s
-            return None, 0.0
-        left = deadline - time.monotonic()
+                    return v, snap
+            return None
         if left <= 0:
-            return None, 0.0
+            return None
         select.select([world.sock], [], [], left)
 
 
