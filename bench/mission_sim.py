@@ -84,7 +84,8 @@ def run_once(seed: int, extra: list[str], out_dir: Path) -> dict:
                 continue
             rec = seen.setdefault(pid, {"first_s": now, "kind": None})
             rec.update(cpu_s=s[0], rss_mb=max(s[1], rec.get("rss_mb", 0.0)), last_s=now)
-            rec["kind"] = rec["kind"] or _kind(s[2])
+            # the newest command line: a child sampled between fork and exec has its parent's
+            rec["kind"] = _kind(s[2]) or rec["kind"]
         time.sleep(0.5)
     log.close()
     reports = sorted(out_dir.glob("mission-*/report.json"), key=os.path.getmtime)
