@@ -7,7 +7,9 @@ world, ``camera`` a renderer, ``peer``, ``worker``, ``launcher``) the mean CPU i
 over each process's life (median and max over processes and runs) and the peak RSS (max), the
 worker's camera frames per second (frames its vision thread processed / its life) and the
 renderers' frame rate, plus each run's discs delivered and completion time from its report.
-``worker+camera`` is the old worker's cost, rendering included (before the camera moved into
+``cpu_pct_at_15_fps_derived``: the worker's CPU without its frame threads (vision, camera
+reader; their own ``time.thread_time``) plus 15 times their CPU per frame, for when the
+renderers of a busy machine cannot keep 15 frames/s.  ``worker+camera`` is the old worker's cost, rendering included (before the camera moved into
 the simulator, about 46 % and 195 MB were measured): the baseline for the ratio.
 (This script is the camera/worker part of issue 11's benchmark; the mission figures of that
 issue are measured by the mission's own benchmark code.)
@@ -92,16 +94,21 @@ def run_once(seed: int, extra: list[str], out_dir: Path) -> dict:
     report = json.loads(reports[-1].read_text()) if reports else {}
     procs = [dict(r, life_s=r["last_s"] - r["first_s"]) for r in seen.values()
              if r["kind"] and r["last_s"] - r["first_s"] > 5.0]
-    fps = {}
+    fps, threads = {}, {}
     for name, path in report.get("logs", {}).items():
         text = Path(path).read_text(errors="replace")
         m = re.search(r"'vision': \{'frames': (\d+)", text)
         if m and name.startswith("worker"):
             fps[name] = int(m.group(1))
+            v = re.search(r"'thread_cpu_s': ([\d.]+)", text)
+            c = re.search(r"'reader_cpu_s': ([\d.]+)", text)
+            if v and c:  # the worker's CPU spent on frames: its vision and reader threads
+                threads[name] = float(v.group(1)) + float(c.group(1))
         m = re.search(r"camera stopped: \{'taken': (\d+)", text)
         if m:
             fps[name] = int(m.group(1))
-    return {"seed": seed, "procs": procs, "frames": fps, "exit": proc.returncode,
+    return {"seed": seed, "procs": procs, "frames": fps, "frame_cpu_s": threads,
+            "exit": proc.returncode,
             "discs": report.get("discs"), "delivered": report.get("discs_delivered"),
             "completion_s": report.get("completion_s"), "wall_s": report.get("wall_s")}
 
@@ -124,6 +131,17 @@ def summarise(runs: list[dict]) -> dict:
         out["worker"]["frames_per_s_median"] = round(statistics.median(wf), 1)
     if cf:
         out["camera"]["frames_per_s_median"] = round(statistics.median(cf), 1)
+    per_frame = [r["frame_cpu_s"][k] / n for r in runs for k, n in r["frames"].items()
+                 if k in r["frame_cpu_s"] and n > 0]
+    if per_frame and "worker" in out:
+        # the worker at 15 frames/s, from what this run measured: its CPU without the frame
+        # threads (per second of life) + 15 x their CPU per frame
+        rest = statistics.median(
+            (p["cpu_s"] - statistics.median(r["frame_cpu_s"].values())) / p["life_s"]
+            for r in runs for p in r["procs"] if p["kind"] == "worker" and r["frame_cpu_s"])
+        pf = statistics.median(per_frame)
+        out["worker"]["frame_threads_cpu_ms_per_frame"] = round(1000 * pf, 2)
+        out["worker"]["cpu_pct_at_15_fps_derived"] = round(100 * (rest + 15 * pf), 1)
     if "worker" in out and "camera" in out:
         both = out["worker"]["cpu_pct_median"] + out["camera"]["cpu_pct_median"]
         out["worker+camera"] = {"cpu_pct_median": round(both, 1),

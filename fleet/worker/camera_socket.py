@@ -38,7 +38,7 @@ class SocketCamera:
         self._stop = threading.Event()
         self._failure: BaseException | None = None
         self.stats = {"frames": 0, "gaps": 0, "missed": 0, "bad_size": 0, "bad_stream": 0,
-                      "connects": 0}
+                      "connects": 0, "reader_cpu_s": 0.0}
         self._latency_s = [0.0, 0.0]  # sum and max of arrival - capture
         self._thread = threading.Thread(target=self._guard, name="camera-reader", daemon=True)
         self._thread.start()
@@ -128,4 +128,5 @@ class SocketCamera:
                 self._latest = Frame(image, capture_s, seq)
                 self._latency_s[0] += latency
                 self._latency_s[1] = max(self._latency_s[1], latency)
+                st["reader_cpu_s"] = round(time.thread_time(), 3)
 

@@ -47,7 +47,8 @@ class VisionLoop:
         self._stop = threading.Event()
         self._failure: BaseException | None = None
         self._thread: threading.Thread | None = None
-        self.stats = {"frames": 0, "no_pose": 0, "detect_s": 0.0, "max_detect_s": 0.0}
+        self.stats = {"frames": 0, "no_pose": 0, "detect_s": 0.0, "max_detect_s": 0.0,
+                      "thread_cpu_s": 0.0}
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._guard, name=self.name, daemon=True)
@@ -70,6 +71,7 @@ class VisionLoop:
         st = dict(self.stats)
         st["detect_ms_mean"] = round(1000 * st.pop("detect_s") / max(1, st["frames"]), 1)
         st["max_detect_ms"] = round(1000 * st.pop("max_detect_s"), 1)
+        st["thread_cpu_s"] = round(st["thread_cpu_s"], 2)  # this thread's CPU time, polls included
         return st
 
     # -- the thread -----------------------------------------------------------------------------
@@ -79,8 +81,9 @@ class VisionLoop:
                 frame = self.camera.read_nowait()
                 if frame is None:
                     self._stop.wait(POLL_S)
-                    continue
-                self._process(frame)
+                else:
+                    self._process(frame)
+                self.stats["thread_cpu_s"] = time.thread_time()
         except BaseException as exc:  # reaches the owner loop through check()
             self._failure = exc
             _log.exception("worker thread %r died", self.name)

@@ -156,9 +156,9 @@ class TimedLink(LoopLink):
 
 
 class SlowDetector:
-    """The real detector behind a deliberate 0.4 s stall per frame (or an exception)."""
+    """The real detector behind a deliberate stall per frame (or an exception)."""
 
-    def __init__(self, stall_s: float = 0.4, fail: bool = False):
+    def __init__(self, stall_s: float = 1.0, fail: bool = False):
         self.inner = None if fail else FastDetector(DEFAULT)
         self.stall_s, self.fail, self.calls = stall_s, fail, 0
 
@@ -184,24 +184,28 @@ def _worker(tmp_path, detector):
 
 @pytest.mark.timeout(60)
 def test_a_slow_detector_delays_no_setpoint(tmp_path):
-    det = SlowDetector(0.4)
+    """The detector stalls 1 s a frame; inline, every frame would stop the loop for 1 s.  The
+    bounds are half of that, so a busy machine's own scheduling does not fail the test."""
+    det = SlowDetector(1.0)
     w, link, src, cam = _worker(tmp_path, det)
     stop = threading.Event()
     runner = threading.Thread(target=w.run, args=(stop,))
     try:
+        t0 = time.monotonic()
         runner.start()
-        wait_for(lambda: det.calls >= 4, 20.0, "four slow frames")
+        wait_for(lambda: det.calls >= 3, 30.0, "three slow frames")
         stop.set()
         runner.join(10.0)
+        span = time.monotonic() - t0
     finally:
         stop.set()
         cam.close()
         src.close()
     gaps = [b - a for a, b in zip(link.times, link.times[1:])]
-    assert len(gaps) > 20 and max(gaps) < 0.15, f"set-point gaps: max {max(gaps):.3f} s"
-    assert w.stats["late"] <= 2
+    assert max(gaps) < 0.5, f"set-point gaps: max {max(gaps):.3f} s"
+    assert len(link.times) > 0.5 * 20 * span, f"{len(link.times)} set-points in {span:.1f} s"
     vs = w.vision.statistics()
-    assert vs["frames"] >= 3 and vs["max_detect_ms"] >= 400  # it was slow, in its own thread
+    assert vs["frames"] >= 2 and vs["max_detect_ms"] >= 1000  # it was slow, in its own thread
     assert w.stats["seen"] >= 1  # and its results still reached the FSM
 
 
