@@ -111,8 +111,11 @@ def main(args: argparse.Namespace) -> int:
     np_rng = np.random.default_rng(args.seed * 1009 + args.uav)
     delivery = Delivery(DeliverySpec(args.latency_s, drop_rate=args.drop_rate,
                                      late_rate=args.late_rate), rng)
+    try:
+        server = camera_wire.listen(args.socket)
+    except OSError as exc:
+        raise ConfigError("--socket", f"cannot listen on {args.socket}: {exc}") from None
     world = WorldClient(args.world_port)
-    server = camera_wire.listen(args.socket)
     server.setblocking(False)
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -117,6 +117,10 @@ class SocketCamera:
             with self._lock:
                 if image.shape[:2] != (self.lens.height_px, self.lens.width_px):
                     self.stats["bad_size"] += 1
+                    if self.stats["bad_size"] == 1:
+                        _log.warning("camera %s: a %dx%d frame, the calibration is for %dx%d: "
+                                     "dropped (and counted)", self.address, image.shape[1],
+                                     image.shape[0], self.lens.width_px, self.lens.height_px)
                     continue
                 st = self.stats
                 st["frames"] += 1
