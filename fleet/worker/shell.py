@@ -38,6 +38,7 @@ from fleet.worker.vision_loop import VisionLoop
 _log = log.get("fleet.worker")
 PERIOD_S = 0.05
 LOOK_FRESH_S = 0.35  # a vision result older than this (since it was ready) is no sighting
+LIDAR_BRIDGE_S = 5.0  # how long the last range-sensor offset stands in for late readings
 OPERATOR_VERBS = ("hold", "resume", "abort", "go_home")
 WIRE_STATE = {
     "takeoff": m.MissionState.TAKEOFF, "go_to_start": m.MissionState.SEARCH,
@@ -68,6 +69,7 @@ class Worker:
         self.vision = VisionLoop(camera, detector, self.poses, object_height_m,
                                  camera_above_pad_m)
         self._look_seq = -1
+        self._lidar_offset: tuple[float, float] | None = None  # (PX4 height - range height, when)
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()
         self.execute = Executor(uav, link, gripper, client, frame, zone, self.emit)
@@ -164,11 +166,18 @@ class Worker:
 
     def _height(self, est, tel, now: float):
         """The pose the FSM works with and PX4's height minus it: below ``lidar_below_m`` the
-        range sensor's height above the ground (it is fresh), else the estimate's."""
+        range sensor's height above the ground; while its readings are late (a busy link) the
+        last offset to PX4's estimate bridges the gap (it drifts slowly), for up to
+        ``LIDAR_BRIDGE_S``; else the estimate's height."""
         if tel.lidar_m is not None and now - tel.stamps.get("DISTANCE_SENSOR", -1e9) < 0.5:
             h = tel.lidar_m - self.lidar_above_pad_m
             if h < self.lidar_below_m:
+                self._lidar_offset = (est[2] - h, now)
                 return (est[0], est[1], h), est[2] - h
+            self._lidar_offset = None
+        elif self._lidar_offset is not None and now - self._lidar_offset[1] < LIDAR_BRIDGE_S:
+            off = self._lidar_offset[0]
+            return (est[0], est[1], est[2] - off), off
         return est, 0.0
 
     def _sight(self, now: float) -> perception.Sight:

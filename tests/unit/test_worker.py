@@ -283,3 +283,10 @@ def test_below_a_few_metres_the_height_is_the_range_sensors_and_setpoints_move_b
     link.tel.lidar_m, link.tel.stamps = 2.6, {"DISTANCE_SENSOR": 0.0}
     w.tick(1.0)  # a LiDAR reading 1 s old is not used
     assert w.poses.at(1.0).u_m == 3.4
+    link.tel.stamps = {"DISTANCE_SENSOR": 2.0}
+    w.tick(2.0)
+    link.tel.position_enu_m = (5.0, 5.0, 3.3)
+    w.tick(3.0)  # late readings: the last offset (0.9 m) bridges, not the estimate's bias
+    assert w.poses.at(3.0).u_m == pytest.approx(2.4) and w.execute.z_offset_m == pytest.approx(0.9)
+    w.tick(8.0)  # for a few seconds only
+    assert w.poses.at(8.0).u_m == 3.3
