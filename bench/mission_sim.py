@@ -9,8 +9,9 @@ worker's camera frames per second (frames its vision thread processed / its life
 renderers' frame rate, plus each run's discs delivered and completion time from its report.
 ``cpu_pct_at_15_fps_derived``: the worker's CPU without its frame threads (vision, camera
 reader; their own ``time.thread_time``) plus 15 times their CPU per frame, for when the
-renderers of a busy machine cannot keep 15 frames/s.  ``worker+camera`` is the old worker's cost, rendering included (before the camera moved into
-the simulator, about 46 % and 195 MB were measured): the baseline for the ratio.
+renderers of a busy machine cannot keep 15 frames/s.  ``worker+camera`` is the old worker's
+cost, rendering included (before the camera moved into the simulator, about 46 % and 195 MB
+were measured): the baseline for the ratio.
 (This script is the camera/worker part of issue 11's benchmark; the mission figures of that
 issue are measured by the mission's own benchmark code.)
 
@@ -31,6 +32,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 TICK_S = os.sysconf("SC_CLK_TCK")
 KINDS = (("sim world", "sim"), ("sim camera", "camera"), ("sim mission", "launcher"),
          (" peer ", "peer"), (" worker ", "worker"))
@@ -71,9 +73,32 @@ def _sample(pid: int):
     return (int(fields[11]) + int(fields[12])) / TICK_S, hwm / 1024, cmd
 
 
+def private_fleet(src: Path, out_dir: Path) -> Path:
+    """``src`` with ports and a fleet name of this run's own (no cross-talk with other runs
+    on the machine: the demo's fleet file has fixed MAVLink and zenoh ports)."""
+    import msgspec
+
+    from fleet import config as fconfig
+    from fleet.sim.process import free_udp_block
+    from tests.ports import free_ports
+
+    cfg = fconfig.load(src)
+    n = len(cfg.uav)
+    tcp, mav = free_ports(n), free_udp_block(n)
+    uavs = [msgspec.structs.replace(
+        u, listen=[f"tcp/127.0.0.1:{tcp[i]}"], connect=[f"tcp/127.0.0.1:{tcp[j]}" for j in range(i)],
+        local="",  # the default: /tmp/fleet-<fleet>-<uav>.sock, this run's own by its name
+        mavlink=f"udpin:127.0.0.1:{mav + i}") for i, u in enumerate(cfg.uav)]
+    cfg = msgspec.structs.replace(cfg, uav=uavs, fleet=f"bench{os.getpid()}")
+    path = out_dir / "fleet.toml"
+    path.write_text(fconfig.dumps(cfg))
+    return path
+
+
 def run_once(seed: int, extra: list[str], out_dir: Path) -> dict:
+    fleet = private_fleet(ROOT / "deploy" / "local.toml", out_dir)
     cmd = [sys.executable, "-m", "fleet.cli_main", "sim", "mission", "--no-live", "--seed",
-           str(seed), "--out", str(out_dir), *extra]
+           str(seed), "--config", str(fleet), "--out", str(out_dir), *extra]
     env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     log = open(out_dir / f"launcher-{seed}.log", "wb")
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env)
