@@ -53,9 +53,9 @@ def _load_thresholds(path: str | None) -> thresholds.Thresholds:
 def _grab(spec: str, save: str | None, timeout_s: float = 10.0):
     """One fresh frame from a camera backend (``v4l2:``, ``file:``, ``gst:``; see
     fleet.worker.capture), saved as an image when asked (to point at with an image viewer)."""
-    from fleet.worker.capture import open_capture
+    from fleet.worker.capture import CaptureCamera
 
-    camera = open_capture(spec)
+    camera = CaptureCamera(spec)
     try:
         frame = camera.wait_frame(timeout_s)
     finally:

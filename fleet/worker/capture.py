@@ -2,7 +2,7 @@
 ``gst:PIPELINE`` (only where this OpenCV was built with GStreamer).
 
 :class:`CaptureCamera` follows the worker's camera contract: ``lens`` (the calibrated ground
-model, from a lens file: :func:`load_lens`), ``read_nowait() -> Frame | None`` (the newest frame
+model, from a calibration file: :func:`fleet.worker.camera.load_calibration`), ``read_nowait() -> Frame | None`` (the newest frame
 not yet returned; never blocks) and ``close()``.  A capture thread of its own grabs frames as
 the device delivers them and keeps only the newest; a frame overwritten before it was read
 counts as dropped (``seq`` has a gap).  ``capture_s`` is on this process's ``time.monotonic()``
@@ -17,20 +17,17 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import parse_qsl
 
-import msgspec
 import numpy as np
 
 from fleet import log
 from fleet.errors import EXIT_FAILED, ConfigError, FleetError
-from fleet.vision.model import GroundModel
+from fleet.worker.camera import Frame
 from fleet.worker.perception import Lens
 
 _log = log.get("fleet.worker.camera")
-PREFIXES = ("v4l2:", "file:", "gst:")
 FAILED_READS_S = 2.0  # a live camera that delivers nothing this long has failed
 
 
@@ -38,45 +35,6 @@ class CameraError(FleetError):
     """The camera cannot be opened or stopped delivering (exit 3: the service restarts)."""
 
     exit_code = EXIT_FAILED
-
-
-@dataclass(frozen=True)
-class Frame:
-    image: np.ndarray  # H x W x 3 uint8 BGR
-    capture_s: float  # time.monotonic() of the exposure (or of the grab)
-    seq: int  # 0, 1, 2, ... in capture order; a gap is a dropped frame
-
-
-class LensFile(msgspec.Struct, forbid_unknown_fields=True, frozen=True, kw_only=True):
-    """A camera's calibration (``[lens]`` in TOML; coefficients from `fleet vision fit-camera`)."""
-
-    width_px: int
-    height_px: int
-    a_cm_px2: float
-    b_cm_px: float
-    calib_alt_m: float = 1.3
-
-
-class _Doc(msgspec.Struct, forbid_unknown_fields=True):
-    lens: LensFile
-
-
-def load_lens(path: str) -> Lens:
-    from fleet.tomlfile import convert_toml
-
-    try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise ConfigError("$", f"cannot read lens file: {exc.strerror}", path) from None
-    f = convert_toml(text, _Doc, path).lens
-    return Lens(GroundModel(f.a_cm_px2, f.b_cm_px, f.calib_alt_m), f.width_px, f.height_px)
-
-
-def dumps_lens(lens: Lens) -> str:
-    m = lens.model
-    return (f"[lens]\nwidth_px = {lens.width_px}\nheight_px = {lens.height_px}\n"
-            f"a_cm_px2 = {m.a_cm_px2!r}\nb_cm_px = {m.b_cm_px!r}\n"
-            f"calib_alt_m = {m.calib_alt_m!r}\n")
 
 
 def _open(spec: str):
@@ -222,11 +180,6 @@ class CaptureCamera:
                                   + (" (end of the video)" if self.eof else ""))
             self._stop.wait(0.01)
 
-    def frame_nowait(self, pose, yaw_rad):
-        """The image of :meth:`read_nowait` (the worker's pre-contract call; pose unused)."""
-        f = self.read_nowait()
-        return None if f is None else f.image
-
     def statistics(self) -> dict[str, int]:
         with self._lock:
             return {**self._stats, "eof": int(self.eof)}
@@ -235,6 +188,3 @@ class CaptureCamera:
         self._stop.set()
         self._thread.join(5.0)
 
-
-def open_capture(spec: str, lens_file: str | None = None) -> CaptureCamera:
-    return CaptureCamera(spec, load_lens(lens_file) if lens_file else None)

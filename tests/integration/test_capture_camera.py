@@ -21,12 +21,12 @@ import numpy as np
 import pytest
 
 from fleet.sim.camera import Camera
+from fleet.sim.scenes import random_scene
 from fleet.sim.texture_light import Light
 from fleet.vision import thresholds
 from fleet.vision.fast import FastDetector
-from fleet.sim.scenes import random_scene
 from fleet.worker import capture, perception
-from fleet.worker.camera import open_camera, scaled_model
+from fleet.worker.camera import Frame, dumps_calibration, open_camera, scaled_model
 
 W, H, FPS, N = 480, 360, 25.0, 12
 
@@ -47,11 +47,11 @@ def video(tmp_path_factory):
         scenes.append(scene)
     out.release()
     lens_file = tmp / "lens.toml"
-    lens_file.write_text(capture.dumps_lens(lens))
+    lens_file.write_text(dumps_calibration(lens))
     return path, lens_file, scenes
 
 
-def read_all(camera, timeout_s: float) -> list[capture.Frame]:
+def read_all(camera, timeout_s: float) -> list[Frame]:
     frames, deadline = [], time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         f = camera.read_nowait()
@@ -67,7 +67,7 @@ def read_all(camera, timeout_s: float) -> list[capture.Frame]:
 def test_video_of_simulated_frames_through_the_worker_camera_path(video):
     path, lens_file, scenes = video
     t0 = time.monotonic()
-    camera = open_camera(f"file:{path}", 0, (0, 0), 0, lens_file=str(lens_file))
+    camera = open_camera(f"file:{path}", str(lens_file))
     try:
         assert camera.lens == perception.Lens(scaled_model(W), W, H)
         frames = read_all(camera, 10.0)
@@ -106,7 +106,7 @@ def test_video_of_simulated_frames_through_the_worker_camera_path(video):
 
 def test_looping_video_and_bad_specs(video, tmp_path):
     path, lens_file, _ = video
-    cam = capture.open_capture(f"file:{path}?loop=1")
+    cam = capture.CaptureCamera(f"file:{path}?loop=1")
     try:
         deadline = time.monotonic() + 10
         while cam.statistics()["rewinds"] < 1 and time.monotonic() < deadline:
@@ -118,13 +118,13 @@ def test_looping_video_and_bad_specs(video, tmp_path):
     from fleet.errors import ConfigError
 
     with pytest.raises(ConfigError, match="no video file"):
-        capture.open_capture(f"file:{tmp_path}/none.avi")
+        open_camera(f"file:{tmp_path}/none.avi", str(lens_file))
     wrong = tmp_path / "wrong.toml"
-    wrong.write_text(capture.dumps_lens(perception.Lens(scaled_model(640), 640, 480)))
+    wrong.write_text(dumps_calibration(perception.Lens(scaled_model(640), 640, 480)))
     with pytest.raises(ConfigError, match="calibrated for 640x480 but"):
-        capture.open_capture(f"file:{path}", str(wrong))
+        open_camera(f"file:{path}", str(wrong))
     with pytest.raises(ConfigError, match="unknown camera backend 'usb:0'"):
-        open_camera("usb:0", 0, (0, 0), 0)
+        open_camera("usb:0")
 
 
 def test_vision_calibrate_grabs_its_frame_from_the_camera(video, tmp_path, capsys):
