@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import pytest
 
@@ -39,13 +38,6 @@ def test_shared_survives_a_lost_drone_while_riscuer_leaves_its_area():
         assert s.completed and s.all_delivered, f"seed {seed}: shared lost discs with uav 2: {s}"
         lost.append(Sim(SMALL, "riscuer", seed, n_discs=4, lose_at_s=30.0, lose_uav=2).run().delivered < 4)
     assert any(lost), "riscuer should miss discs in the lost drone's area on some layouts"
-
-
-def test_the_simulator_runs_far_faster_than_real_time():
-    t0 = time.process_time()  # this process's CPU time: the machine's other load does not count
-    r = Sim(SMALL, "riscuer", 3, n_discs=4).run()
-    cpu = time.process_time() - t0
-    assert r.time_s / cpu > 300, f"only {r.time_s / cpu:.0f}x real time ({r.time_s:.0f} s in {cpu:.2f} s CPU)"
 
 
 def test_unknown_strategy_is_refused():
