@@ -9,9 +9,9 @@ coefficients at 640x480 the field of view is about 131 x 115 degrees (145 diagon
 Per frame: one ``cv2.remap`` of a precomputed ground tile, the drop zones, the field's clutter,
 shadows of discs and their stands, the stands, the discs (anti-aliased by their signed
 distance), the drone's own shadow, glints, light, vignette, motion blur, noise, JPEG
-(:mod:`fleet.sim.camera_field`; ``effects=`` switches each of them).  Ray directions are precomputed per camera; everything is
-vectorised.  The ground truth (pixel centres, radii and areas of discs, drop zone corners) comes
-with every frame.  Pure: takes a pose, a world and a light, returns arrays and records.
+(:mod:`fleet.sim.camera_field`; ``effects=`` switches each of them).  Ray directions are
+precomputed per camera; everything is vectorised.  The ground truth (pixel centres, radii and
+areas of discs, drop zone corners, clutter, the drone's shadow) comes with every frame.  Pure: takes a pose, a world and a light, returns arrays and records.
 """
 
 from __future__ import annotations

@@ -48,7 +48,7 @@ class DetectParams(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     # with a disc prior (the altitude, the lens and the disc's size; fleet.vision.prior): each
     # semi-axis of the blob's moment ellipse over the expected one, within [size_lo, size_hi]
     size_lo: float = 0.5
-    size_hi: float = 1.6
+    size_hi: float = 1.4
     prior_min_solidity: float = 0.35  # fragments' area over their hull's (glints notch discs)
     max_axis_deg: float = 35.0  # major axis off the expected one (when both are elongated)
     prior_min_fill: float = 0.4  # the colour's raw mask over the hull (a glint's bloom is not)

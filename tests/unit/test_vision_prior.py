@@ -93,7 +93,8 @@ def _field_effects(img, rng):
     out = img.astype(np.float32)
     band = np.zeros((H, W), np.float32)
     y0 = rng.uniform(0, H)
-    cv2.line(band, (0, int(y0)), (W, int(y0 + rng.uniform(-200, 200))), 1.0, int(rng.integers(4, 9)))
+    y1 = int(y0 + rng.uniform(-200, 200))
+    cv2.line(band, (0, int(y0)), (W, y1), 1.0, int(rng.integers(4, 9)))
     out *= (1.0 - 0.45 * cv2.GaussianBlur(band, (0, 0), 1.5))[..., None]
     n = int(rng.integers(2, 6))
     kernel = np.zeros((n | 1, n | 1), np.float32)
