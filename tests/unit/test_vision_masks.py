@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from fleet.sim.camera import Camera
+from fleet.sim.camera_field import CLEAN
 from fleet.vision import evaluate, reference, scenes
 from fleet.vision.fast import FastDetector
 from fleet.vision.thresholds import DEFAULT
@@ -16,7 +17,8 @@ FRAMES = 200
 
 @pytest.fixture(scope="module")
 def camera() -> Camera:
-    return Camera()
+    # the paper's clean frames (field effects: tests/unit/test_vision_prior.py)
+    return Camera(effects=CLEAN)
 
 
 def test_fast_masks_and_detections_equal_reference_on_200_frames(camera):

@@ -143,7 +143,7 @@ def test_independent_frames_with_distractors_precision_and_recall():
     assert plain[0] / (plain[0] + plain[1]) < 0.8, msg  # the distractors do fool the paper's tests
 
 
-def test_fast_equals_reference_with_a_prior_on_field_frames():
+def test_fast_equals_reference_with_and_without_a_prior_on_field_frames():
     camera, fit = evaluate.field_camera(seed=4)
     rng = np.random.default_rng(4)
     fast = FastDetector(DEFAULT)
@@ -154,6 +154,7 @@ def test_fast_equals_reference_with_a_prior_on_field_frames():
         prior = DiscPrior(fit.model, scene.pose.u_m - scene.object_height_m)
         ref = reference.detect(image, DEFAULT, prior)
         assert fast.detect(image, prior) == ref, f"frame {i}: detections differ"
+        assert fast.detect(image) == reference.detect(image, DEFAULT), f"frame {i}: no prior"
         seen += len(ref.detections)
     assert seen >= 20
 
