@@ -6,8 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
-from fleet.sim.camera import Camera
 from fleet.sim import scenes, vision_eval as evaluate
+from fleet.sim.camera import Camera
+from fleet.sim.camera_field import CLEAN
 from fleet.vision import reference
 from fleet.vision.fast import FastDetector
 from fleet.vision.thresholds import DEFAULT
@@ -17,7 +18,8 @@ FRAMES = 200
 
 @pytest.fixture(scope="module")
 def camera() -> Camera:
-    return Camera()
+    # the paper's clean frames (field effects: tests/unit/test_vision_prior.py)
+    return Camera(effects=CLEAN)
 
 
 def test_fast_masks_and_detections_equal_reference_on_200_frames(camera):

@@ -94,7 +94,8 @@ def _field_effects(img, rng):
     out = img.astype(np.float32)
     band = np.zeros((H, W), np.float32)
     y0 = rng.uniform(0, H)
-    cv2.line(band, (0, int(y0)), (W, int(y0 + rng.uniform(-200, 200))), 1.0, int(rng.integers(4, 9)))
+    y1 = int(y0 + rng.uniform(-200, 200))
+    cv2.line(band, (0, int(y0)), (W, y1), 1.0, int(rng.integers(4, 9)))
     out *= (1.0 - 0.45 * cv2.GaussianBlur(band, (0, 0), 1.5))[..., None]
     n = int(rng.integers(2, 6))
     kernel = np.zeros((n | 1, n | 1), np.float32)
@@ -143,7 +144,7 @@ def test_independent_frames_with_distractors_precision_and_recall():
     assert plain[0] / (plain[0] + plain[1]) < 0.8, msg  # the distractors do fool the paper's tests
 
 
-def test_fast_equals_reference_with_a_prior_on_field_frames():
+def test_fast_equals_reference_with_and_without_a_prior_on_field_frames():
     camera, fit = evaluate.field_camera(seed=4)
     rng = np.random.default_rng(4)
     fast = FastDetector(DEFAULT)
@@ -154,6 +155,7 @@ def test_fast_equals_reference_with_a_prior_on_field_frames():
         prior = DiscPrior(fit.model, scene.pose.u_m - scene.object_height_m)
         ref = reference.detect(image, DEFAULT, prior)
         assert fast.detect(image, prior) == ref, f"frame {i}: detections differ"
+        assert fast.detect(image) == reference.detect(image, DEFAULT), f"frame {i}: no prior"
         seen += len(ref.detections)
     assert seen >= 20
 
