@@ -127,6 +127,7 @@ class MemberView(Msg, tag="member"):
     alt_m: float | None = None
     battery_pct: float | None = None
     bad_input: dict[str, int] = {}
+    delivered: int = 0  # discs this drone reported delivered (its telemetry, last heard)
 
 
 class FleetView(Msg, tag="view"):

@@ -27,7 +27,8 @@ _log = log.get("fleet.gcs")
 
 
 class Observer:
-    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0) -> None:
+    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0,
+                 keep_events: int = 50) -> None:
         self.cfg = cfg
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
@@ -39,6 +40,7 @@ class Observer:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._period = view_query_period_s
+        self.keep_events = keep_events  # the newest events kept in ``events``
         self.views_answered = 0
         connect = [ep for u in cfg.uav for ep in u.listen]
         self.session = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
@@ -121,7 +123,11 @@ class Observer:
             self.view.on_telemetry(acc.msg, now)
         elif acc.family == "event":
             self.events.append(acc.msg)
-            del self.events[:-50]
+            del self.events[:-self.keep_events]
+
+    def events_copy(self) -> list[m.Event]:
+        with self._lock:
+            return list(self.events)
 
     def snapshot(self) -> dict[str, Any]:
         now = time.monotonic()

@@ -83,6 +83,7 @@ class HandOver(_Cmd):
 class Picked(_Cmd):
     x_m: float
     y_m: float
+    attempts: int = 1  # descents this pick took, the one that held included
 
 
 class Delivered(_Cmd):
@@ -132,3 +133,4 @@ class Inputs(msgspec.Struct, frozen=True):
     work: WorkUpdate | None = None
     more_work_expected: bool = False  # wait for work (shared, scan-first) instead of going home
     delegate: bool = False  # a peer is idle: hand over objects seen instead of picking them
+    fleet_done: bool = False  # the fleet's own deliveries reached the discs the operator expects

@@ -5,6 +5,8 @@ to drop, drop, go home and land) plus what reliability needs: ``hold`` (operator
 of OFFBOARD; ``resume`` goes back), ``go_home`` on low battery or operator command, ``aborted``
 (land where it is), ``return`` (back to where the object was found after a drop or a failed pick)
 and ``await_work`` (area done, but the sharing protocol or the strategy may still hand out work).
+A drone goes home when its area and the fleet's shared work are done, or, searching and empty-
+handed, as soon as ``fleet_done`` says the fleet delivered every disc the operator expects.
 
 The drop zone is entered only with a lease granted with at least ``enter_margin_s`` left; inside,
 the lease is renewed below ``renew_below_s`` and the zone is left at once when less than
@@ -48,6 +50,7 @@ class MissionConfig(msgspec.Struct, frozen=True):
     skip_radius_m: float = 1.0
     spot_radius_m: float = 1.0  # a disc picked this close to a spot lane's point ends that lane
     keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box (x0, y0, x1, y1)
+    transit_alt_m: float | None = None  # this drone's own layer for long transits (None: search)
     fence: tuple[float, float, float, float] | None = None  # the field's bounding box
     pick: picking.PickConfig = picking.PickConfig()
 
@@ -94,7 +97,12 @@ def _goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
 
 
 def _transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
-    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``)."""
+    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``),
+    flown at the drone's own transit layer while the target is farther than the lookahead plus
+    the climb (drones' transits cross; their layers keep them apart), at ``z`` near it."""
+    far = math.hypot(xy[0] - inp.pos[0], xy[1] - inp.pos[1])
+    if cfg.transit_alt_m is not None and far > cfg.lookahead_m + abs(cfg.transit_alt_m - z):
+        z = cfg.transit_alt_m
     if cfg.keep_out is not None:
         xy = route.via((inp.pos[0], inp.pos[1]), xy, cfg.keep_out, fence=cfg.fence)
     return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
@@ -130,8 +138,13 @@ def step(s: MissionState, inp: Inputs, now: float, cfg: MissionConfig) -> tuple[
             if s.mode == "waiting":
                 out.append(ReleaseLease())  # withdraw the request
             s = _to(s, "go_home", why, now, out)
+    if inp.fleet_done and s.mode in _SEARCHING and not s.carrying:
+        s = _to(s, "go_home", "the fleet delivered every disc expected", now, out)
     handler = _HANDLERS[s.mode]
     return handler(s, inp, now, cfg, out)
+
+
+_SEARCHING = ("go_to_start", "search", "await_work", "return")
 
 
 def _take_work(s: MissionState, inp: Inputs) -> MissionState:
@@ -244,7 +257,7 @@ def _picking(s, inp, now, cfg, out):
     pk, cmd = picking.step(s.pick, frame, cfg.pick)
     s = msgspec.structs.replace(s, pick=pk)
     if pk.phase == "picked":
-        out.append(Picked(pk.object_xy[0], pk.object_xy[1]))
+        out.append(Picked(pk.object_xy[0], pk.object_xy[1], pk.attempts + 1))
         if s.lanes and s.lanes[0].dwell_s > 0 and math.dist(s.lanes[0].start, pk.object_xy) < cfg.spot_radius_m:
             out.append(LaneDone(s.lanes[0].id))  # the spot search found what it was looking for
             s = msgspec.structs.replace(s, lanes=s.lanes[1:], lane_phase=0, resume_xy=None)

@@ -1,17 +1,20 @@
-"""The picking state machine: the paper's descending cone, with a retry limit.
+"""The picking state machine: the paper's descending cone, with a retry limit, made for wind.
 
 Per camera frame the confidence is updated, ``c = 0.95 c + 0.05 seen``.  The drone tracks the
-estimated object position laterally.  It steps its target altitude down (10 % per step, 7 % below
-1 m) only while ``c >= 0.2`` and it is inside the cone: horizontal error and speed under radii
-that shrink linearly from 0.30 m / 0.5 m/s at 3 m to 0.05 m / 0.15 m/s at the bottom.  Each step
-waits until the drone has reached the previous target.  When the confidence drops below the
-threshold it goes back to the last position where it was inside the cone and climbs; getting
-back up to 3 m counts as a failed attempt.  At the bottom it presses down until the gripper's
-push-button has read "picked" for 0.5 s; a press that holds nothing for ``press_timeout_s``
-climbs straight back to the top (``retreat``), also a failed attempt.  Each attempt starts with
-the confidence reset to ``c_reset`` (0.5, so about 18 frames unseen, 0.9 s at 20 Hz, fall below
-the threshold); after ``max_attempts`` failed attempts the pick has failed.  A descent step is
-taken when the drone is within 4 % (at least 5 cm) of the current target altitude.
+estimated object position laterally.  It steps its target altitude down (15 % per step above
+1 m, 7 % below; the paper's 10 % above is ``step_high=0.9``) only while ``c >= 0.2`` and it is
+inside the cone: horizontal error and speed under radii that shrink linearly from 0.30 m /
+0.5 m/s at 3 m to 0.05 m / 0.15 m/s at the bottom.  Each step waits until the drone is within
+8 % (at least 8 cm) of the current target.  When the confidence drops below the threshold it
+goes back to the last position where it was inside the cone and climbs; getting back up to 3 m
+counts as a failed attempt.  At the bottom it presses down until the gripper's push-button has
+read "picked" for 0.5 s.  A gust that blows it out of the cone before the pad touches makes it
+hover ``hover_above_m`` over the disc until it is centred again (that is no failed press); a
+press that holds nothing for ``press_timeout_s`` climbs ``retreat_m`` clear of the disc
+(``retreat``), a failed attempt, and descends again from there.  Each attempt starts with the
+confidence reset to ``c_reset`` (0.5, so about 18 frames unseen, 0.9 s at 20 Hz, fall below the
+threshold); after ``max_attempts`` failed attempts the pick has failed.  The worker's set-points
+lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
 
 Pure: ``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one camera frame's worth of
 input, ``now`` comes in with it.
@@ -34,12 +37,16 @@ class PickConfig(msgspec.Struct, frozen=True):
     pos_radius_bottom_m: float = 0.05
     vel_radius_top_m_s: float = 0.5
     vel_radius_bottom_m_s: float = 0.15
-    step_high: float = 0.90
+    step_high: float = 0.85  # the paper's 10 %; 15 % above 1 m keeps a pick in wind short
     step_low: float = 0.93
     low_alt_m: float = 1.0
-    reach_tol_m: float = 0.05
+    reach_tol_m: float = 0.08
+    reach_frac: float = 0.08  # of the target altitude
     confirm_s: float = 0.5
     press_timeout_s: float = 2.0
+    retreat_m: float = 0.5  # a press that held nothing climbs this far above the bottom
+    hover_above_m: float = 0.08  # pressing but off centre, not yet touching: wait this high
+    contact_m: float = 0.035  # below bottom + this the pad may be touching the disc
     max_attempts: int = 5
     speed_m_s: float = 1.0
 
@@ -104,7 +111,7 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
 
 
 def _reached(s: PickState, f: Frame, cfg: PickConfig) -> bool:
-    return abs(f.pos[2] - s.target_z_m) <= max(cfg.reach_tol_m, 0.04 * s.target_z_m)
+    return abs(f.pos[2] - s.target_z_m) <= max(cfg.reach_tol_m, cfg.reach_frac * s.target_z_m)
 
 
 def _track(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
@@ -133,15 +140,21 @@ def _fallback(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoE
     return s, _goto(gx, gy, s.target_z_m, cfg)
 
 
-def _failed_attempt(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
+def _failed_attempt(s: PickState, f: Frame, cfg: PickConfig,
+                    restart_z: float | None = None) -> tuple[PickState, GotoEnu]:
     attempts = s.attempts + 1
     gx, gy, _ = s.good
+    z = cfg.top_alt_m if restart_z is None else restart_z
     if attempts >= cfg.max_attempts:
         return (msgspec.structs.replace(s, phase="failed", attempts=attempts),
                 _goto(f.pos[0], f.pos[1], cfg.top_alt_m, cfg))
     s = msgspec.structs.replace(s, phase="track", attempts=attempts, confidence=cfg.c_reset,
-                                target_z_m=cfg.top_alt_m, good=(gx, gy, cfg.top_alt_m))
-    return s, _goto(gx, gy, cfg.top_alt_m, cfg)
+                                target_z_m=z, good=(gx, gy, z))
+    return s, _goto(gx, gy, z, cfg)
+
+
+def _retreat_z(cfg: PickConfig) -> float:
+    return min(cfg.top_alt_m, cfg.bottom_alt_m + cfg.retreat_m)
 
 
 def _press(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
@@ -154,16 +167,24 @@ def _press(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]
         return s, _goto(ox, oy, s.target_z_m, cfg)
     if s.pressed:  # the button let go: start timing the press again
         s = msgspec.structs.replace(s, pressed=False, since_s=f.now)
+    above = f.pos[2] - cfg.bottom_alt_m
+    if above > cfg.contact_m and not in_cone(f.pos, f.vel, s.object_xy, cfg):
+        # blown off centre before the pad touched: hover just above the disc, re-centre, and
+        # only then come down (the press timer starts again)
+        s = msgspec.structs.replace(s, since_s=f.now)
+        return s, _goto(ox, oy, cfg.bottom_alt_m + cfg.hover_above_m, cfg)
     if f.now - s.since_s > cfg.press_timeout_s:
-        s = msgspec.structs.replace(s, phase="retreat", target_z_m=cfg.top_alt_m,
-                                    good=(ox, oy, cfg.top_alt_m))
+        z = _retreat_z(cfg)
+        s = msgspec.structs.replace(s, phase="retreat", target_z_m=z, good=(ox, oy, z))
         return s, _goto(ox, oy, s.target_z_m, cfg)
     return s, _goto(ox, oy, s.target_z_m, cfg)
 
 
 def _retreat(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
-    """The press found nothing to hold: climb straight back to the top (a failed attempt)."""
-    if f.pos[2] >= cfg.top_alt_m - cfg.reach_tol_m:
-        return _failed_attempt(s, f, cfg)
+    """The press found nothing to hold: climb clear of the disc (``retreat_m``), a failed
+    attempt, and descend again from there."""
+    z = _retreat_z(cfg)
+    if f.pos[2] >= z - cfg.reach_tol_m:
+        return _failed_attempt(s, f, cfg, restart_z=z)
     gx, gy, _ = s.good
-    return s, _goto(gx, gy, cfg.top_alt_m, cfg)
+    return s, _goto(gx, gy, z, cfg)

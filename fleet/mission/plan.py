@@ -84,12 +84,19 @@ def heading_rad(a: Xy, b: Xy) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 
-def mission_config(plan: Plan, uav: int):
-    """The mission FSM's configuration for ``uav`` (see :mod:`fleet.mission.fsm`)."""
+TRANSIT_LAYER_M = 1.5  # drone k (1..n) transits at search altitude + k layers
+
+
+def mission_config(plan: Plan, uav: int, layered: bool = False):
+    """The mission FSM's configuration for ``uav`` (see :mod:`fleet.mission.fsm`); ``layered``:
+    long transits at the drone's own altitude layer (the worker; the strategy simulator's point
+    drones cannot collide and fly without)."""
     from fleet.mission.fsm import MissionConfig
 
     u = plan.for_uav(uav)
     m = plan.field.mission
     return MissionConfig(u.wait_xy, plan.drop_xy, u.home_xy, m.search_alt_m, m.release_alt_m,
                          m.speed_m_s, keep_out=plan.field.drop_zone.bounds,
-                         fence=plan.field.area.bounds)
+                         fence=plan.field.area.bounds,
+                         transit_alt_m=(m.search_alt_m + TRANSIT_LAYER_M * u.uav) if layered
+                         else None)

@@ -116,6 +116,7 @@ class Daemon:
         self.families: dict[str, Callable[[Accepted, float], None]] = {}
         self._encoder = StateEncoder(uav, cfg.signing_key(), self.clock.wall())
         self.report: m.WorkerReport | None = None
+        self.delivered_before = 0  # by this drone's earlier workers (a restart counts from 0)
         self.worker_alive = False
         self.worker_attaches = 0  # since the daemon started; more than one: a worker restarted
         self.worker_attached_mono = 0.0
@@ -335,6 +336,7 @@ class Daemon:
             if self._worker_token is not None:
                 self._worker_token.undeclare()
                 self._worker_token = None
+            self.delivered_before += self.report.delivered if self.report else 0
             self.report = None
             self._worker_lost_mono = self.clock.monotonic()
             for svc in self.services:
@@ -355,6 +357,9 @@ class Daemon:
             return CompactState(self.uav, m.MissionState.NO_WORKER)
         return CompactState(self.uav, r.state, r.lat_deg, r.lon_deg, r.alt_m)
 
+    def delivered(self) -> int:
+        return self.delivered_before + (self.report.delivered if self.report else 0)
+
     def bad_input(self) -> dict[str, int]:
         total = self.intake.counts + self.latest.counts()
         for svc in self.services:
@@ -364,6 +369,7 @@ class Daemon:
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None
         carried = {f: getattr(r, f) for f in _CARRIED} if r else {}
+        carried["delivered"] = self.delivered()
         return m.Telemetry(
             uav=self.uav, stamp_s=self.clock.wall(), state=self.compact_state().state,
             worker_alive=self.worker_alive, uptime_s=now - self.started_mono,
@@ -379,7 +385,7 @@ class Daemon:
                                   worker_alive=self.worker_alive, lat_deg=s.lat_deg,
                                   lon_deg=s.lon_deg, alt_m=s.alt_m,
                                   battery_pct=self.report.battery_pct if self.report else None,
-                                  bad_input=self.bad_input())
+                                  bad_input=self.bad_input(), delivered=self.delivered())
             members.append(mv)
         zones = [z for svc in self.services for z in svc.zone_views(now)]
         stats = {k: v for svc in self.services for k, v in svc.status().items()}

@@ -104,6 +104,7 @@ class View:
             alt_m=s.alt_m if s else None,
             battery_pct=t.battery_pct if t else None,
             bad_input=dict(t.bad_input) if t else {},
+            delivered=t.delivered if t else 0,
         )
 
     def snapshot(self, now: float) -> list[MemberView]:

@@ -1,19 +1,24 @@
 """``fleet sim mission``: a whole simulated mission on this machine, in real time, then a report.
 
-It starts, each as a real process in its own process group with its log in the run folder:
+It starts, each as a real process in its own process group with its log in the run folder
+(:mod:`fleet.sim.procs`: none outlives the launcher, even a SIGKILLed one):
 
 * ``fleet sim world`` (:mod:`fleet.sim.mission_world`): the N simulated PX4 vehicles at the
-  plan's homes, the discs of a seeded layout, the grippers on ptys, the world channel;
+  plan's homes, the discs of a seeded layout, the wind (seeded gusts), the grippers on ptys, the
+  world channel, and the truth file for the report (:mod:`fleet.sim.truth`);
 * one ``fleet peer`` per roster drone (the fleet file's loopback endpoints);
 * one ``fleet worker`` per drone, with the simulated camera and the pty gripper.
 
-It watches the fleet with the ground station's observer (a rich Live table, or a log line every
-10 s with ``--no-live``) and the simulator's truth over the world channel, and stops when every
-disc is delivered and every drone has landed, when a process exits, or at ``--time-limit-s``.
-Workers get SIGTERM first, then the peers, then the simulator.  ``runs/mission-<time>/
-report.json`` holds the discs delivered, picks per drone, completion time, the true intervals
-each drone spent over the drop zone and their overlaps (must be 0), exit codes and log paths.
-Real time only: PX4's behaviour is never sped up (``--speedup none`` is the one choice).
+The fleet decides when it is done: nobody sends go_home.  The drones search their areas,
+sharing the work, and go home when it is done; with ``--discs-known N`` the workers go home as
+soon as the fleet's own reported deliveries reach N.  The launcher watches with the ground
+station's observer (a rich Live table, or a line every 10 s with ``--no-live``) and stops when
+every drone has landed (a drone whose worker or daemon process is gone counts once it is on the
+ground), at ``--time-limit-s``, on SIGTERM/SIGINT/SIGHUP, or when a process exits (unless
+``--survive-losses``: fault tests kill processes on purpose).  Workers get SIGTERM first, then
+the peers, then the simulator.  The run folder gets ``report.json`` (:mod:`fleet.sim.report`),
+``field.png`` and ``picks.png`` (:mod:`fleet.sim.pictures`), ``live.json`` (the states, every
+loop) and ``pids.json``.  Real time only: PX4's behaviour is never sped up.
 """
 
 from __future__ import annotations
@@ -21,38 +26,45 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from fleet import config as fconfig, log
 from fleet.errors import ConfigError
+from fleet.sim import truth as struth
+from fleet.sim.procs import Procs, Stopped, StopSignals
 
 _log = log.get("fleet.sim.mission")
 
 
 def register(sub) -> None:
     p = sub.add_parser("mission", help="a whole simulated mission: sim, peers, workers, report")
+    add_arguments(p)
+    p.set_defaults(func=main)
+
+
+def add_arguments(p) -> None:
+    """The mission's options (``fleet demo`` offers the same)."""
     p.add_argument("-c", "--config", default="deploy/local.toml")
     p.add_argument("--field", default="deploy/field-paper.toml")
-    p.add_argument("--discs", type=int, default=4)
+    p.add_argument("--discs", type=int, default=6, help="discs the simulator lays out")
+    p.add_argument("--discs-known", type=int, default=0,
+                   help="tell the fleet how many discs to expect (0: unknown, search it all)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--time-limit-s", type=float, default=230.0)
+    p.add_argument("--time-limit-s", type=float, default=600.0)
     p.add_argument("--speedup", choices=["none"], default="none",
                    help="real time only: PX4's behaviour is never sped up")
     p.add_argument("--out", default="runs", help="folder for the run folder")
     p.add_argument("--no-live", action="store_true", help="log lines instead of a live table")
-    p.add_argument("--search-all", action="store_true",
-                   help="let the drones scan their whole partitions; by default the operator "
-                        "(this command) sends go_home once every disc is delivered")
+    p.add_argument("--wind-m-s", type=float, default=3.0, help="mean wind (0: calm)")
+    p.add_argument("--wind-gust-m-s", type=float, default=1.0, help="spread of the gusts' speed")
+    p.add_argument("--wind-from-deg", type=float, default=None,
+                   help="where the wind blows from (default: from the seed)")
     p.add_argument("--gust-m-s2", type=float, default=0.0,
-                   help="gusts (spread of their acceleration); 0.4 is the vehicle simulator's "
-                        "default, under which the 6 cm magnet often needs several attempts")
-    p.set_defaults(func=main)
+                   help="an extra unmodelled gust acceleration (spread)")
+    p.add_argument("--survive-losses", action="store_true",
+                   help="a process that exits does not end the mission (fault tests)")
 
 
 def check_agreement(cfg: fconfig.FleetConfig, field, tol_m: float = 1.0) -> None:
@@ -76,53 +88,17 @@ def check_agreement(cfg: fconfig.FleetConfig, field, tol_m: float = 1.0) -> None
         raise ConfigError("$.uav", f"mavlink ports must differ, got {ports}")
 
 
-class Procs:
-    """Child processes in their own process groups, each with its log file."""
+def _world_args(args, cfg, world_port: int, pty_dir: str, truth: Path) -> list[str]:
+    from fleet.sim.process import free_udp_block
 
-    def __init__(self, run: Path) -> None:
-        self.run = run
-        self.procs: dict[str, subprocess.Popen[bytes]] = {}
-        self.logs: dict[str, str] = {}
-
-    def spawn(self, name: str, args: list[str]) -> None:
-        path = self.run / f"{name}.log"
-        fh = open(path, "wb")
-        self.logs[name] = str(path)
-        self.procs[name] = subprocess.Popen(
-            [sys.executable, "-m", "fleet.cli_main", *args], stdout=fh, stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL, start_new_session=True)
-        fh.close()
-
-    def exited(self) -> dict[str, int]:
-        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
-
-    def log_text(self, name: str) -> str:
-        return Path(self.logs[name]).read_text(errors="replace")
-
-    def stop(self, names: list[str], grace_s: float = 10.0) -> dict[str, int]:
-        for n in names:
-            p = self.procs[n]
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGTERM)
-                except ProcessLookupError:
-                    pass
-        codes = {}
-        for n in names:
-            p = self.procs[n]
-            try:
-                codes[n] = p.wait(grace_s)
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                codes[n] = p.wait(5)
-        return codes
-
-
-def overlaps(intervals: list[tuple[int, float, float | None]], end_s: float) -> int:
-    """Pairs of intervals of different drones that share any time (open ones end at end_s)."""
-    iv = sorted((a, b if b is not None else end_s, u) for u, a, b in intervals)
-    return sum(1 for i, (a, b, u) in enumerate(iv) for (c, d, w) in iv[i + 1:]
-               if w != u and c < b)
+    out = ["sim", "world", "--config", args.config, "--field", args.field,
+           "--discs", str(args.discs), "--seed", str(args.seed), "--world-port", str(world_port),
+           "--base-port-in", str(free_udp_block(len(cfg.uav))), "--gripper-pty-dir", pty_dir,
+           "--gust-m-s2", str(args.gust_m_s2), "--wind-m-s", str(args.wind_m_s),
+           "--wind-gust-m-s", str(args.wind_gust_m_s), "--truth-file", str(truth)]
+    if args.wind_from_deg is not None:
+        out += ["--wind-from-deg", str(args.wind_from_deg)]
+    return out
 
 
 def main(args: argparse.Namespace) -> int:
@@ -136,59 +112,79 @@ def main(args: argparse.Namespace) -> int:
     run.mkdir(parents=True, exist_ok=True)
     world_port = free_udp_block(1)
     pty_dir = str((run / "pty").resolve())
+    truth_path = run / "truth.json"
     procs = Procs(run)
     t0 = time.time()
-    procs.spawn("sim", ["sim", "world", "--config", args.config, "--field", args.field,
-                        "--discs", str(args.discs), "--seed", str(args.seed),
-                        "--world-port", str(world_port), "--base-port-in",
-                        str(free_udp_block(len(cfg.uav))), "--gripper-pty-dir", pty_dir,
-                        "--gust-m-s2", str(args.gust_m_s2)])
-    try:
-        _wait_log(procs, "sim", "ready", 30.0)
-        for u in cfg.roster:
-            procs.spawn(f"peer{u}", ["peer", "--config", args.config, "--uav", str(u)])
-        for k, u in enumerate(cfg.roster):
-            procs.spawn(f"worker{u}", ["worker", "--config", args.config, "--uav", str(u),
-                                       "--field", args.field, "--camera", "sim",
-                                       "--world-port", str(world_port),
-                                       "--gripper", f"{pty_dir}/gripper-{k}"])
-        result = _watch(cfg, procs, world_port, args, t0)
-    finally:
-        order = [n for n in procs.procs if n.startswith("worker")]
-        codes = procs.stop(order)
-        codes |= procs.stop([n for n in procs.procs if n.startswith("peer")])
-        codes |= procs.stop(["sim"])
-    snap = result.get("world")
-    end = time.time()
-    intervals = [tuple(i) for i in (snap.zone_intervals if snap else [])]
-    report = {
-        "fleet": cfg.fleet, "field": args.field, "seed": args.seed, "drones": cfg.roster,
-        "discs": args.discs,
-        "discs_delivered": sum(d.delivered for d in snap.discs) if snap else 0,
-        "picks_per_drone": {str(u): (snap.picks.get(u, 0) if snap else 0) for u in cfg.roster},
-        "deliveries_per_drone": {str(u): sum(1 for v in (snap.delivered_by.values() if snap
-                                                         else []) if v == u)
-                                 for u in cfg.roster},
-        "all_delivered_s": result.get("all_delivered_s"),
-        "go_home_sent_s": result.get("go_home_first_s"),
-        "completion_s": result.get("completion_s"),
-        "wall_s": round(end - t0, 1),
-        "stopped_because": result.get("why"),
-        "final_states": result.get("states"),
-        "zone_intervals": [{"uav": u, "enter_s": round(a - t0, 2),
-                            "exit_s": None if b is None else round(b - t0, 2)}
-                           for u, a, b in intervals],
-        "zone_overlaps": overlaps(intervals, end),
-        "exit_codes": codes, "logs": procs.logs, "run": str(run),
-    }
-    (run / "report.json").write_text(json.dumps(report, indent=2))
-    ok = (report["discs_delivered"] == args.discs and report["zone_overlaps"] == 0
-          and all(c == 0 for c in codes.values()))
-    print(f"\nreport: {run / 'report.json'}: {report['discs_delivered']}/{args.discs} discs "
-          f"delivered, completion {report['completion_s']} s, zone entries {len(intervals)}, "
-          f"overlaps {report['zone_overlaps']}, exit codes "
-          f"{'all 0' if all(c == 0 for c in codes.values()) else codes}", flush=True)
+    result: dict[str, Any] = {"why": "not started"}
+    with StopSignals() as sigs:
+        try:
+            procs.spawn("sim", _world_args(args, cfg, world_port, pty_dir, truth_path))
+            _wait_log(procs, "sim", "ready", 30.0)
+            for u in cfg.roster:
+                procs.spawn(f"peer{u}", ["peer", "--config", args.config, "--uav", str(u)])
+            for k, u in enumerate(cfg.roster):
+                procs.spawn(f"worker{u}", ["worker", "--config", args.config, "--uav", str(u),
+                                           "--field", args.field, "--camera", "sim",
+                                           "--world-port", str(world_port),
+                                           "--gripper", f"{pty_dir}/gripper-{k}",
+                                           "--discs-known", str(args.discs_known)])
+            result = _watch(cfg, procs, truth_path, args, t0, run)
+        except Stopped as stop:
+            result["why"], result["signum"] = f"signal {stop}", stop.signum
+        finally:
+            sigs.quiet()  # a second Ctrl-C must not cut the ordered stop short
+            gone_before = procs.exited()
+            codes = procs.stop_all_in_order()
+    return _finish(cfg, args, run, procs, result, codes, gone_before, t0, field)
+
+
+def _finish(cfg, args, run: Path, procs: Procs, result, codes, gone_before, t0, field) -> int:
+    from fleet.mission import plan as mplan
+    from fleet.sim import pictures, report as sreport
+
+    truth = struth.read(run / "truth.json")
+    rep = sreport.build(truth, result.get("events", []), cfg.roster, t0,
+                        result.get("landed_s"), result.get("landed", []))
+    rep |= {"fleet": cfg.fleet, "field": args.field, "seed": args.seed, "drones": cfg.roster,
+            "discs": args.discs, "discs_known": args.discs_known, "wind_m_s": args.wind_m_s,
+            "wind_gust_m_s": args.wind_gust_m_s, "stopped_because": result.get("why"),
+            "wall_s": round(time.time() - t0, 1), "final_states": result.get("states"),
+            "exit_codes": codes, "lost": gone_before, "logs": procs.logs, "run": str(run)}
+    rep |= _compat(truth, cfg.roster, t0, rep)
+    pics = {}
+    if truth is not None:
+        plan = mplan.build_plan(field, len(cfg.roster))
+        pics["field"] = str(pictures.field_picture(plan, truth, run / "field.png"))
+        pics["picks"] = str(pictures.picks_picture(truth, t0, run / "picks.png"))
+    rep["pictures"] = pics
+    (run / "report.json").write_text(json.dumps(rep, indent=2))
+    clean = all(c == 0 for n, c in codes.items() if n not in gone_before)
+    ok = (rep["delivered"] == args.discs and rep["max_in_drop_zone"] == 1 and clean
+          and result.get("why") == "all landed")
+    print(f"\nreport: {run / 'report.json'}: {rep['delivered']}/{args.discs} discs delivered, "
+          f"mission {rep['mission_time_s']} s, landed {rep['landed']}, max in drop zone "
+          f"{rep['max_in_drop_zone']}, min separation {rep['min_separation_m']} m, stopped: "
+          f"{rep['stopped_because']}, exit codes {'all 0' if clean else codes}", flush=True)
+    if "signum" in result:
+        return 128 + result["signum"]
     return 0 if ok else 1
+
+
+def _compat(truth: dict | None, roster: list[int], t0: float, rep: dict) -> dict:
+    """The keys the report had before (per-drone picks and deliveries, zone intervals)."""
+    truth = truth or {}
+    iv = [tuple(i) for i in truth.get("zone_intervals", [])]
+    end = truth.get("stamp_s") or time.time()
+    by = truth.get("delivered_by", {})
+    return {"discs_delivered": rep["delivered"], "completion_s": rep["mission_time_s"],
+            "picks_per_drone": {str(u): sum(1 for g in truth.get("grasps", []) if g[1] == u)
+                                for u in roster},
+            "deliveries_per_drone": {str(u): sum(1 for v in by.values() if v == u)
+                                     for u in roster},
+            "zone_intervals": [{"uav": u, "enter_s": round(a - t0, 2),
+                                "exit_s": None if b is None else round(b - t0, 2)}
+                               for u, a, b in iv],
+            "zone_overlaps": overlaps(iv, end)}
 
 
 def _wait_log(procs: Procs, name: str, text: str, timeout_s: float) -> None:
@@ -199,31 +195,24 @@ def _wait_log(procs: Procs, name: str, text: str, timeout_s: float) -> None:
         time.sleep(0.1)
 
 
-def _go_home(obs, cfg, states: dict[int, str], out: dict[str, Any], elapsed: float) -> None:
-    """The operator's go_home to every drone still searching, every 3 s until all obey (a put
-    sent before a daemon's session is up is lost)."""
-    from fleet import messages as m
-    from fleet.keys import Keys
-
-    if all(states.get(u) in ("go_home", "landed", "abort") for u in cfg.roster):
-        return
-    if elapsed - out.get("go_home_sent_s", -1e9) < 3.0:
-        return
-    out.setdefault("go_home_first_s", round(elapsed, 1))
-    out["go_home_sent_s"] = elapsed
-    cmd = m.Command(verb="go_home", stamp_s=time.time(), uav=None, operator="fleet sim mission")
-    obs.session.put(Keys(cfg.fleet).command("go_home"), m.encode(cmd))  # zenoh puts are thread-safe
+def _drone_done(u: int, states: dict, gone: dict, truth: dict | None, flew: set) -> bool:
+    """Landed by its own account, or (its worker or daemon gone) on the ground after flying."""
+    if states.get(u) == "landed":
+        return True
+    if not ({f"worker{u}", f"peer{u}"} & set(gone)) or truth is None:
+        return False
+    pose = truth.get("poses", {}).get(str(u))
+    return pose is not None and u in flew and pose[2] < 0.1
 
 
-def _watch(cfg, procs: Procs, world_port: int, args, t0: float) -> dict[str, Any]:
+def _watch(cfg, procs: Procs, truth_path: Path, args, t0: float, run: Path) -> dict[str, Any]:
     from fleet.gcs.observer import Observer
-    from fleet.sim.world_link import WorldClient
 
-    out: dict[str, Any] = {"why": "time limit"}
-    world = WorldClient(world_port)
+    out: dict[str, Any] = {"why": "time limit", "events": [], "landed": []}
+    flew: set[int] = set()
     live = None
     try:
-        with Observer(cfg, view_query_period_s=2.0) as obs:
+        with Observer(cfg, view_query_period_s=2.0, keep_events=100_000) as obs:
             if not args.no_live:
                 from rich.console import Console
                 from rich.live import Live
@@ -232,17 +221,18 @@ def _watch(cfg, procs: Procs, world_port: int, args, t0: float) -> dict[str, Any
                 live.start()
             next_line = 0.0
             while time.time() - t0 < args.time_limit_s:
-                world.query_nowait()
                 time.sleep(0.5)
-                snap = world.latest_nowait()
-                out["world"] = snap or out.get("world")
+                truth = struth.read(truth_path)
                 view = obs.snapshot()
+                out["events"] = obs.events_copy()
                 states = {d["uav"]: d["state"] for d in view["drones"]}
                 out["states"] = states
-                delivered = sum(d.delivered for d in snap.discs) if snap else 0
+                for u, p in ((truth or {}).get("poses") or {}).items():
+                    if p[2] > 1.0:
+                        flew.add(int(u))
+                delivered = sum(d["delivered"] for d in (truth or {}).get("discs", []))
                 elapsed = time.time() - t0
-                if snap and delivered == len(snap.discs) and out.get("all_delivered_s") is None:
-                    out["all_delivered_s"] = round(elapsed, 1)
+                _write_live(run, elapsed, view, delivered)
                 line = (f"t {elapsed:5.0f} s  discs delivered {delivered}/{args.discs}  "
                         + "  ".join(f"uav{u} {s}" for u, s in sorted(states.items())))
                 if live is not None:
@@ -254,18 +244,34 @@ def _watch(cfg, procs: Procs, world_port: int, args, t0: float) -> dict[str, Any
                 elif elapsed >= next_line:
                     next_line = elapsed + 10.0
                     print(line, flush=True)
-                if out.get("all_delivered_s") is not None and not args.search_all:
-                    _go_home(obs, cfg, states, out, elapsed)
-                if out.get("all_delivered_s") is not None and all(
-                        states.get(u) == "landed" for u in cfg.roster):
-                    out["why"], out["completion_s"] = "all delivered and landed", round(elapsed, 1)
-                    break
                 gone = procs.exited()
-                if gone:
+                out["landed"] = [u for u in cfg.roster if states.get(u) == "landed"]
+                if all(_drone_done(u, states, gone, truth, flew) for u in cfg.roster):
+                    out["why"], out["landed_s"] = "all landed", elapsed
+                    break
+                if gone and not args.survive_losses:
                     out["why"] = f"process exited: {gone}"
                     break
     finally:
         if live is not None:
             live.stop()
-        world.close()
     return out
+
+
+def _write_live(run: Path, elapsed: float, view: dict, delivered: int) -> None:
+    """``live.json``: the fleet's states as the observer sees them (for tests and operators)."""
+    live = {"t_s": round(elapsed, 1), "delivered_truth": delivered,
+            "drones": {str(d["uav"]): {"state": d["state"], "status": d["status"],
+                                       "worker_alive": d["worker_alive"]} for d in view["drones"]}}
+    tmp = run / "live.json.tmp"
+    tmp.write_text(json.dumps(live))
+    tmp.replace(run / "live.json")
+
+
+def overlaps(intervals: list[tuple[int, float, float | None]], end_s: float) -> int:
+    """Pairs of intervals of different drones that share any time (open ones end at end_s)."""
+    iv = sorted((a, b if b is not None else end_s, u) for u, a, b in intervals)
+    return sum(1 for i, (a, b, u) in enumerate(iv) for (c, d, w) in iv[i + 1:]
+               if w != u and c < b)
+
+

@@ -82,8 +82,16 @@ def register(sub) -> None:
     p.add_argument("--base-port-in", type=int, default=14580)
     p.add_argument("--gripper-pty-dir", required=True)
     p.add_argument("--alt", type=float, default=10.0, help="ground altitude AMSL, m")
-    p.add_argument("--gust-m-s2", type=float, default=0.4,
-                   help="spread of the gust acceleration (0: calm; 0.4: the simulator's default)")
+    p.add_argument("--gust-m-s2", type=float, default=0.0,
+                   help="spread of an unmodelled gust acceleration (0.4: `fleet sim vehicles`' "
+                        "default; the wind below is the mission's weather)")
+    p.add_argument("--wind-m-s", type=float, default=3.0, help="mean wind speed (0: calm)")
+    p.add_argument("--wind-from-deg", type=float, default=None,
+                   help="where the wind blows from (compass degrees); default: from the seed")
+    p.add_argument("--wind-gust-m-s", type=float, default=1.0,
+                   help="spread of the gusts' wind speed")
+    p.add_argument("--truth-file", default=None,
+                   help="write the simulator's truth for the report here (fleet.sim.truth)")
     p.add_argument("--grip-success", type=float, default=0.97)
     p.set_defaults(func=main)
 
@@ -101,7 +109,11 @@ def main(args: argparse.Namespace) -> int:
     homes = [plan.for_uav(i + 1).home_xy for i in range(len(cfg.uav))]
     avoid = homes + [plan.for_uav(i + 1).wait_xy for i in range(len(cfg.uav))]
     world = World(layout(field, args.discs, args.seed, avoid), [drop_zone_of(field)])
-    weather = physics.Weather(gust_sigma_m_s2=args.gust_m_s2)
+    wind_from = (args.wind_from_deg if args.wind_from_deg is not None
+                 else random.Random(f"wind{args.seed}").uniform(0.0, 360.0))
+    weather = physics.wind(args.wind_m_s, wind_from, args.wind_gust_m_s, args.gust_m_s2)
+    _log.info("wind %.1f m/s from %.0f deg, gusts %.1f m/s", args.wind_m_s, wind_from,
+              args.wind_gust_m_s)
     now = time.monotonic()
     vehicles: list[SimVehicle] = []
     poses = {}
@@ -127,6 +139,12 @@ def main(args: argparse.Namespace) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    runner = Runner([*vehicles, server])  # the world server is stepped like a vehicle
+    stepped = [*vehicles, server]  # the world server is stepped like a vehicle
+    if args.truth_file:
+        from fleet.sim.truth import TruthRecorder
+
+        stepped.append(TruthRecorder(world, {cfg.uav[k].id: v for k, v in enumerate(vehicles)},
+                                     args.truth_file))
+    runner = Runner(stepped)
     runner.run_then_close(stop)
     return 0

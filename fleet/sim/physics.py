@@ -1,9 +1,13 @@
 """Pure multirotor physics for the simulated PX4 vehicle: ``step(state, inputs, dt, rng)``.
 
 A point mass under a PX4-like cascade: a position P loop feeds a velocity loop, bounded by the
-multirotor's speed and acceleration limits (PX4's MPC_* defaults).  The velocity loop's
-integrator cancels the mean wind; gusts (an Ornstein-Uhlenbeck process) are what it has not
-caught up with yet and push the vehicle about.  The battery drains with the current drawn.
+multirotor's speed and acceleration limits (PX4's MPC_* defaults).  Two disturbances, both
+seeded: ``gust_sigma_m_s2``, an unmodelled acceleration (an Ornstein-Uhlenbeck process), and the
+wind: a mean wind plus gusts of wind speed (another OU process) that drag the airframe towards
+the air's velocity (linear drag, ``drag_per_s``).  The velocity loop is P only (PX4's velocity
+integrator is left out), so a steady wind shows as a steady offset from the set-point: the
+companion's offboard control must lean into it (:mod:`fleet.worker.execute`).  The battery
+drains with the current drawn.
 Everything is ENU metres and seconds.  No I/O and no clock: the caller hands in ``dt`` and a
 seeded ``random.Random``, so a run is reproducible from its seed.
 """
@@ -38,6 +42,21 @@ class Limits:
 class Weather:
     gust_sigma_m_s2: float = 0.4  # spread of the unmodelled gust acceleration
     gust_tau_s: float = 2.0  # correlation time of gusts
+    wind_e_m_s: float = 0.0  # mean wind: the air's velocity (towards), ENU
+    wind_n_m_s: float = 0.0
+    wind_gust_m_s: float = 0.0  # spread of the gusts' wind speed, per axis
+    wind_gust_tau_s: float = 3.0
+    drag_per_s: float = 0.0  # linear drag: acceleration per m/s of air speed (wind() sets it)
+
+
+def wind(speed_m_s: float, from_deg: float, gust_m_s: float, gust_m_s2: float = 0.0,
+         drag_per_s: float = 0.3) -> Weather:
+    """A mean wind of ``speed_m_s`` blowing *from* compass bearing ``from_deg`` (meteorology's
+    convention: 270 is a west wind, blowing towards the east), with gusts."""
+    to = math.radians(from_deg + 180.0)
+    return Weather(gust_sigma_m_s2=gust_m_s2, wind_e_m_s=speed_m_s * math.sin(to),
+                   wind_n_m_s=speed_m_s * math.cos(to), wind_gust_m_s=gust_m_s,
+                   drag_per_s=drag_per_s)
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,6 +80,8 @@ class State:
     yaw_rate_rad_s: float = 0.0
     gust_e_m_s2: float = 0.0
     gust_n_m_s2: float = 0.0
+    wind_ge_m_s: float = 0.0  # the wind's gust component now
+    wind_gn_m_s: float = 0.0
     used_mah: float = 0.0
     current_a: float = 0.0
     on_ground: bool = True
@@ -109,6 +130,13 @@ def step(s: State, i: Inputs, dt: float, rng: random.Random, lim: Limits = Limit
     k = weather.gust_sigma_m_s2 * math.sqrt(1.0 - a * a)
     ge = a * s.gust_e_m_s2 + k * rng.gauss(0.0, 1.0)
     gn = a * s.gust_n_m_s2 + k * rng.gauss(0.0, 1.0)
+    wge, wgn = s.wind_ge_m_s, s.wind_gn_m_s
+    if weather.wind_gust_m_s > 0.0:
+        aw = math.exp(-dt / weather.wind_gust_tau_s)
+        kw = weather.wind_gust_m_s * math.sqrt(1.0 - aw * aw)
+        wge = aw * wge + kw * rng.gauss(0.0, 1.0)
+        wgn = aw * wgn + kw * rng.gauss(0.0, 1.0)
+    s = replace(s, wind_ge_m_s=wge, wind_gn_m_s=wgn)
 
     if not i.armed:
         # Motors off: on the ground it stays, in the air it falls.
@@ -135,8 +163,8 @@ def step(s: State, i: Inputs, dt: float, rng: random.Random, lim: Limits = Limit
     au = _clip((cvu - s.vu_m_s) / lim.vel_tau_s, -lim.acc_down_m_s2, lim.acc_up_m_s2)
     airborne = not s.on_ground or cvu > 0.05
     if airborne:
-        ae += ge
-        an += gn
+        ae += ge + weather.drag_per_s * (weather.wind_e_m_s + wge - s.ve_m_s)
+        an += gn + weather.drag_per_s * (weather.wind_n_m_s + wgn - s.vn_m_s)
     ve = s.ve_m_s + ae * dt
     vn = s.vn_m_s + an * dt
     vu = s.vu_m_s + au * dt
@@ -160,7 +188,8 @@ def step(s: State, i: Inputs, dt: float, rng: random.Random, lim: Limits = Limit
                                                                  + 0.1 * max(vu, 0.0))
     return State(e_m=e, n_m=n, u_m=u, ve_m_s=ve, vn_m_s=vn, vu_m_s=vu,
                  yaw_rad=_wrap(s.yaw_rad + yr * dt), yaw_rate_rad_s=yr,
-                 gust_e_m_s2=ge, gust_n_m_s2=gn, used_mah=s.used_mah + current * dt / 3.6,
+                 gust_e_m_s2=ge, gust_n_m_s2=gn, wind_ge_m_s=wge, wind_gn_m_s=wgn,
+                 used_mah=s.used_mah + current * dt / 3.6,
                  current_a=current, on_ground=on_ground)
 
 

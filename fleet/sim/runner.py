@@ -38,7 +38,8 @@ class Runner:
         self.stats = RunnerStats()
         self._sel = selectors.DefaultSelector()
         for v in vehicles:
-            self._sel.register(v.sock, selectors.EVENT_READ, v)
+            if v.sock is not None:  # a recorder stepped with the vehicles has no socket
+                self._sel.register(v.sock, selectors.EVENT_READ, v)
             if v.gripper is not None:
                 self._sel.register(v.gripper.fd, selectors.EVENT_READ, v.gripper)
 

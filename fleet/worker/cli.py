@@ -48,6 +48,9 @@ def register(sub) -> None:
     p.add_argument("--wait-start", action="store_true",
                    help="arm and take off only on the operator's start command")
     p.add_argument("--ready-timeout-s", type=float, default=60.0)
+    p.add_argument("--discs-known", type=int, default=0,
+                   help="how many discs the operator expects (0: unknown, search everything): "
+                        "once the fleet reported that many delivered, searching drones go home")
     p.set_defaults(func=main)
 
 
@@ -102,7 +105,7 @@ def main(args: argparse.Namespace) -> int:
     plan = mplan.build_plan(field, len(roster))
     up = plan.for_uav(roster.index(args.uav) + 1)  # plan ids are 1..n in roster order
     lc = cfg.lease
-    mission = mplan.mission_config(plan, up.uav)
+    mission = mplan.mission_config(plan, up.uav, layered=True)
     import msgspec
 
     mission = msgspec.structs.replace(mission, enter_margin_s=lc.enter_margin_s,
@@ -154,7 +157,7 @@ def main(args: argparse.Namespace) -> int:
         worker = Worker(uav, link, camera, detector, gripper, client, frame, mission,
                         fsm.initial(lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
                         args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m,
-                        mine=mine, sharing=sharing)
+                        mine=mine, sharing=sharing, discs_known=args.discs_known)
         if not _preflight(worker, link, mission.search_alt_m, args.wait_start, stop):
             return 0
         worker.emit("worker_started", f"in OFFBOARD at {mission.search_alt_m:g} m")

@@ -2,8 +2,9 @@
 lease requests to the peer daemon and events.
 
 Set-points: only the last ``GotoEnu``/``VelocityEnu`` of a step counts; a far target becomes a
-carrot (:func:`fleet.worker.frames.carrot`) so the drone flies at the FSM's speed; the field frame
-is converted to the vehicle's local frame here.  ``Land`` is sent to PX4 once (again after 2 s if
+carrot (:func:`fleet.worker.frames.carrot`) so the drone flies at the FSM's speed, trimmed
+against the wind (:mod:`fleet.worker.trim`); the field frame is converted to the vehicle's
+local frame here.  ``Land`` is sent to PX4 once (again after 2 s if
 PX4 is not landing).  A refused or silent command, a gripper error: a warning event, never an
 exception.  Lease renewals are the daemon's job; a ``RenewLease`` re-asks, which the daemon
 ignores while it wants or holds the lease.
@@ -18,6 +19,7 @@ from fleet.gripper import GripperError
 from fleet.mission import commands as c
 from fleet.px4 import Px4Error, modes
 from fleet.worker.frames import HomeFrame, carrot
+from fleet.worker.trim import WindTrim
 
 _log = log.get("fleet.worker")
 LAND_RETRY_S = 2.0
@@ -29,10 +31,13 @@ class Executor:
         self.uav, self.link, self.gripper, self.client = uav, link, gripper, client
         self.frame, self.zone, self.emit = frame, zone, emit
         self._land_sent_s = -1e9
+        self.trim = WindTrim()
+        self._moved_s: float | None = None
         self.counts = {"setpoints": 0, "grip": 0, "release": 0, "lease_requests": 0,
                        "lease_releases": 0, "failures": 0}
 
-    def run(self, cmds: list[Any], pos: tuple[float, float, float], mode: str, now: float) -> None:
+    def run(self, cmds: list[Any], pos: tuple[float, float, float], mode: str, now: float,
+            vel: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         motion = None
         for cmd in cmds:
             if isinstance(cmd, (c.GotoEnu, c.VelocityEnu)):
@@ -52,14 +57,19 @@ class Executor:
             else:
                 self._event(cmd)
         if motion is not None:
-            self._move(motion, pos)
+            self._move(motion, pos, vel, now)
 
-    def _move(self, cmd, pos) -> None:
+    def _move(self, cmd, pos, vel, now: float) -> None:
         self.counts["setpoints"] += 1
+        dt = 0.0 if self._moved_s is None else now - self._moved_s
+        self._moved_s = now
         if isinstance(cmd, c.VelocityEnu):
             self.link.set_velocity_enu(cmd.vx_m_s, cmd.vy_m_s, cmd.vz_m_s)
             return
         sp = carrot(pos, (cmd.x_m, cmd.y_m, cmd.z_m), cmd.speed_m_s)
+        airborne = pos[2] > 0.2
+        oe, on = self.trim.update((cmd.x_m, cmd.y_m), pos[:2], vel[:2], dt if airborne else 0.0)
+        sp = (sp[0] + oe, sp[1] + on, sp[2])
         self.link.set_position_enu(*self.frame.to_local(sp))
 
     def _land(self, mode: str, now: float) -> None:
@@ -95,7 +105,8 @@ class Executor:
             _log.info("uav %d: picked the object at %.2f E %.2f N", self.uav, cmd.x_m, cmd.y_m,
                       extra={"uav": self.uav})
             self.emit("picked", f"object at {cmd.x_m:.2f} E {cmd.y_m:.2f} N",
-                      {"e_m": round(cmd.x_m, 3), "n_m": round(cmd.y_m, 3)})
+                      {"e_m": round(cmd.x_m, 3), "n_m": round(cmd.y_m, 3),
+                       "attempts": cmd.attempts})
         elif isinstance(cmd, c.Delivered):
             _log.info("uav %d: delivered", self.uav, extra={"uav": self.uav})
             self.emit("delivered", "object released in the drop zone")

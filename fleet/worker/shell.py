@@ -10,7 +10,8 @@ FSM's lane commands.
 
 Loss of OFFBOARD is an FSM input (it holds); loss of the daemon makes the shell ask the FSM to
 hold (after leaving the drop zone: the lease counts as lost at once) and to resume when the
-daemon is back.  A thread of the link that dies is raised here and ends the process non-zero.
+daemon is back.  A daemon gone for ``DAEMON_GIVE_UP_S`` sends the drone home: its peers have
+taken it for lost and share out its lanes by then.  A thread of the link that dies is raised here and ends the process non-zero.
 """
 
 from __future__ import annotations
@@ -28,9 +29,11 @@ from fleet.worker import perception
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
 from fleet.worker.lease import LeaseTracker
+from fleet.worker.tally import Tally
 
 _log = log.get("fleet.worker")
 PERIOD_S = 0.05
+DAEMON_GIVE_UP_S = 20.0
 OPERATOR_VERBS = ("hold", "resume", "abort", "go_home")
 WIRE_STATE = {
     "takeoff": m.MissionState.TAKEOFF, "go_to_start": m.MissionState.SEARCH,
@@ -47,7 +50,8 @@ class Worker:
     def __init__(self, uav: int, link, camera, detector, gripper, client, frame: HomeFrame,
                  mission: fsm.MissionConfig, state: fsm.MissionState, zone: str,
                  zone_box, object_height_m: float, state_hz: float,
-                 camera_above_pad_m: float = 0.2, mine=None, sharing=None) -> None:
+                 camera_above_pad_m: float = 0.2, mine=None, sharing=None,
+                 discs_known: int = 0) -> None:
         self.uav, self.link, self.camera, self.detector = uav, link, camera, detector
         self.gripper, self.client, self.frame = gripper, client, frame
         self.cfg, self.state, self.zone, self.zone_box = mission, state, zone, zone_box
@@ -57,10 +61,13 @@ class Worker:
         self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()
+        self.tally = Tally(uav, discs_known)  # the fleet's own deliveries (--discs-known)
         self.execute = Executor(uav, link, gripper, client, frame, zone, self.emit)
         self._next_report = 0.0
         self._daemon_hold = False
         self._daemon_was_alive = True
+        self._daemon_lost_s: float | None = None
+        self._gave_up = False
         self._held = False
         self._gripper_bad_s = -1e9
         self._traced_s = -1e9
@@ -126,7 +133,8 @@ class Worker:
         inp = Inputs(pos, vel, offboard=tel.mode == modes.OFFBOARD, landed=tel.landed,
                      battery_frac=battery, seen=sight.seen, object_xy=sight.object_xy,
                      gripper_picked=self._held, lease=self.lease.status(now), operator=op,
-                     work=work, more_work_expected=more, delegate=delegate)
+                     work=work, more_work_expected=more, delegate=delegate,
+                     fleet_done=self._fleet_done())
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
         if self.sharing is not None:
             self.sharing.commands(cmds, now)
@@ -137,10 +145,21 @@ class Worker:
                        "object %.2f %.2f seen %s held %s", self.uav, pk.phase, pk.confidence,
                        pk.target_z_m, pk.attempts, *pos, *pk.object_xy, sight.seen, self._held,
                        extra={"uav": self.uav})
-        self.execute.run(cmds, pos, tel.mode, now)
+        self.execute.run(cmds, pos, tel.mode, now, vel)
         if now >= self._next_report:
             self._next_report = now + self.report_period_s
             self.report(tel, pos)
+
+    def _fleet_done(self) -> bool:
+        if self.tally.expected <= 0:
+            return False  # the operator did not say how many: search everything
+        before = self.tally.done
+        self.tally.update(self.client.latest_view(), self.state.delivered)
+        if self.tally.done and not before:
+            self.emit("fleet_done", f"the fleet delivered {self.tally.total} of "
+                                    f"{self.tally.expected} discs expected",
+                      {"delivered": self.tally.total, "expected": self.tally.expected})
+        return self.tally.done
 
     def _look(self, pos, yaw) -> perception.Sight:
         pos = (pos[0], pos[1], pos[2] + self.camera_above_pad_m)  # the camera's position
@@ -175,12 +194,20 @@ class Worker:
             self._restart_offboard(tel)
         if daemon_alive != self._daemon_was_alive:
             self._daemon_was_alive = daemon_alive
+            self._daemon_lost_s = None if daemon_alive else time.monotonic()
             self.emit("warning" if not daemon_alive else "daemon_back",
                       "peer daemon lost: holding" if not daemon_alive else "peer daemon back")
         if not daemon_alive and not self._daemon_hold and op is None \
                 and self.state.mode in fsm.AIRBORNE and self.state.mode != "drop":
             self._daemon_hold = True
             return "hold"
+        if not daemon_alive and self._daemon_lost_s is not None and not self._gave_up \
+                and time.monotonic() - self._daemon_lost_s >= DAEMON_GIVE_UP_S:
+            self._gave_up = True
+            self.emit("warning", f"peer daemon gone for {DAEMON_GIVE_UP_S:g} s: going home")
+        if self._gave_up and op is None and self.state.mode not in ("go_home", "land", "done",
+                                                                     "aborted"):
+            return "go_home"  # until the FSM takes it (not while it still holds the lease)
         if daemon_alive and self._daemon_hold and op is None:
             self._daemon_hold = False
             return "resume" if self.state.mode == "hold" else None

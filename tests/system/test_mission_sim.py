@@ -1,88 +1,62 @@
-"""A whole simulated mission with real processes: ``fleet sim mission`` on a small field with two
-drones and two discs (the simulator, two ``fleet peer`` and two ``fleet worker`` processes, each
-in its own process group).  Every disc must be delivered, no two drones over the drop zone at
-once (the simulator's truth), every process exiting 0.  The workers share the work (the default
-``--strategy shared``): with both discs in drone 2's area, drone 1 is done long before and takes
-over lanes of drone 2 through the daemons."""
+"""A reduced mission end to end with real processes: ``fleet sim mission`` with 3 drones and 3
+discs on a small field in a 3 m/s wind with gusts (the simulator, three ``fleet peer`` and
+three ``fleet worker`` processes).  Nobody tells the fleet when it is done: the drones search
+their areas, sharing the work, and go home on their own.  From the simulator's truth: every
+disc delivered, never more than one drone over the drop zone, airborne drones never closer than
+a safe distance; every drone landed, every process exiting 0, the report and pictures written."""
 
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
-import msgspec
-import pymap3d
 import pytest
 
-from fleet import config as fconfig
-from fleet.config import Zone
-from fleet.sim.process import free_udp_block
-from tests.conftest import free_port
+from tests.system.mission_files import files, kill_group, launch, logs_of
 
 pytestmark = pytest.mark.system
-LAT0, LON0 = 22.3050000, 39.1030000
-
-
-def _ll(e: float, n: float) -> str:
-    lat, lon, _ = pymap3d.enu2geodetic(e, n, 0.0, LAT0, LON0, 0.0)
-    return f"{{ lat_deg = {lat:.7f}, lon_deg = {lon:.7f} }}"
-
-
-def _files(tmp_path):
-    """A 20 x 16 m field, drop zone on its south side; two drones on loopback."""
-    corners = ", ".join(_ll(e, n) for e, n in ((-10, -8), (10, -8), (10, 8), (-10, 8)))
-    field = tmp_path / "field.toml"
-    field.write_text(f'name = "small"\ncorners = [{corners}]\n\n[drop_zone]\n'
-                     f'center = {_ll(0.0, -5.5)}\nwidth_m = 4.0\nlength_m = 4.0\n')
-    lat, lon, _ = pymap3d.enu2geodetic(0.0, -5.5, 0.0, LAT0, LON0, 0.0)
-    cfg = fconfig.local_fleet(2, free_port(), fleet="systest", sock_dir=str(tmp_path),
-                              zone=[Zone(name="drop", lat_deg=float(lat), lon_deg=float(lon))])
-    mav = free_udp_block(2)
-    uavs = [msgspec.structs.replace(u, mavlink=f"udpin:127.0.0.1:{mav + i}")
-            for i, u in enumerate(cfg.uav)]
-    cfg = msgspec.structs.replace(cfg, uav=uavs)
-    fleet = tmp_path / "fleet.toml"
-    fleet.write_text(fconfig.dumps(cfg))
-    return fleet, field
+SAFE_M = 1.5
 
 
 @pytest.mark.timeout(200)
-def test_two_drones_deliver_every_disc_without_sharing_the_zone(tmp_path):
-    fleet, field = _files(tmp_path)
+def test_three_drones_deliver_every_disc_in_the_wind_and_land_on_their_own(tmp_path):
+    fleet, field = files(tmp_path)
     runs = tmp_path / "runs"
-    cmd = [sys.executable, "-m", "fleet.cli_main", "sim", "mission", "--config", str(fleet),
-           "--field", str(field), "--discs", "2", "--seed", "3", "--time-limit-s", "150",
-           "--no-live", "--out", str(runs)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            start_new_session=True)
     t0 = time.monotonic()
+    proc = launch(fleet, field, runs, "--discs", "3", "--seed", "5", "--time-limit-s", "160",
+                  "--wind-m-s", "3", "--wind-gust-m-s", "1")
     try:
         out, _ = proc.communicate(timeout=185)
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGTERM)
-        out, _ = proc.communicate(timeout=20)
-        pytest.fail(f"fleet sim mission did not finish:\n{out.decode(errors='replace')}")
+        kill_group(proc)
+        pytest.fail("fleet sim mission did not finish")
     text = out.decode(errors="replace")
     reports = list(runs.glob("mission-*/report.json"))
     assert len(reports) == 1, text
     report = json.loads(reports[0].read_text())
-    logs = "\n".join(f"--- {name}\n{Path(p).read_text(errors='replace')[-2500:]}"
-                     for name, p in report["logs"].items())
-    why = f"{text}\n{json.dumps({k: v for k, v in report.items() if k != 'logs'}, indent=1)}\n{logs}"
-    assert report["discs_delivered"] == 2, why
-    assert report["zone_overlaps"] == 0 and len(report["zone_intervals"]) >= 2, why
-    assert all(i["exit_s"] is not None for i in report["zone_intervals"]), why
+    brief = {k: v for k, v in report.items() if k not in ("logs", "drones")}
+    why = f"{text}\n{json.dumps(brief, indent=1)}\n{logs_of(report)}"
+    assert report["objects"] == 3 and report["delivered"] == 3, why
+    assert report["found"] == 3 and report["picked"] == 3, why
+    assert report["stopped_because"] == "all landed", why
+    assert report["landed"] == [1, 2, 3], why
+    assert report["max_in_drop_zone"] == 1, why
+    assert report["min_separation_m"] is not None and report["min_separation_m"] > SAFE_M, why
+    assert report["zone_overlaps"] == 0 and len(report["zone_intervals"]) >= 3, why
     assert report["exit_codes"] == {n: 0 for n in report["exit_codes"]}, why
-    assert set(report["exit_codes"]) == {"sim", "peer1", "peer2", "worker1", "worker2"}, why
-    assert report["stopped_because"] == "all delivered and landed", why
-    assert sum(report["deliveries_per_drone"].values()) == 2, why
+    assert set(report["exit_codes"]) == {"sim", "peer1", "peer2", "peer3", "worker1",
+                                         "worker2", "worker3"}, why
     assert proc.returncode == 0, why
-    assert "Traceback" not in logs, why
-    full = {n: Path(p).read_text(errors="replace") for n, p in report["logs"].items()}
-    assert "took lanes" in full["worker1"] and "gave lanes" in full["worker2"], why
-    print(f"mission: {report['completion_s']} s, wall {time.monotonic() - t0:.0f} s")
+    assert "operator" not in json.dumps(report["drones"]), why  # no go_home was sent
+    for u, d in report["drones"].items():
+        states = [s for _, s, _ in d["timeline"]]
+        assert states[-1] == "done" and "go_home" in states, (u, d["timeline"], why)
+        assert d["estimate_error"]["max_m"] is not None, why
+    assert report["picks"]["held"] == 3 and report["picks"]["attempts"] >= 3, why
+    for name in ("field", "picks"):
+        assert Path(report["pictures"][name]).stat().st_size > 10_000, why
+    assert "Traceback" not in logs_of(report, 100_000), why
+    print(f"mission {report['mission_time_s']} s, wall {time.monotonic() - t0:.0f} s, picks "
+          f"{report['picks']}")

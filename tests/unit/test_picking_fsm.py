@@ -47,17 +47,30 @@ def test_tracks_laterally_without_descending_outside_the_cone():
     assert s.target_z_m == 3.0, "moving faster than the velocity cone: no descent"
 
 
+PAPER = PickConfig(step_high=0.90, reach_tol_m=0.05, reach_frac=0.04)  # the paper's steps
+
+
 def test_descends_ten_percent_per_step_then_seven_below_one_metre():
     s = picking.start(OBJ, over(3.0))
-    s, cmd = picking.step(s, frame(0.0, over(3.0)), CFG)
+    s, cmd = picking.step(s, frame(0.0, over(3.0)), PAPER)
     assert s.target_z_m == pytest.approx(2.7) and cmd.z_m == pytest.approx(2.7)
-    s, _ = picking.step(s, frame(0.05, over(2.9)), CFG)  # not at 2.7 yet: hold the target
+    s, _ = picking.step(s, frame(0.05, over(2.9)), PAPER)  # not at 2.7 yet: hold the target
     assert s.target_z_m == pytest.approx(2.7)
-    s, _ = picking.step(s, frame(0.1, over(2.7)), CFG)
+    s, _ = picking.step(s, frame(0.1, over(2.7)), PAPER)
     assert s.target_z_m == pytest.approx(2.43)
     low = msgspec_replace(s, target_z_m=0.9)
-    low, _ = picking.step(low, frame(0.15, over(0.9)), CFG)
+    low, _ = picking.step(low, frame(0.15, over(0.9)), PAPER)
     assert low.target_z_m == pytest.approx(0.9 * 0.93)
+
+
+def test_the_default_steps_fifteen_percent_above_a_metre_within_eight_percent_reached():
+    s = picking.start(OBJ, over(3.0))
+    s, cmd = picking.step(s, frame(0.0, over(3.0)), CFG)
+    assert s.target_z_m == pytest.approx(2.55) and cmd.z_m == pytest.approx(2.55)
+    s, _ = picking.step(s, frame(0.05, over(2.8)), CFG)  # 0.25 m off: not reached
+    assert s.target_z_m == pytest.approx(2.55)
+    s, _ = picking.step(s, frame(0.1, over(2.7)), CFG)  # within 8 % of 2.55: the next step
+    assert s.target_z_m == pytest.approx(2.55 * 0.85)
 
 
 def msgspec_replace(s: PickState, **kw) -> PickState:
@@ -116,7 +129,7 @@ def test_low_confidence_falls_back_to_the_last_good_position_and_climbs():
     # at the good position, still not seeing: climb step by step
     z0 = s.target_z_m
     s, cmd = picking.step(s, frame(t, (good[0], good[1], z0), seen=False), CFG)
-    assert s.target_z_m == pytest.approx(min(3.0, z0 / 0.9))
+    assert s.target_z_m == pytest.approx(min(3.0, z0 / CFG.step_high))
     # seeing it again: track and descend again
     for _ in range(3):
         s, _ = picking.step(s, frame(t, (good[0], good[1], s.target_z_m), seen=True), CFG)
@@ -151,12 +164,27 @@ def test_retry_limit_ends_in_failed():
     assert s2.phase == "failed", "failed is final"
 
 
-def test_a_press_that_holds_nothing_climbs_back_and_counts_a_failure():
+def test_a_press_that_holds_nothing_climbs_clear_and_counts_a_failure():
     s, t = descend_to_press()
     z = s.target_z_m
     s, _ = picking.step(s, frame(t + CFG.press_timeout_s + 0.1, over(z)), CFG)
     assert s.phase == "retreat"
-    s, cmd = picking.step(s, frame(t + 3.0, over(1.0)), CFG)
-    assert s.phase == "retreat" and cmd.z_m == CFG.top_alt_m
-    s, _ = picking.step(s, frame(t + 5.0, over(3.0)), CFG)
+    clear_z = CFG.bottom_alt_m + CFG.retreat_m
+    s, cmd = picking.step(s, frame(t + 3.0, over(0.5)), CFG)
+    assert s.phase == "retreat" and cmd.z_m == pytest.approx(clear_z)
+    s, cmd = picking.step(s, frame(t + 5.0, over(clear_z)), CFG)
     assert s.phase == "track" and s.attempts == 1 and s.confidence == CFG.c_reset
+    assert s.target_z_m == pytest.approx(clear_z), "the next descent starts from there"
+
+
+def test_blown_off_centre_before_touching_it_hovers_just_above_until_centred():
+    s, t = descend_to_press()
+    high = CFG.bottom_alt_m + 0.06  # pressing, not touching yet
+    s, cmd = picking.step(s, frame(t, (OBJ[0] + 0.08, OBJ[1], high)), CFG)
+    assert s.phase == "press" and cmd.z_m == pytest.approx(CFG.bottom_alt_m + CFG.hover_above_m)
+    assert (cmd.x_m, cmd.y_m) == OBJ
+    s, cmd = picking.step(s, frame(t + CFG.press_timeout_s + 0.5, (OBJ[0] + 0.08, OBJ[1], high)),
+                          CFG)
+    assert s.phase == "press", "waiting above the disc is no failed press"
+    s, cmd = picking.step(s, frame(t + CFG.press_timeout_s + 0.6, over(high)), CFG)
+    assert s.phase == "press" and cmd.z_m == pytest.approx(CFG.bottom_alt_m - CFG.press_m)
