@@ -59,7 +59,7 @@ class TruthRecorder:
         pass
 
     def step(self, now: float, dt: float) -> None:
-        if now < self._next_sample:
+        if now < self._next_sample - 1e-6:
             return
         self._next_sample = now + self.sample_dt
         t = round(self.wall(), 2)

@@ -20,17 +20,18 @@ pytestmark = pytest.mark.system
 SAFE_M = 1.5
 
 
-@pytest.mark.timeout(200)
+@pytest.mark.timeout(230)
 def test_three_drones_deliver_every_disc_in_the_wind_and_land_on_their_own(tmp_path):
     fleet, field = files(tmp_path)
     runs = tmp_path / "runs"
     t0 = time.monotonic()
-    proc = launch(fleet, field, runs, "--discs", "3", "--seed", "5", "--time-limit-s", "160",
+    proc = launch(fleet, field, runs, "--discs", "3", "--seed", "5", "--time-limit-s", "150",
                   "--wind-m-s", "3", "--wind-gust-m-s", "1")
     try:
-        out, _ = proc.communicate(timeout=185)
+        out, _ = proc.communicate(timeout=200)
     except subprocess.TimeoutExpired:
         kill_group(proc)
+        proc.stdout.close()
         pytest.fail("fleet sim mission did not finish")
     text = out.decode(errors="replace")
     reports = list(runs.glob("mission-*/report.json"))

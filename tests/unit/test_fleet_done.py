@@ -1,0 +1,71 @@
+"""The fleet decides when it is done (``--discs-known``): the worker's tally of the deliveries
+the fleet itself reported, the mission FSM going home on it (searching and empty-handed only),
+and each drone's own transit layer."""
+
+from __future__ import annotations
+
+import msgspec
+
+from fleet import messages as m
+from fleet.mission import fsm
+from fleet.mission.commands import GotoEnu, Inputs, StateChanged
+from fleet.mission.coverage import Lane
+from fleet.peer.view import View
+from fleet.worker.tally import Tally
+
+CFG = fsm.MissionConfig(wait_xy=(6.0, 0.0), drop_xy=(0.0, 0.0), home_xy=(10.0, 5.0),
+                        keep_out=(-2.0, -2.0, 2.0, 2.0), fence=(-50.0, -50.0, 50.0, 50.0))
+LANES = (Lane(0, (10.0, 10.0), (30.0, 10.0)),)
+
+
+def view(**delivered: int) -> m.FleetView:
+    return m.FleetView(uav=1, stamp_s=0.0, members=[
+        m.MemberView(uav=int(k[1:]), status="alive", delivered=v) for k, v in delivered.items()])
+
+
+def test_the_tally_adds_up_the_fleets_reports_and_never_counts_down():
+    t = Tally(1, expected=4)
+    assert t.update(None, 0) == 0 and not t.done
+    assert t.update(view(u1=0, u2=1, u3=1), 1) == 3 and not t.done  # its own count is newer
+    assert t.update(view(u1=1, u2=0, u3=1), 1) == 3, "a restarted daemon's 0 lowers nothing"
+    assert t.update(view(u1=1, u2=2, u3=1), 1) == 4 and t.done
+    unknown = Tally(1)
+    assert unknown.update(view(u2=9), 0) == 9 and not unknown.done, "none expected: never done"
+
+
+def test_the_daemons_view_carries_each_drones_reported_deliveries():
+    v = View([1, 2], stale_after_s=2.0)
+    v.on_telemetry(m.Telemetry(uav=2, stamp_s=0.0, delivered=3), 0.0)
+    assert [mv.delivered for mv in v.snapshot(0.0)] == [0, 3]
+    back = m.decode(m.encode(m.FleetView(uav=1, stamp_s=0.0, members=v.snapshot(0.0))),
+                    m.FleetView)
+    assert back.members[1].delivered == 3
+
+
+def _search() -> fsm.MissionState:
+    return msgspec.structs.replace(fsm.initial(LANES), mode="search", lane_phase=1,
+                                   anchor=(10.0, 5.0, 3.0))
+
+
+def test_a_searching_drone_goes_home_when_the_fleet_is_done():
+    s, cmds = fsm.step(_search(), Inputs((20.0, 10.0, 3.0), fleet_done=True), 1.0, CFG)
+    assert s.mode == "go_home" and StateChanged("search", "go_home",
+                                                "the fleet delivered every disc expected") in cmds
+
+
+def test_a_drone_carrying_a_disc_delivers_it_first():
+    s = msgspec.structs.replace(_search(), mode="go_to_drop", carrying=True)
+    s, _ = fsm.step(s, Inputs((20.0, 10.0, 3.0), fleet_done=True), 1.0, CFG)
+    assert s.mode == "go_to_drop"
+    s, _ = fsm.step(_search(), Inputs((20.0, 10.0, 3.0)), 1.0, CFG)
+    assert s.mode == "search", "not done: it searches on"
+
+
+def test_long_transits_fly_at_the_drones_own_layer_and_arrive_at_search_altitude():
+    layered = msgspec.structs.replace(CFG, transit_alt_m=6.0)
+    s = msgspec.structs.replace(_search(), mode="go_to_start", lane_phase=0)
+    _, far = fsm.step(s, Inputs((30.0, 30.0, 3.0)), 1.0, layered)
+    _, near = fsm.step(s, Inputs((11.0, 11.0, 3.0)), 1.0, layered)
+    _, plain = fsm.step(s, Inputs((30.0, 30.0, 3.0)), 1.0, CFG)
+    z = [[c.z_m for c in cmds if isinstance(c, GotoEnu)][-1] for cmds in (far, near, plain)]
+    assert z == [6.0, 3.0, 3.0]
