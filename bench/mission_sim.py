@@ -1,0 +1,153 @@
+"""Full-stack mission benchmark: ``fleet sim mission`` as ``make demo`` runs it (3 drones, 6 discs,
+the paper's field, wind 3 m/s with 1 m/s gusts), over ``--runs`` seeds, real processes in real
+time.  Prints JSON only.
+
+Per run: mission time, discs delivered, pick attempts (descents) and picks held, each pick's
+step time (start of the descent to the confirmed grasp), max drones in the drop zone, min
+separation, and per process kind (launcher, sim, peer, worker, anything else the launcher
+started) the CPU used as a fraction of one core over the process's life and its peak resident
+memory (VmHWM), read from /proc every second.  Summary: median mission time, runs with every
+disc delivered, attempts per delivered disc, pick success per attempt, pick step p90, and per
+kind the mean CPU and the largest peak RSS.  The baseline, measured in the same run: the same
+first ``--baseline-runs`` seeds in calm air (``--wind-m-s 0``); the ratios wind / calm are what
+count (the machine is shared).
+
+    .venv/bin/python bench/mission_sim.py [--runs 5] [--baseline-runs 1] [--seed0 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+TICK_S = 1.0
+CLK = 100.0  # USER_HZ: /proc/<pid>/stat counts CPU time in these
+
+
+def _proc_sample(pid: int) -> tuple[float, int] | None:
+    """(CPU seconds so far, peak RSS in kB) of a live process, or None."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    cpu = (int(stat[11]) + int(stat[12])) / CLK
+    hwm = next((int(line.split()[1]) for line in status.splitlines()
+                if line.startswith("VmHWM:")), 0)
+    return cpu, hwm
+
+
+def _kind(name: str) -> str:
+    return name.rstrip("0123456789") or name
+
+
+def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float) -> dict:
+    cmd = [sys.executable, "-m", "fleet.cli_main", "sim", "mission", "--no-live", "--seed",
+           str(seed), "--wind-m-s", str(wind_m_s), "--out", str(out), "--time-limit-s",
+           str(time_limit_s)]
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    seen: dict[str, dict] = {}  # name -> {pid, first, cpu, hwm, last}
+    while proc.poll() is None and time.monotonic() - t0 < time_limit_s + 120:
+        runs = sorted(out.glob("mission-*/pids.json"))
+        pids = {}
+        if runs:
+            try:
+                pids = json.loads(runs[-1].read_text())
+            except ValueError:
+                pids = {}
+        now = time.monotonic()
+        for name, pid in pids.items():
+            s = _proc_sample(pid)
+            if s is None:
+                continue
+            rec = seen.setdefault(name, {"pid": pid, "first": now, "cpu0": s[0]})
+            rec.update(cpu=s[0], hwm=s[1], last=now)
+        time.sleep(TICK_S)
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+    rep_path = sorted(out.glob("mission-*/report.json"))
+    rep = json.loads(rep_path[-1].read_text()) if rep_path else {}
+    procs = {n: {"cpu_core": round((r["cpu"] - r["cpu0"]) / max(1e-3, r["last"] - r["first"]), 3),
+                 "peak_rss_mb": round(r["hwm"] / 1024, 1)} for n, r in seen.items()}
+    picks = rep.get("picks", {})
+    return {"seed": seed, "wind_m_s": wind_m_s, "exit": proc.returncode,
+            "stopped_because": rep.get("stopped_because"),
+            "mission_time_s": rep.get("mission_time_s"), "objects": rep.get("objects"),
+            "delivered": rep.get("delivered"), "attempts": picks.get("attempts", 0),
+            "held": picks.get("held", 0), "step_s": picks.get("step_s", []),
+            "max_in_drop_zone": rep.get("max_in_drop_zone"),
+            "min_separation_m": rep.get("min_separation_m"), "procs": procs}
+
+
+def _p90(v: list[float]) -> float | None:
+    return sorted(v)[max(0, math.ceil(0.9 * len(v)) - 1)] if v else None
+
+
+def summary(runs: list[dict]) -> dict:
+    times = [r["mission_time_s"] for r in runs if r["mission_time_s"] is not None]
+    attempts = sum(r["attempts"] for r in runs)
+    held = sum(r["held"] for r in runs)
+    delivered = sum(r["delivered"] or 0 for r in runs)
+    steps = [s for r in runs for s in r["step_s"]]
+    kinds: dict[str, list] = {}
+    for r in runs:
+        for n, p in r["procs"].items():
+            kinds.setdefault(_kind(n), []).append(p)
+    return {
+        "runs": len(runs),
+        "mission_time_s_median": statistics.median(times) if times else None,
+        "runs_all_delivered": sum(1 for r in runs if r["delivered"] == r["objects"]),
+        "discs_delivered": [r["delivered"] for r in runs],
+        "attempts_per_delivered_disc": round(attempts / delivered, 2) if delivered else None,
+        "pick_success_per_attempt": round(held / attempts, 3) if attempts else None,
+        "pick_step_p90_s": _p90(steps),
+        "max_in_drop_zone": max((r["max_in_drop_zone"] or 0) for r in runs),
+        "min_separation_m": min((r["min_separation_m"] for r in runs
+                                 if r["min_separation_m"] is not None), default=None),
+        "per_kind": {k: {"cpu_core_mean": round(statistics.mean(p["cpu_core"] for p in v), 3),
+                         "peak_rss_mb_max": max(p["peak_rss_mb"] for p in v)}
+                     for k, v in sorted(kinds.items())},
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--baseline-runs", type=int, default=1)
+    ap.add_argument("--seed0", type=int, default=0)
+    ap.add_argument("--time-limit-s", type=float, default=600.0)
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-") as tmp:
+        wind = [one_run(args.seed0 + k, 3.0, Path(tmp) / f"w{k}", args.time_limit_s)
+                for k in range(args.runs)]
+        calm = [one_run(args.seed0 + k, 0.0, Path(tmp) / f"c{k}", args.time_limit_s)
+                for k in range(args.baseline_runs)]
+    w, c = summary(wind), summary(calm)
+
+    def ratio(key):
+        return round(w[key] / c[key], 3) if w.get(key) and c.get(key) else None
+    print(json.dumps({
+        "bench": "mission_sim", "wind": w, "baseline_calm": c,
+        "ratio_wind_over_calm": {k: ratio(k) for k in ("mission_time_s_median",
+                                                       "pick_success_per_attempt",
+                                                       "pick_step_p90_s")},
+        "targets": {"every_disc_every_run": w["runs_all_delivered"] == w["runs"],
+                    "pick_success_per_attempt_ge_0.90": (w["pick_success_per_attempt"] or 0)
+                    >= 0.90,
+                    "pick_step_p90_le_25_s": (w["pick_step_p90_s"] or 1e9) <= 25.0},
+        "runs": wind + calm}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
