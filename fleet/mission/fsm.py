@@ -50,7 +50,6 @@ class MissionConfig(msgspec.Struct, frozen=True):
     skip_radius_m: float = 1.0
     spot_radius_m: float = 1.0  # a disc picked this close to a spot lane's point ends that lane
     keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box (x0, y0, x1, y1)
-    transit_alt_m: float | None = None  # this drone's own layer for long transits (None: search)
     fence: tuple[float, float, float, float] | None = None  # the field's bounding box
     pick: picking.PickConfig = picking.PickConfig()
 
@@ -97,12 +96,7 @@ def _goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
 
 
 def _transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
-    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``),
-    flown at the drone's own transit layer while the target is farther than the lookahead plus
-    the climb (drones' transits cross; their layers keep them apart), at ``z`` near it."""
-    far = math.hypot(xy[0] - inp.pos[0], xy[1] - inp.pos[1])
-    if cfg.transit_alt_m is not None and far > cfg.lookahead_m + abs(cfg.transit_alt_m - z):
-        z = cfg.transit_alt_m
+    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``)."""
     if cfg.keep_out is not None:
         xy = route.via((inp.pos[0], inp.pos[1]), xy, cfg.keep_out, fence=cfg.fence)
     return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)

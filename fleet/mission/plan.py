@@ -84,19 +84,23 @@ def heading_rad(a: Xy, b: Xy) -> float:
     return math.atan2(b[1] - a[1], b[0] - a[0])
 
 
-TRANSIT_LAYER_M = 1.5  # drone k (1..n) transits at search altitude + k layers
+LAYER_M = 0.8  # drone k (1..n) searches and transits at search altitude + (k - 1) layers
 
 
 def mission_config(plan: Plan, uav: int, layered: bool = False):
-    """The mission FSM's configuration for ``uav`` (see :mod:`fleet.mission.fsm`); ``layered``:
-    long transits at the drone's own altitude layer (the worker; the strategy simulator's point
-    drones cannot collide and fly without)."""
+    """The mission FSM's configuration for ``uav`` (see :mod:`fleet.mission.fsm`).
+
+    ``layered`` (the worker): each drone flies at its own altitude, ``LAYER_M`` above the one
+    before, so drones whose paths cross (transits, and lanes of neighbouring partitions, which
+    may pass half a spacing beyond their edge) pass above one another; the lanes' spacing was
+    chosen for the lowest, so higher layers only see more.  Picks start from the field's search
+    altitude (the picking FSM's top) and drops from the release altitude, one drone at a time.
+    The strategy simulator's point drones cannot collide and fly without."""
     from fleet.mission.fsm import MissionConfig
 
     u = plan.for_uav(uav)
     m = plan.field.mission
-    return MissionConfig(u.wait_xy, plan.drop_xy, u.home_xy, m.search_alt_m, m.release_alt_m,
+    alt = m.search_alt_m + (LAYER_M * (u.uav - 1) if layered else 0.0)
+    return MissionConfig(u.wait_xy, plan.drop_xy, u.home_xy, alt, m.release_alt_m,
                          m.speed_m_s, keep_out=plan.field.drop_zone.bounds,
-                         fence=plan.field.area.bounds,
-                         transit_alt_m=(m.search_alt_m + TRANSIT_LAYER_M * u.uav) if layered
-                         else None)
+                         fence=plan.field.area.bounds)

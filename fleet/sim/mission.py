@@ -145,7 +145,7 @@ def _finish(cfg, args, run: Path, procs: Procs, result, codes, gone_before, t0, 
     truth = struth.read(run / "truth.json")
     rep = sreport.build(truth, result.get("events", []), cfg.roster, t0,
                         result.get("landed_s"), result.get("landed", []))
-    rep |= {"fleet": cfg.fleet, "field": args.field, "seed": args.seed, "drones": cfg.roster,
+    rep |= {"fleet": cfg.fleet, "field": args.field, "seed": args.seed, "roster": cfg.roster,
             "discs": args.discs, "discs_known": args.discs_known, "wind_m_s": args.wind_m_s,
             "wind_gust_m_s": args.wind_gust_m_s, "stopped_because": result.get("why"),
             "wall_s": round(time.time() - t0, 1), "final_states": result.get("states"),

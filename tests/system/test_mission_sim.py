@@ -17,7 +17,7 @@ import pytest
 from tests.system.mission_files import files, kill_group, launch, logs_of
 
 pytestmark = pytest.mark.system
-SAFE_M = 1.5
+SAFE_M = 0.6  # drones fly at their own altitudes, 0.8 m apart (fleet.mission.plan)
 
 
 @pytest.mark.timeout(230)

@@ -1,6 +1,6 @@
 """The fleet decides when it is done (``--discs-known``): the worker's tally of the deliveries
 the fleet itself reported, the mission FSM going home on it (searching and empty-handed only),
-and each drone's own transit layer."""
+and each drone's own altitude layer."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import msgspec
 
 from fleet import messages as m
 from fleet.mission import fsm
-from fleet.mission.commands import GotoEnu, Inputs, StateChanged
+from fleet.mission.commands import Inputs, StateChanged
 from fleet.mission.coverage import Lane
 from fleet.peer.view import View
 from fleet.worker.tally import Tally
@@ -61,11 +61,11 @@ def test_a_drone_carrying_a_disc_delivers_it_first():
     assert s.mode == "search", "not done: it searches on"
 
 
-def test_long_transits_fly_at_the_drones_own_layer_and_arrive_at_search_altitude():
-    layered = msgspec.structs.replace(CFG, transit_alt_m=6.0)
-    s = msgspec.structs.replace(_search(), mode="go_to_start", lane_phase=0)
-    _, far = fsm.step(s, Inputs((30.0, 30.0, 3.0)), 1.0, layered)
-    _, near = fsm.step(s, Inputs((11.0, 11.0, 3.0)), 1.0, layered)
-    _, plain = fsm.step(s, Inputs((30.0, 30.0, 3.0)), 1.0, CFG)
-    z = [[c.z_m for c in cmds if isinstance(c, GotoEnu)][-1] for cmds in (far, near, plain)]
-    assert z == [6.0, 3.0, 3.0]
+def test_each_drone_of_a_layered_plan_flies_at_its_own_altitude():
+    from fleet.mission import field as mfield, plan as mplan
+
+    plan = mplan.build_plan(mfield.load("deploy/field-paper.toml"), 3)
+    alts = [mplan.mission_config(plan, u, layered=True).search_alt_m for u in (1, 2, 3)]
+    assert alts == [3.0, 3.0 + mplan.LAYER_M, 3.0 + 2 * mplan.LAYER_M]
+    assert mplan.mission_config(plan, 3).search_alt_m == 3.0
+    assert mplan.mission_config(plan, 3, layered=True).pick.top_alt_m == 3.0
