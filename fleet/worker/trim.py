@@ -33,7 +33,8 @@ class WindTrim:
         """The offset to add to this set-point (ENU metres), after integrating this step."""
         err_e, err_n = target[0] - pos[0], target[1] - pos[1]
         near = math.hypot(err_e, err_n) <= self.near_m and math.hypot(*vel) <= self.slow_m_s
-        if near and 0.0 < dt <= 0.5:
+        if near and dt > 0.0:
+            dt = min(dt, 0.25)  # a stalled loop must not make one huge step
             e = self.e_m + self.ki_per_s * err_e * dt
             n = self.n_m + self.ki_per_s * err_n * dt
             size = math.hypot(e, n)
