@@ -30,6 +30,7 @@ from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
 from fleet.worker.lease import LeaseTracker
 from fleet.worker.tally import Tally
+from fleet.worker.taken import Taken
 
 _log = log.get("fleet.worker")
 PERIOD_S = 0.05
@@ -57,7 +58,11 @@ class Worker:
         self.cfg, self.state, self.zone, self.zone_box = mission, state, zone, zone_box
         self.object_height_m = object_height_m
         self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
-        self.mine = mine  # (e, n) -> is this object this drone's to pick (its partition)
+        self.taken = Taken(uav, client, frame.origin_lat_deg, frame.origin_lon_deg)
+        # (e, n) -> is this object this drone's to pick: its partition (or shared lanes), and
+        # no other drone picking it right now (fleet.worker.taken)
+        self.mine = lambda e, n: ((mine is None or mine(e, n)) and not self.taken.by_other(
+            e, n, self.state.mode == "picking"))
         self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()

@@ -69,3 +69,31 @@ def test_each_drone_of_a_layered_plan_flies_at_its_own_altitude():
     assert alts == [3.0, 3.0 + mplan.LAYER_M, 3.0 + 2 * mplan.LAYER_M]
     assert mplan.mission_config(plan, 3).search_alt_m == 3.0
     assert mplan.mission_config(plan, 3, layered=True).pick.top_alt_m == 3.0
+
+
+class _Client:
+    def __init__(self, view):
+        self.view = view
+
+    def latest_view(self):
+        return self.view
+
+
+def test_a_disc_another_drone_is_picking_is_not_mine_and_the_lower_id_keeps_it():
+    import pymap3d
+
+    from fleet.worker.taken import Taken
+
+    lat0, lon0 = 22.305, 39.103
+    lat, lon, _ = pymap3d.enu2geodetic(6.2, 6.6, 0.0, lat0, lon0, 0.0)
+    picking = m.MemberView(uav=2, status="alive", state=m.MissionState.PICKING,
+                           lat_deg=float(lat), lon_deg=float(lon))
+    searching = msgspec.structs.replace(picking, uav=3, state=m.MissionState.SEARCH)
+    client = _Client(m.FleetView(uav=1, stamp_s=0.0, members=[picking, searching]))
+    mine_3 = Taken(3, client, lat0, lon0)
+    assert mine_3.by_other(6.3, 6.5, picking=False) and mine_3.by_other(6.3, 6.5, picking=True)
+    assert not mine_3.by_other(12.0, 6.5, picking=False), "far from the picker"
+    mine_1 = Taken(1, client, lat0, lon0)
+    assert mine_1.by_other(6.3, 6.5, picking=False)
+    assert not mine_1.by_other(6.3, 6.5, picking=True), "both picking it: uav 1 keeps it"
+    assert not Taken(2, client, lat0, lon0).by_other(6.3, 6.5, picking=True), "its own"
