@@ -16,6 +16,7 @@ taken it for lost and share out its lanes by then.  A thread of the link that di
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from typing import Any
@@ -59,10 +60,7 @@ class Worker:
         self.object_height_m = object_height_m
         self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
         self.taken = Taken(uav, client, frame.origin_lat_deg, frame.origin_lon_deg)
-        # (e, n) -> is this object this drone's to pick: its partition (or shared lanes), and
-        # no other drone picking it right now (fleet.worker.taken)
-        self.mine = lambda e, n: ((mine is None or mine(e, n)) and not self.taken.by_other(
-            e, n, self.state.mode == "picking"))
+        self._mine = mine
         self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()
@@ -154,6 +152,15 @@ class Worker:
         if now >= self._next_report:
             self._next_report = now + self.report_period_s
             self.report(tel, pos)
+
+    def mine(self, e: float, n: float) -> bool:
+        """Is the object at (e, n) this drone's to pick: its partition or shared lanes, or the
+        one it is picking (lanes handed over meanwhile do not take it away), and no other drone
+        picking it right now (:mod:`fleet.worker.taken`)."""
+        picking = self.state.mode == "picking" and self.state.pick is not None
+        if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
+            return not self.taken.by_other(e, n, True)
+        return (self._mine is None or self._mine(e, n)) and not self.taken.by_other(e, n, picking)
 
     def _fleet_done(self) -> bool:
         if self.tally.expected <= 0:

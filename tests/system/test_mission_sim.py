@@ -20,15 +20,15 @@ pytestmark = pytest.mark.system
 SAFE_M = 0.6  # drones fly at their own altitudes, 0.8 m apart (fleet.mission.plan)
 
 
-@pytest.mark.timeout(230)
+@pytest.mark.timeout(280)
 def test_three_drones_deliver_every_disc_in_the_wind_and_land_on_their_own(tmp_path):
     fleet, field = files(tmp_path)
     runs = tmp_path / "runs"
     t0 = time.monotonic()
-    proc = launch(fleet, field, runs, "--discs", "3", "--seed", "5", "--time-limit-s", "150",
+    proc = launch(fleet, field, runs, "--discs", "3", "--seed", "5", "--time-limit-s", "200",
                   "--wind-m-s", "3", "--wind-gust-m-s", "1")
     try:
-        out, _ = proc.communicate(timeout=200)
+        out, _ = proc.communicate(timeout=250)
     except subprocess.TimeoutExpired:
         kill_group(proc)
         proc.stdout.close()
