@@ -94,6 +94,8 @@ def _p90(v: list[float]) -> float | None:
 
 
 def summary(runs: list[dict]) -> dict:
+    if not runs:
+        return {"runs": 0}
     times = [r["mission_time_s"] for r in runs if r["mission_time_s"] is not None]
     attempts = sum(r["attempts"] for r in runs)
     held = sum(r["held"] for r in runs)
@@ -126,8 +128,9 @@ def main() -> int:
     ap.add_argument("--baseline-runs", type=int, default=1)
     ap.add_argument("--seed0", type=int, default=0)
     ap.add_argument("--time-limit-s", type=float, default=600.0)
+    ap.add_argument("--tmp", default=None, help="where the run folders go (removed at the end)")
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-", dir=args.tmp) as tmp:
         wind = [one_run(args.seed0 + k, 3.0, Path(tmp) / f"w{k}", args.time_limit_s)
                 for k in range(args.runs)]
         calm = [one_run(args.seed0 + k, 0.0, Path(tmp) / f"c{k}", args.time_limit_s)
