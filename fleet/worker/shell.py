@@ -30,8 +30,7 @@ from fleet.worker import perception
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
 from fleet.worker.lease import LeaseTracker
-from fleet.worker.tally import Tally
-from fleet.worker.taken import Taken
+from fleet.worker.fleetsense import Taken, Tally
 
 _log = log.get("fleet.worker")
 PERIOD_S = 0.05
@@ -156,7 +155,7 @@ class Worker:
     def mine(self, e: float, n: float) -> bool:
         """Is the object at (e, n) this drone's to pick: its partition or shared lanes, or the
         one it is picking (lanes handed over meanwhile do not take it away), and no other drone
-        picking it right now (:mod:`fleet.worker.taken`)."""
+        picking it right now (:mod:`fleet.worker.fleetsense`)."""
         picking = self.state.mode == "picking" and self.state.pick is not None
         if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
             return not self.taken.by_other(e, n, True)

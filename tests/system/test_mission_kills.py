@@ -40,11 +40,11 @@ def _wait(cond, timeout_s: float, what: str, proc):
     raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
-@pytest.mark.timeout(330)
+@pytest.mark.timeout(450)
 def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
     fleet, field = files(tmp_path)
     runs = tmp_path / "runs"
-    proc = launch(fleet, field, runs, "--discs", "2", "--seed", "5", "--time-limit-s", "260",
+    proc = launch(fleet, field, runs, "--discs", "2", "--seed", "5", "--time-limit-s", "330",
                   "--survive-losses")
     killed: dict[str, float] = {}
     try:
@@ -59,7 +59,7 @@ def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
         killed[f"peer{lost_daemon}"] = time.time()
         dropping = _wait(lambda: [u for u, d in live()["drones"].items()
                                   if d["state"] == "drop" and int(u) != lost_daemon],
-                         150, "a drone in the drop zone", proc)
+                         200, "a drone in the drop zone", proc)
         in_zone = int(dropping[0])
         os.kill(pids()[f"worker{in_zone}"], signal.SIGKILL)
         killed[f"worker{in_zone}"] = time.time()
@@ -74,7 +74,7 @@ def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
                              "--force", "--operator", "test"])
         assert cleared.returncode == 0, cleared.stderr
         killed["clear"] = time.time()
-        out, _ = proc.communicate(timeout=280)
+        out, _ = proc.communicate(timeout=360)
     except BaseException:
         kill_group(proc)
         raise

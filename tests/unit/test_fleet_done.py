@@ -11,7 +11,7 @@ from fleet.mission import fsm
 from fleet.mission.commands import Inputs, StateChanged
 from fleet.mission.coverage import Lane
 from fleet.peer.view import View
-from fleet.worker.tally import Tally
+from fleet.worker.fleetsense import Tally
 
 CFG = fsm.MissionConfig(wait_xy=(6.0, 0.0), drop_xy=(0.0, 0.0), home_xy=(10.0, 5.0),
                         keep_out=(-2.0, -2.0, 2.0, 2.0), fence=(-50.0, -50.0, 50.0, 50.0))
@@ -82,7 +82,7 @@ class _Client:
 def test_a_disc_another_drone_is_picking_is_not_mine_and_the_lower_id_keeps_it():
     import pymap3d
 
-    from fleet.worker.taken import Taken
+    from fleet.worker.fleetsense import Taken
 
     lat0, lon0 = 22.305, 39.103
     lat, lon, _ = pymap3d.enu2geodetic(6.2, 6.6, 0.0, lat0, lon0, 0.0)
