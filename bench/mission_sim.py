@@ -20,6 +20,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import random
+import socket
 import statistics
 import subprocess
 import sys
@@ -28,6 +30,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 TICK_S = 1.0
 CLK = 100.0  # USER_HZ: /proc/<pid>/stat counts CPU time in these
 
@@ -49,10 +52,47 @@ def _kind(name: str) -> str:
     return name.rstrip("0123456789") or name
 
 
+def _free_tcp_ports(n: int) -> list[int]:
+    """``n`` free loopback TCP ports below the ephemeral range (zenoh's own connections take
+    ephemeral ones)."""
+    rng, out = random.Random(), []
+    while len(out) < n:
+        p = rng.randrange(20000, 30000)
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", p))
+            except OSError:
+                continue
+        if p not in out:
+            out.append(p)
+    return out
+
+
+def private_fleet(out: Path) -> Path:
+    """deploy/local.toml on ports and sockets of its own: other runs on this machine use the
+    same file's fixed ports."""
+    import msgspec
+
+    from fleet import config as fconfig
+    from fleet.sim.process import free_udp_block
+
+    cfg = fconfig.load(str(ROOT / "deploy/local.toml"))
+    ports, mav = _free_tcp_ports(len(cfg.uav)), free_udp_block(len(cfg.uav))
+    uavs = [msgspec.structs.replace(
+        u, listen=[f"tcp/127.0.0.1:{ports[i]}"],
+        connect=[f"tcp/127.0.0.1:{ports[j]}" for j in range(i)],
+        local=f"unixsock-stream/{out}/local-{u.id}.sock", mavlink=f"udpin:127.0.0.1:{mav + i}")
+        for i, u in enumerate(cfg.uav)]
+    path = out / "fleet.toml"
+    path.write_text(fconfig.dumps(msgspec.structs.replace(cfg, uav=uavs)))
+    return path
+
+
 def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "fleet.cli_main", "sim", "mission", "--no-live", "--seed",
            str(seed), "--wind-m-s", str(wind_m_s), "--out", str(out), "--time-limit-s",
-           str(time_limit_s)]
+           str(time_limit_s), "--config", str(private_fleet(out))]
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     seen: dict[str, dict] = {}  # name -> {pid, first, cpu, hwm, last}
