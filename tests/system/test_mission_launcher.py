@@ -1,7 +1,8 @@
 """The mission's launcher stops everything it started, however it is stopped: ``fleet sim
-mission`` is sent SIGTERM (what ``timeout`` and service managers send), SIGHUP (a closed
-terminal) or SIGKILL (nothing it can catch) once its seven processes are up; within a few
-seconds none of them is left (its children die with it through PR_SET_PDEATHSIG)."""
+mission`` is sent SIGTERM (what ``timeout`` and service managers send) or SIGKILL (nothing it
+can catch) once its seven processes are up; within a few seconds none of them is left (its
+children die with it through PR_SET_PDEATHSIG).  SIGINT and SIGHUP take SIGTERM's path
+(tests/unit/test_mission_report.py checks the handler)."""
 
 from __future__ import annotations
 
@@ -43,8 +44,7 @@ def _gone_within(tmp_path, pids: dict, timeout_s: float) -> list:
 
 
 @pytest.mark.timeout(150)
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGKILL],
-                         ids=["SIGTERM", "SIGHUP", "SIGKILL"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["SIGTERM", "SIGKILL"])
 def test_a_stopped_launcher_leaves_no_process_running(tmp_path, sig):
     fleet, field = files(tmp_path)
     runs = tmp_path / "runs"

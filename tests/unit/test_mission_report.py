@@ -88,3 +88,23 @@ def test_the_report_has_the_issues_keys_and_each_drones_picks_and_waits():
     assert d2["timeline"][-1][1] == "done" and d2["estimate_error"]["mean_m"] is None
     assert r["picks"] == {"attempts": 7, "held": 1, "attempts_per_delivered": 7.0,
                           "success_per_attempt": 0.143, "step_p90_s": 18.5, "step_s": [18.5]}
+
+
+def test_sigterm_sigint_and_sighup_stop_the_launcher_once_then_are_ignored():
+    import os
+    import signal
+
+    import pytest
+
+    from fleet.sim.procs import Stopped, StopSignals
+
+    before = signal.getsignal(signal.SIGHUP)
+    for sig in StopSignals.SIGNALS:
+        with StopSignals() as sigs:
+            with pytest.raises(Stopped) as stop:
+                os.kill(os.getpid(), sig)
+                signal.sigtimedwait([], 0.0)  # let the handler run
+            assert stop.value.signum == sig and str(stop.value) == sig.name
+            os.kill(os.getpid(), sig)  # during the ordered stop: ignored
+            assert sigs.received == sig
+    assert signal.getsignal(signal.SIGHUP) is before
