@@ -1,29 +1,30 @@
-"""Full-stack mission benchmark, the processes' side: CPU and peak memory per process kind.
+"""Full-stack mission benchmark: ``fleet sim mission`` as ``make demo`` runs it (3 drones, 6 discs,
+the paper's field, wind 3 m/s with 1 m/s gusts), over ``--runs`` seeds, real processes in real
+time.  Prints JSON only.
 
-Runs ``fleet sim mission`` (real processes, real time) ``--runs`` times with seeds
-``--seed0 ..``, samples every process it started from ``/proc`` twice a second (user+system
-CPU, ``VmHWM`` peak resident memory), and prints JSON only: per kind (``sim`` the vehicles and
-world, ``camera`` a renderer, ``peer``, ``worker``, ``launcher``) the mean CPU in % of one core
-over each process's life (median and max over processes and runs) and the peak RSS (max), the
-worker's camera frames per second (frames its vision thread processed / its life) and the
-renderers' frame rate, plus each run's discs delivered and completion time from its report.
-``cpu_pct_at_15_fps_derived``: the worker's CPU without its frame threads (vision, camera
-reader; their own ``time.thread_time``) plus 15 times their CPU per frame, for when the
-renderers of a busy machine cannot keep 15 frames/s.  ``worker+camera`` is the old worker's
-cost, rendering included (before the camera moved into the simulator, about 46 % and 195 MB
-were measured): the baseline for the ratio.
-(This script is the camera/worker part of issue 11's benchmark; the mission figures of that
-issue are measured by the mission's own benchmark code.)
+Per run: mission time, discs delivered, pick attempts (descents) and picks held, each pick's
+step time (start of the descent to the confirmed grasp), max drones in the drop zone, min
+separation, and per process kind (launcher, sim, peer, worker, anything else the launcher
+started) the CPU used as a fraction of one core over the process's life and its peak resident
+memory (VmHWM), read from /proc every second, and the camera frames per second each worker's
+vision thread processed and each renderer sent (from their logs).  Summary: median mission
+time, runs with every disc delivered, attempts per delivered disc, pick success per attempt,
+pick step p90, and per kind the mean CPU and the largest peak RSS.  The baseline, measured in
+the same run: the same first ``--baseline-runs`` seeds in calm air (``--wind-m-s 0``); the
+ratios wind / calm are what count (the machine is shared).  Beside them, the fast strategy
+simulator's prediction for the same layouts (:func:`fleet.fastsim.predict.predict`) and its
+ratio to the full stack's median.
 
-    .venv/bin/python bench/mission_sim.py [--runs 5] [--seed0 0] [--out DIR] [-- more args]
+    .venv/bin/python bench/mission_sim.py [--runs 5] [--baseline-runs 1] [--seed0 0]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
+import math
+import random
+import socket
 import statistics
 import subprocess
 import sys
@@ -33,170 +34,220 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-TICK_S = os.sysconf("SC_CLK_TCK")
-KINDS = (("sim world", "sim"), ("sim camera", "camera"), ("sim mission", "launcher"),
-         (" peer ", "peer"), (" worker ", "worker"))
+TICK_S = 1.0
+CLK = 100.0  # USER_HZ: /proc/<pid>/stat counts CPU time in these
 
 
-def _kind(cmdline: str) -> str | None:
-    for needle, kind in KINDS:
-        if needle in f" {cmdline} ":
-            return kind
-    return None
+def _proc_sample(pid: int) -> tuple[float, int] | None:
+    """(CPU seconds so far, peak RSS in kB) of a live process, or None."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return None
+    cpu = (int(stat[11]) + int(stat[12])) / CLK
+    hwm = next((int(line.split()[1]) for line in status.splitlines()
+                if line.startswith("VmHWM:")), 0)
+    return cpu, hwm
 
 
-def _children(pid: int) -> list[int]:
-    out, todo = [], [pid]
-    while todo:
-        p = todo.pop()
-        try:
-            for t in os.listdir(f"/proc/{p}/task"):
-                with open(f"/proc/{p}/task/{t}/children") as f:
-                    kids = [int(x) for x in f.read().split()]
-                out += kids
-                todo += kids
-        except OSError:
-            continue
+def _kind(name: str) -> str:
+    return name.rstrip("0123456789") or name
+
+
+def _free_tcp_ports(n: int) -> list[int]:
+    """``n`` free loopback TCP ports below the ephemeral range (zenoh's own connections take
+    ephemeral ones)."""
+    rng, out = random.Random(), []
+    while len(out) < n:
+        p = rng.randrange(20000, 30000)
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", p))
+            except OSError:
+                continue
+        if p not in out:
+            out.append(p)
     return out
 
 
-def _sample(pid: int):
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        with open(f"/proc/{pid}/status") as f:
-            hwm = next((int(line.split()[1]) for line in f if line.startswith("VmHWM")), 0)
-        with open(f"/proc/{pid}/cmdline", "rb") as f:
-            cmd = f.read().replace(b"\0", b" ").decode(errors="replace")
-    except (OSError, StopIteration, IndexError):
-        return None
-    return (int(fields[11]) + int(fields[12])) / TICK_S, hwm / 1024, cmd
-
-
-def private_fleet(src: Path, out_dir: Path) -> Path:
-    """``src`` with ports and a fleet name of this run's own (no cross-talk with other runs
-    on the machine: the demo's fleet file has fixed MAVLink and zenoh ports)."""
+def private_fleet(out: Path) -> Path:
+    """deploy/local.toml on ports and sockets of its own: other runs on this machine use the
+    same file's fixed ports."""
     import msgspec
 
     from fleet import config as fconfig
     from fleet.sim.process import free_udp_block
-    from tests.ports import free_ports
 
-    cfg = fconfig.load(src)
-    n = len(cfg.uav)
-    tcp, mav = free_ports(n), free_udp_block(n)
+    cfg = fconfig.load(str(ROOT / "deploy/local.toml"))
+    ports, mav = _free_tcp_ports(len(cfg.uav)), free_udp_block(len(cfg.uav))
     uavs = [msgspec.structs.replace(
-        u, listen=[f"tcp/127.0.0.1:{tcp[i]}"], connect=[f"tcp/127.0.0.1:{tcp[j]}" for j in range(i)],
-        local="",  # the default: /tmp/fleet-<fleet>-<uav>.sock, this run's own by its name
-        mavlink=f"udpin:127.0.0.1:{mav + i}") for i, u in enumerate(cfg.uav)]
-    cfg = msgspec.structs.replace(cfg, uav=uavs, fleet=f"bench{os.getpid()}")
-    path = out_dir / "fleet.toml"
-    path.write_text(fconfig.dumps(cfg))
+        u, listen=[f"tcp/127.0.0.1:{ports[i]}"],
+        connect=[f"tcp/127.0.0.1:{ports[j]}" for j in range(i)],
+        local=f"unixsock-stream/{out}/local-{u.id}.sock", mavlink=f"udpin:127.0.0.1:{mav + i}")
+        for i, u in enumerate(cfg.uav)]
+    path = out / "fleet.toml"
+    path.write_text(fconfig.dumps(msgspec.structs.replace(cfg, uav=uavs)))
     return path
 
 
-def run_once(seed: int, extra: list[str], out_dir: Path) -> dict:
-    fleet = private_fleet(ROOT / "deploy" / "local.toml", out_dir)
+def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "fleet.cli_main", "sim", "mission", "--no-live", "--seed",
-           str(seed), "--config", str(fleet), "--out", str(out_dir), *extra]
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    log = open(out_dir / f"launcher-{seed}.log", "wb")
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env)
-    seen: dict[int, dict] = {}
-    while proc.poll() is None:
+           str(seed), "--wind-m-s", str(wind_m_s), "--out", str(out), "--time-limit-s",
+           str(time_limit_s), "--config", str(private_fleet(out))]
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    seen: dict[str, dict] = {}  # name -> {pid, first, cpu, hwm, last}
+    while proc.poll() is None and time.monotonic() - t0 < time_limit_s + 120:
+        runs = sorted(out.glob("mission-*/pids.json"))
+        pids = {}
+        if runs:
+            try:
+                pids = json.loads(runs[-1].read_text())
+            except ValueError:
+                pids = {}
         now = time.monotonic()
-        for pid in [proc.pid, *_children(proc.pid)]:
-            s = _sample(pid)
+        for name, pid in pids.items():
+            s = _proc_sample(pid)
             if s is None:
                 continue
-            rec = seen.setdefault(pid, {"first_s": now, "kind": None})
-            rec.update(cpu_s=s[0], rss_mb=max(s[1], rec.get("rss_mb", 0.0)), last_s=now)
-            # the newest command line: a child sampled between fork and exec has its parent's
-            rec["kind"] = _kind(s[2]) or rec["kind"]
-        time.sleep(0.5)
-    log.close()
-    reports = sorted(out_dir.glob("mission-*/report.json"), key=os.path.getmtime)
-    report = json.loads(reports[-1].read_text()) if reports else {}
-    procs = [dict(r, life_s=r["last_s"] - r["first_s"]) for r in seen.values()
-             if r["kind"] and r["last_s"] - r["first_s"] > 5.0]
-    fps, threads = {}, {}
-    for name, path in report.get("logs", {}).items():
-        text = Path(path).read_text(errors="replace")
-        m = re.search(r"'vision': \{'frames': (\d+)", text)
-        if m and name.startswith("worker"):
-            fps[name] = int(m.group(1))
-            v = re.search(r"'thread_cpu_s': ([\d.]+)", text)
-            c = re.search(r"'reader_cpu_s': ([\d.]+)", text)
-            if v and c:  # the worker's CPU spent on frames: its vision and reader threads
-                threads[name] = float(v.group(1)) + float(c.group(1))
-        m = re.search(r"camera stopped: \{'taken': (\d+)", text)
-        if m:
-            fps[name] = int(m.group(1))
-    return {"seed": seed, "procs": procs, "frames": fps, "frame_cpu_s": threads,
-            "exit": proc.returncode,
-            "discs": report.get("discs"), "delivered": report.get("discs_delivered"),
-            "completion_s": report.get("completion_s"), "wall_s": report.get("wall_s")}
+            rec = seen.setdefault(name, {"pid": pid, "first": now, "cpu0": s[0]})
+            rec.update(cpu=s[0], hwm=s[1], last=now)
+        time.sleep(TICK_S)
+    if proc.poll() is None:
+        proc.kill()
+    proc.wait()
+    rep_path = sorted(out.glob("mission-*/report.json"))
+    rep = json.loads(rep_path[-1].read_text()) if rep_path else {}
+    procs = {n: {"cpu_core": round((r["cpu"] - r["cpu0"]) / max(1e-3, r["last"] - r["first"]), 3),
+                 "peak_rss_mb": round(r["hwm"] / 1024, 1)} for n, r in seen.items()}
+    picks = rep.get("picks", {})
+    layout, frames = _layout_and_frames(rep)
+    return {"layout": layout, "frames_per_s": frames, "seed": seed, "wind_m_s": wind_m_s, "exit": proc.returncode,
+            "stopped_because": rep.get("stopped_because"),
+            "mission_time_s": rep.get("mission_time_s"), "objects": rep.get("objects"),
+            "delivered": rep.get("delivered"), "attempts": picks.get("attempts", 0),
+            "held": picks.get("held", 0), "step_s": picks.get("step_s", []),
+            "max_in_drop_zone": rep.get("max_in_drop_zone"),
+            "min_separation_m": rep.get("min_separation_m"), "procs": procs}
 
 
-def summarise(runs: list[dict]) -> dict:
-    kinds: dict[str, list] = {}
+def _layout_and_frames(rep: dict) -> tuple[list, dict]:
+    """The discs' start positions (the truth file) and each worker's and camera's frames per
+    second over its life (their closing log lines)."""
+    import re
+
+    layout = []
+    truth = Path(rep.get("run", "")) / "truth.json"
+    if truth.is_file():
+        layout = [(d["e_m"], d["n_m"]) for d in json.loads(truth.read_text()).get("discs_start", [])]
+    frames = {}
+    wall = rep.get("wall_s") or 0.0
+    for name, path in rep.get("logs", {}).items():
+        try:
+            text = Path(path).read_text(errors="replace")
+        except OSError:
+            continue
+        m = (re.search(r"'vision': \{'frames': (\d+)", text) if name.startswith("worker")
+             else re.search(r"camera stopped: \{'taken': (\d+)", text))
+        if m and wall > 0:
+            frames[name] = round(int(m.group(1)) / wall, 2)
+    return layout, frames
+
+
+def _p90(v: list[float]) -> float | None:
+    return sorted(v)[max(0, math.ceil(0.9 * len(v)) - 1)] if v else None
+
+
+def _frames_by_kind(runs: list[dict]) -> dict[str, list[float]]:
+    out: dict[str, list[float]] = {}
     for r in runs:
-        for p in r["procs"]:
-            kinds.setdefault(p["kind"], []).append(p)
-    out = {}
-    for kind, ps in sorted(kinds.items()):
-        cpu = [100 * p["cpu_s"] / p["life_s"] for p in ps]
-        out[kind] = {"processes": len(ps), "cpu_pct_median": round(statistics.median(cpu), 1),
-                     "cpu_pct_max": round(max(cpu), 1),
-                     "peak_rss_mb_max": round(max(p["rss_mb"] for p in ps), 1)}
-    life = {k: statistics.median(p["life_s"] for p in ps) for k, ps in kinds.items()}
-    wf = [n / life["worker"] for r in runs for k, n in r["frames"].items() if k.startswith("worker")]
-    cf = [n / life["camera"] for r in runs for k, n in r["frames"].items() if k.startswith("camera")]
-    if wf:
-        out["worker"]["frames_per_s_median"] = round(statistics.median(wf), 1)
-    if cf:
-        out["camera"]["frames_per_s_median"] = round(statistics.median(cf), 1)
-    per_frame = [r["frame_cpu_s"][k] / n for r in runs for k, n in r["frames"].items()
-                 if k in r["frame_cpu_s"] and n > 0]
-    if per_frame and "worker" in out:
-        # the worker at 15 frames/s, from what this run measured: its CPU without the frame
-        # threads (per second of life) + 15 x their CPU per frame
-        rest = statistics.median(
-            (p["cpu_s"] - statistics.median(r["frame_cpu_s"].values())) / p["life_s"]
-            for r in runs for p in r["procs"] if p["kind"] == "worker" and r["frame_cpu_s"])
-        pf = statistics.median(per_frame)
-        out["worker"]["frame_threads_cpu_ms_per_frame"] = round(1000 * pf, 2)
-        out["worker"]["cpu_pct_at_15_fps_derived"] = round(100 * (rest + 15 * pf), 1)
-    if "worker" in out and "camera" in out:
-        both = out["worker"]["cpu_pct_median"] + out["camera"]["cpu_pct_median"]
-        out["worker+camera"] = {"cpu_pct_median": round(both, 1),
-                                "baseline_old_worker_cpu_pct": 46.0,
-                                "worker_ratio_to_baseline": round(
-                                    out["worker"]["cpu_pct_median"] / 46.0, 2)}
+        for n, f in r["frames_per_s"].items():
+            out.setdefault(_kind(n), []).append(f)
     return out
 
 
+def prediction(runs: list[dict], wind_m_s: float) -> dict:
+    """The fast simulator on each run's own layout (same field, roster, discs), medians."""
+    from fleet import config as fconfig
+    from fleet.fastsim.predict import predict
+    from fleet.mission import field as mfield
+
+    field = mfield.load(str(ROOT / "deploy/field-paper.toml"))
+    n = len(fconfig.load(str(ROOT / "deploy/local.toml")).uav)
+    rows = [predict(field, r["layout"], n, seed=r["seed"], runs=3,
+                    gust_m_s2=0.4 if wind_m_s > 0 else 0.0, home_when_delivered=False)
+            for r in runs if r["layout"]]
+    times = [x["mission_s"] for x in rows]
+    return {"mission_time_s_median": statistics.median(times) if times else None,
+            "per_run": [x["mission_s"] for x in rows]}
+
+
+def summary(runs: list[dict]) -> dict:
+    if not runs:
+        return {"runs": 0}
+    times = [r["mission_time_s"] for r in runs if r["mission_time_s"] is not None]
+    attempts = sum(r["attempts"] for r in runs)
+    held = sum(r["held"] for r in runs)
+    delivered = sum(r["delivered"] or 0 for r in runs)
+    steps = [s for r in runs for s in r["step_s"]]
+    kinds: dict[str, list] = {}
+    for r in runs:
+        for n, p in r["procs"].items():
+            kinds.setdefault(_kind(n), []).append(p)
+    return {
+        "runs": len(runs),
+        "mission_time_s_median": statistics.median(times) if times else None,
+        "runs_all_delivered": sum(1 for r in runs if r["delivered"] == r["objects"]),
+        "discs_delivered": [r["delivered"] for r in runs],
+        "attempts_per_delivered_disc": round(attempts / delivered, 2) if delivered else None,
+        "pick_success_per_attempt": round(held / attempts, 3) if attempts else None,
+        "pick_step_p90_s": _p90(steps),
+        "max_in_drop_zone": max((r["max_in_drop_zone"] or 0) for r in runs),
+        "min_separation_m": min((r["min_separation_m"] for r in runs
+                                 if r["min_separation_m"] is not None), default=None),
+        "frames_per_s_median": {k: statistics.median(v) for k, v in _frames_by_kind(runs).items()},
+        "per_kind": {k: {"cpu_core_mean": round(statistics.mean(p["cpu_core"] for p in v), 3),
+                         "peak_rss_mb_max": max(p["peak_rss_mb"] for p in v)}
+                     for k, v in sorted(kinds.items())},
+    }
+
+
 def main() -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--baseline-runs", type=int, default=1)
     ap.add_argument("--seed0", type=int, default=0)
-    ap.add_argument("--out", default=None, help="keep the run folders here (default: a "
-                                                "temporary folder, removed)")
-    ap.add_argument("extra", nargs="*", help="after --: more `fleet sim mission` arguments")
+    ap.add_argument("--time-limit-s", type=float, default=600.0)
+    ap.add_argument("--tmp", default=None, help="where the run folders go (removed at the end)")
     args = ap.parse_args()
-    with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-") as tmp:
-        out = Path(args.out) if args.out else Path(tmp)
-        out.mkdir(parents=True, exist_ok=True)
-        runs = [run_once(args.seed0 + k, args.extra, out) for k in range(args.runs)]
+    with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-", dir=args.tmp) as tmp:
+        wind = [one_run(args.seed0 + k, 3.0, Path(tmp) / f"w{k}", args.time_limit_s)
+                for k in range(args.runs)]
+        calm = [one_run(args.seed0 + k, 0.0, Path(tmp) / f"c{k}", args.time_limit_s)
+                for k in range(args.baseline_runs)]
+    w, c = summary(wind), summary(calm)
+    pred = prediction(wind, 3.0)
+    full, fast = w.get("mission_time_s_median"), pred["mission_time_s_median"]
+    pred["ratio_predicted_over_full_stack"] = round(fast / full, 3) if full and fast else None
+
+    def ratio(key):
+        return round(w[key] / c[key], 3) if w.get(key) and c.get(key) else None
     print(json.dumps({
-        "load_average_1min_at_end": round(os.getloadavg()[0], 1), "cores": os.cpu_count(),
-        "runs": [{k: r[k] for k in ("seed", "exit", "discs", "delivered", "completion_s",
-                                    "wall_s")} for r in runs],
-        "per_process_kind": summarise(runs),
-        "targets": {"worker_cpu_pct_below": 30.0, "worker_peak_rss_mb_below": 250.0,
-                    "worker_frames_per_s": 15.0}}, indent=1))
-    return 0 if all(r["exit"] == 0 for r in runs) else 1
+        "bench": "mission_sim", "wind": w, "baseline_calm": c, "fast_simulator": pred,
+        "ratio_wind_over_calm": {k: ratio(k) for k in ("mission_time_s_median",
+                                                       "pick_success_per_attempt",
+                                                       "pick_step_p90_s")},
+        "targets": {"every_disc_every_run": w["runs_all_delivered"] == w["runs"],
+                    "pick_success_per_attempt_ge_0.90": (w["pick_success_per_attempt"] or 0)
+                    >= 0.90,
+                    "pick_step_p90_le_25_s": (w["pick_step_p90_s"] or 1e9) <= 25.0,
+                    "prediction_within_15_pct": pred["ratio_predicted_over_full_stack"] is not None
+                    and abs(pred["ratio_predicted_over_full_stack"] - 1) <= 0.15},
+        "runs": wind + calm}, indent=1))
+    return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    sys.exit(main())

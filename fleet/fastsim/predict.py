@@ -4,7 +4,8 @@
 same field, roster size and disc positions), as ``fleet sim mission`` runs it: the operator
 sends ``go_home`` to every drone once every disc is delivered, the mission ends when all have
 landed.  It runs ``runs`` seeds (the noise of detection, picks and gusts; the layout stays) and
-returns the medians, to print beside the full stack's own figures with the ratio
+returns the medians (``home_when_delivered=False``: nobody sends go_home, the fleet searches
+its whole area, as ``fleet sim mission`` now flies), to print beside the full stack's own figures with the ratio
 (``bench/mission_sim.py``).
 
 What it takes from the full stack (``docs/worker.md``, ``fleet/sim``): the real lease core with
@@ -39,7 +40,8 @@ def params_for(gust_m_s2: float) -> SimParams:
 def predict(field: Field, discs_layout: Sequence[tuple[float, float]], n_uavs: int, seed: int = 0,
             runs: int = 5, strategy: str = "shared", gust_m_s2: float = 0.0,
             params: SimParams | None = None, lose_at_s: float | None = None,
-            lose_uav: int | None = None, max_time_s: float = 2400.0) -> dict:
+            lose_uav: int | None = None, max_time_s: float = 2400.0,
+            home_when_delivered: bool = True) -> dict:
     """``discs_layout``: the discs' ENU positions in the field frame (metres).  Returns
     ``mission_s`` (median time until every live drone landed), ``all_delivered_s`` (median time
     of the last delivery), ``all_delivered_rate`` and each run's figures."""
@@ -48,7 +50,8 @@ def predict(field: Field, discs_layout: Sequence[tuple[float, float]], n_uavs: i
     rows = []
     for k in range(runs):
         r = Sim(plan, strategy, seed + k, layout=list(discs_layout), params=p, lose_at_s=lose_at_s,
-                lose_uav=lose_uav, max_time_s=max_time_s, home_when_delivered=True).run()
+                lose_uav=lose_uav, max_time_s=max_time_s,
+                home_when_delivered=home_when_delivered).run()
         rows.append({"seed": seed + k, "mission_s": round(r.time_s, 1), "delivered": r.delivered,
                      "all_delivered_s": None if r.all_delivered_s is None else round(r.all_delivered_s, 1),
                      "completed": r.completed})

@@ -42,7 +42,8 @@ class ObserverDied(FleetError):
 
 
 class Observer:
-    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0) -> None:
+    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0,
+                 keep_events: int = EVENTS_KEPT) -> None:
         self.cfg = cfg
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
@@ -56,6 +57,7 @@ class Observer:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._period = view_query_period_s
+        self.keep_events = keep_events  # the newest events kept in ``events``
         self.views_answered = 0
         self.session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "ground station")
         k = self.keys
@@ -175,7 +177,7 @@ class Observer:
             self.view.on_telemetry(acc.msg, now)
         elif acc.family == "event":
             self.events.append(acc.msg)
-            del self.events[:-EVENTS_KEPT]
+            del self.events[:-self.keep_events]
             self.alerts.on_event(acc.msg, time.time())
         elif acc.family == "ack":
             self.alerts.on_ack(acc.msg, time.time())
@@ -188,6 +190,10 @@ class Observer:
             self.view.on_remote_view(acc.msg.members)
             self._views[acc.msg.uav] = acc.msg
             self.zone_status = merge_zones(list(self._views.values()))
+
+    def events_copy(self) -> list[m.Event]:
+        with self._lock:
+            return list(self.events)
 
     def _reachable(self, now: float) -> list[int]:
         return [u for u in self.cfg.roster if self.view.status(u, now) in ("alive", "stale")]

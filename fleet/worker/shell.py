@@ -12,13 +12,16 @@ FSM's lane commands.
 
 Loss of OFFBOARD is an FSM input (it holds); loss of the daemon makes the shell ask the FSM to
 hold (after leaving the drop zone: the lease counts as lost at once) and to resume when the
-daemon is back.  A thread of the link or the vision thread that dies is raised here and ends
-the process non-zero.  Below ``lidar_below_m`` the height is the downward range sensor's
-(DISTANCE_SENSOR), as in the paper; the executor moves height targets back into PX4's frame.
+daemon is back.  A daemon gone for ``DAEMON_GIVE_UP_S`` sends the drone home: its peers have
+taken it for lost and share out its lanes by then.  A thread of the link or the vision thread
+that dies is raised here and ends the process non-zero.  Below ``lidar_below_m`` the height is
+the downward range sensor's (DISTANCE_SENSOR), as in the paper; the executor moves height
+targets back into PX4's frame.
 """
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from typing import Any
@@ -32,6 +35,7 @@ from fleet.worker import operator, perception
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
 from fleet.worker.lease import LeaseTracker
+from fleet.worker.fleetsense import Taken, Tally
 from fleet.worker.pose_history import Pose, PoseHistory
 from fleet.worker.vision_loop import VisionLoop
 
@@ -39,6 +43,7 @@ _log = log.get("fleet.worker")
 PERIOD_S = 0.05
 LOOK_FRESH_S = 0.35  # a vision result older than this (since it was ready) is no sighting
 LIDAR_BRIDGE_S = 5.0  # how long the last range-sensor offset stands in for late readings
+DAEMON_GIVE_UP_S = 20.0
 OPERATOR_VERBS = ("hold", "resume", "abort", "go_home", "land")
 WIRE_STATE = {
     "takeoff": m.MissionState.TAKEOFF, "go_to_start": m.MissionState.SEARCH,
@@ -56,13 +61,15 @@ class Worker:
                  mission: fsm.MissionConfig, state: fsm.MissionState, zone: str,
                  zone_box, object_height_m: float, state_hz: float,
                  camera_above_pad_m: float = 0.2, mine=None, sharing=None,
-                 lidar_above_pad_m: float = 0.1, lidar_below_m: float = 4.0) -> None:
+                 lidar_above_pad_m: float = 0.1, lidar_below_m: float = 4.0,
+                 discs_known: int = 0) -> None:
         self.uav, self.link, self.camera, self.detector = uav, link, camera, detector
         self.gripper, self.client, self.frame = gripper, client, frame
         self.cfg, self.state, self.zone, self.zone_box = mission, state, zone, zone_box
         self.object_height_m = object_height_m
         self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
-        self.mine = mine  # (e, n) -> is this object this drone's to pick (its partition)
+        self.taken = Taken(uav, client, frame.origin_lat_deg, frame.origin_lon_deg)
+        self._mine = mine
         self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
         self.lidar_above_pad_m, self.lidar_below_m = lidar_above_pad_m, lidar_below_m
         self.poses = PoseHistory()
@@ -72,10 +79,13 @@ class Worker:
         self._lidar_offset: tuple[float, float] | None = None  # (PX4 height - range height, when)
         self.report_period_s = 1.0 / state_hz
         self.lease = LeaseTracker()
+        self.tally = Tally(uav, discs_known)  # the fleet's own deliveries (--discs-known)
         self.execute = Executor(uav, link, gripper, client, frame, zone, self.emit)
         self._next_report = 0.0
         self._daemon_hold = False
         self._daemon_was_alive = True
+        self._daemon_lost_s: float | None = None
+        self._gave_up = False
         self._held = False
         self._gripper_bad_s = -1e9
         self._traced_s = -1e9
@@ -148,7 +158,8 @@ class Worker:
         inp = Inputs(pos, vel, offboard=tel.mode == modes.OFFBOARD, landed=tel.landed,
                      battery_frac=battery, seen=sight.seen, object_xy=sight.object_xy,
                      gripper_picked=self._held, lease=self.lease.status(now), operator=op,
-                     work=work, more_work_expected=more, delegate=delegate)
+                     work=work, more_work_expected=more, delegate=delegate,
+                     fleet_done=self._fleet_done())
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
         if self.sharing is not None:
             self.sharing.commands(cmds, now)
@@ -159,7 +170,7 @@ class Worker:
                        "object %.2f %.2f seen %s held %s", self.uav, pk.phase, pk.confidence,
                        pk.target_z_m, pk.attempts, *pos, *pk.object_xy, sight.seen, self._held,
                        extra={"uav": self.uav})
-        self.execute.run(cmds, pos, tel.mode, now)
+        self.execute.run(cmds, pos, tel.mode, now, vel)
         if now >= self._next_report:
             self._next_report = now + self.report_period_s
             self.report(tel, pos)
@@ -179,6 +190,26 @@ class Worker:
             off = self._lidar_offset[0]
             return (est[0], est[1], est[2] - off), off
         return est, 0.0
+
+    def mine(self, e: float, n: float) -> bool:
+        """Is the object at (e, n) this drone's to pick: its partition or shared lanes, or the
+        one it is picking (lanes handed over meanwhile do not take it away), and no other drone
+        picking it right now (:mod:`fleet.worker.fleetsense`)."""
+        picking = self.state.mode == "picking" and self.state.pick is not None
+        if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
+            return not self.taken.by_other(e, n, True)
+        return (self._mine is None or self._mine(e, n)) and not self.taken.by_other(e, n, picking)
+
+    def _fleet_done(self) -> bool:
+        if self.tally.expected <= 0:
+            return False  # the operator did not say how many: search everything
+        before = self.tally.done
+        self.tally.update(self.client.latest_view(), self.state.delivered)
+        if self.tally.done and not before:
+            self.emit("fleet_done", f"the fleet delivered {self.tally.total} of "
+                                    f"{self.tally.expected} discs expected",
+                      {"delivered": self.tally.total, "expected": self.tally.expected})
+        return self.tally.done
 
     def _sight(self, now: float) -> perception.Sight:
         """The FSM's sighting from the vision thread's newest result (not waited for)."""
@@ -225,12 +256,20 @@ class Worker:
             self._restart_offboard(tel)
         if daemon_alive != self._daemon_was_alive:
             self._daemon_was_alive = daemon_alive
+            self._daemon_lost_s = None if daemon_alive else time.monotonic()
             self.emit("warning" if not daemon_alive else "daemon_back",
                       "peer daemon lost: holding" if not daemon_alive else "peer daemon back")
         if not daemon_alive and not self._daemon_hold and op is None \
                 and self.state.mode in fsm.AIRBORNE and self.state.mode != "drop":
             self._daemon_hold = True
             return "hold"
+        if not daemon_alive and self._daemon_lost_s is not None and not self._gave_up \
+                and time.monotonic() - self._daemon_lost_s >= DAEMON_GIVE_UP_S:
+            self._gave_up = True
+            self.emit("warning", f"peer daemon gone for {DAEMON_GIVE_UP_S:g} s: going home")
+        if self._gave_up and op is None and self.state.mode not in ("go_home", "land", "done",
+                                                                     "aborted"):
+            return "go_home"  # until the FSM takes it (not while it still holds the lease)
         if daemon_alive and self._daemon_hold and op is None:
             self._daemon_hold = False
             return "resume" if self.state.mode == "hold" else None
