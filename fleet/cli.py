@@ -24,6 +24,7 @@ GROUPS: dict[str, str] = {
     "vision": "fleet.vision.cli",
     "mission": "fleet.mission.cli",
     "worker": "fleet.worker.cli",
+    "keys": "fleet.trust.cli",
 }
 
 

@@ -55,7 +55,18 @@ class Status(Strict):
 
 
 class Security(Strict):
-    signing_key_hex: str = ""
+    """``mode = "tls"`` (the default): mutual TLS with the fleet's CA and access control made
+    from the roster (:mod:`fleet.trust`), key files in ``keys_dir`` (relative to the fleet
+    file) as ``fleet keys`` writes them, each drone signing its compact state with its own key.
+    ``mode = "plain"``: no TLS, no access control, one shared signing key (tests that need it)."""
+
+    mode: str = "tls"
+    keys_dir: str = ""
+    ca: str = ""  # the CA certificate; default <keys_dir>/ca.pem
+    operators: list[Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]] = []
+    routers: list[Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z0-9_.-]{1,32}$")]] = []
+    max_drift_ms: Annotated[int, msgspec.Meta(ge=1, le=60000)] = 500
+    signing_key_hex: str = ""  # plain mode only: one key for the whole fleet
     signing_key_file: str = ""
 
 
@@ -87,6 +98,8 @@ class Uav(Strict):
     connect: list[str] = []
     local: str = ""  # local interface endpoint; default: a Unix socket under the runtime dir
     mavlink: str = ""  # e.g. udpin:127.0.0.1:14540 (PX4 SITL instance i: 14540+i)
+    cert: str = ""  # tls mode: this drone's certificate; default <keys_dir>/uav-<id>.pem
+    key: str = ""  # and its private key; default <keys_dir>/uav-<id>.key
     home: LatLonAlt | None = None
     waiting_spot: LatLonAlt | None = None
 
@@ -142,6 +155,20 @@ def _check(cfg: FleetConfig, source: str | None) -> FleetConfig:
     if cfg.zenoh.mode not in ("peer", "client"):
         raise ConfigError("$.zenoh.mode", f"expected 'peer' or 'client', got {cfg.zenoh.mode!r}",
                           source)
+    sec = cfg.security
+    if sec.mode not in ("tls", "plain"):
+        raise ConfigError("$.security.mode", f"expected 'tls' or 'plain', got {sec.mode!r}",
+                          source)
+    if sec.mode == "tls":
+        if not sec.keys_dir:
+            raise ConfigError("$.security.keys_dir", "tls mode (the default) needs the fleet's "
+                              "keys: run `fleet keys init` and `fleet keys issue` and name their "
+                              "folder here (or set mode = \"plain\" for a test fleet)", source)
+        for i, u in enumerate(cfg.uav):
+            for ep in [*u.listen, *u.connect]:
+                if not ep.startswith(("tls/", "unixsock-stream/")):
+                    raise ConfigError(f"$.uav[{i}]", f"endpoint {ep!r}: tls mode needs tls/ "
+                                      "endpoints", source)
     names = [z.name for z in cfg.zone]
     if len(set(names)) != len(names) or not all(n.isidentifier() for n in names):
         raise ConfigError("$.zone", f"zone names must be unique identifiers, got {names}", source)
@@ -187,12 +214,38 @@ def parse(text: str, source: str | None = None) -> FleetConfig:
 
 
 def load(path: str | os.PathLike[str]) -> FleetConfig:
+    """Read a fleet file; relative key paths are taken from the fleet file's folder."""
     p = Path(path)
     try:
         text = p.read_text()
     except OSError as exc:
         raise ConfigError("$", f"cannot read fleet file: {exc.strerror}", str(p)) from None
-    return parse(text, str(p))
+    return _anchor(parse(text, str(p)), p.resolve().parent)
+
+
+def _anchor(cfg: FleetConfig, base: Path) -> FleetConfig:
+    def at(v: str) -> str:
+        return str(base / v) if v and not os.path.isabs(v) else v
+
+    sec = cfg.security
+    sec = msgspec.structs.replace(sec, keys_dir=at(sec.keys_dir), ca=at(sec.ca),
+                                  signing_key_file=at(sec.signing_key_file))
+    uavs = [msgspec.structs.replace(u, cert=at(u.cert), key=at(u.key)) for u in cfg.uav]
+    return msgspec.structs.replace(cfg, security=sec, uav=uavs)
+
+
+def secured(cfg: FleetConfig, keys_dir: str, operators: list[str] | None = None) -> FleetConfig:
+    """``cfg`` in tls mode with its keys in ``keys_dir``: every ``tcp/`` endpoint becomes
+    ``tls/`` (the demo and the tests secure loopback fleets this way)."""
+    def tls(eps: list[str]) -> list[str]:
+        return ["tls/" + e[4:] if e.startswith("tcp/") else e for e in eps]
+
+    uavs = [msgspec.structs.replace(u, listen=tls(u.listen), connect=tls(u.connect))
+            for u in cfg.uav]
+    sec = msgspec.structs.replace(
+        cfg.security, mode="tls", keys_dir=keys_dir, signing_key_hex="", signing_key_file="",
+        operators=list(operators if operators is not None else cfg.security.operators))
+    return _check(msgspec.structs.replace(cfg, uav=uavs, security=sec), None)
 
 
 def dumps(cfg: FleetConfig) -> str:
@@ -211,7 +264,8 @@ def dumps(cfg: FleetConfig) -> str:
 def local_fleet(n: int, base_port: int, fleet: str = "local", key_hex: str | None = None,
                 sock_dir: str | None = None, **overrides: object) -> FleetConfig:
     """A fleet of ``n`` drones on loopback: drone i listens on base_port+i-1 and connects to
-    every drone before it (a full mesh), multicast scouting off."""
+    every drone before it (a full mesh), multicast scouting off; plain mode (see
+    :func:`secured`)."""
     uavs = []
     for i in range(1, n + 1):
         local = f"unixsock-stream/{sock_dir}/fleet-{fleet}-{i}.sock" if sock_dir else ""
@@ -222,8 +276,8 @@ def local_fleet(n: int, base_port: int, fleet: str = "local", key_hex: str | Non
             local=local,
             mavlink=f"udpin:127.0.0.1:{14540 + i - 1}",
         ))
-    cfg = FleetConfig(fleet=fleet, uav=uavs,
-                      security=Security(signing_key_hex=key_hex or os.urandom(32).hex()))
+    cfg = FleetConfig(fleet=fleet, uav=uavs, security=Security(
+        mode="plain", signing_key_hex=key_hex or os.urandom(32).hex()))
     if overrides:
         cfg = msgspec.structs.replace(cfg, **overrides)  # type: ignore[arg-type]
     return _check(cfg, None)

@@ -162,10 +162,11 @@ def _views(cfg: fconfig.FleetConfig, wait_s: float = 1.5) -> list:
     from fleet import messages as m
     from fleet.keys import Keys
     from fleet.peer import zconf
+    from fleet.trust.files import default_operator
 
     keys = Keys(cfg.fleet)
     connect = [ep for u in cfg.uav for ep in u.listen]
-    with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as s:
+    with zenoh.open(zconf.session_config(cfg, default_operator(cfg), [], connect)) as s:
         views: dict[int, Any] = {}
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline and len(views) < len(cfg.uav):
@@ -206,6 +207,7 @@ def clear_main(args: argparse.Namespace) -> int:
     from fleet.gcs.observer import Observer
     from fleet.keys import Keys
     from fleet.peer import zconf
+    from fleet.trust.files import default_operator
 
     cfg = fconfig.load(args.config)
     cfg.member(args.uav)
@@ -225,7 +227,7 @@ def clear_main(args: argparse.Namespace) -> int:
                   target_uav=args.uav)
     keys = Keys(cfg.fleet)
     connect = [ep for u in cfg.uav for ep in u.listen]
-    with zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect)) as s:
+    with zenoh.open(zconf.session_config(cfg, default_operator(cfg), [], connect)) as s:
         pub = s.declare_publisher(keys.command("zone/clear"),
                                   congestion_control=zenoh.CongestionControl.BLOCK)
         deadline = time.monotonic() + 5.0

@@ -105,7 +105,7 @@ class ZoneService:
         self._decls: list[Any] = []
         self._next_status = 0.0
         self._asked_at: dict[str, float] = {}
-        self._intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
+        self._intake = Intake(self.keys, cfg.roster, {}, _log, me=uav)
         self.d: Daemon | None = None
 
     # -- Service ------------------------------------------------------------------------------

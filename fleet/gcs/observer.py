@@ -22,17 +22,20 @@ from fleet.peer.daemon import sample_offer, token_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Intake
 from fleet.peer.view import View
+from fleet.trust.files import default_operator, signing_keys
+from fleet.trust.zsec import Role
 
 _log = log.get("fleet.gcs")
 
 
 class Observer:
-    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0) -> None:
+    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0,
+                 role: Role | None = None) -> None:
         self.cfg = cfg
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
         self.view = View(cfg.roster, cfg.status.stale_after_s)
-        self.intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log)
+        self.intake = Intake(self.keys, cfg.roster, signing_keys(cfg), _log)
         self.remote_bad: dict[int, dict[str, int]] = {}
         self.events: list[m.Event] = []
         self.zone_status: dict[str, Any] = {}
@@ -41,7 +44,8 @@ class Observer:
         self._period = view_query_period_s
         self.views_answered = 0
         connect = [ep for u in cfg.uav for ep in u.listen]
-        self.session = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
+        self.session = zenoh.open(zconf.session_config(cfg, role or default_operator(cfg), [],
+                                                       connect))
         k = self.keys
         self._decls = [
             self.session.declare_subscriber(k.uav_all("*"), sample_offer(self.inbox, "uav")),

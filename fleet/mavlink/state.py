@@ -9,6 +9,7 @@ whose ``kind`` names the counter it belongs to:
 ``unsigned``       no signature block although the fleet signs everything
 ``bad_signature``  signature does not match the fleet key
 ``replay``         signature timestamp not newer than the last one seen on that stream
+``future``         signature timestamp further ahead of this host's clock than the drift bound
 ``wrong_message``  a valid frame, but not FLEET_STATE
 ``id_mismatch``    the uav id in the message, the MAVLink system id and the key disagree
 
@@ -26,7 +27,7 @@ import binascii
 import hashlib
 import hmac
 import struct
-from typing import NamedTuple
+from typing import Mapping, NamedTuple
 
 from fleet.errors import DecodeError
 from fleet.mavlink import dialect
@@ -128,11 +129,16 @@ class StateDecoder:
     (``bad_crc``) from a forged one (``bad_signature``), and for unsigned frames.
     """
 
-    def __init__(self, key: bytes) -> None:
+    def __init__(self, keys: bytes | Mapping[int, bytes], max_ahead_s: float = 0.5) -> None:
+        """``keys``: each drone's signing key by uav id (or one key for every drone); a frame
+        on drone N's key must be signed with N's.  ``max_ahead_s``: how far a signature's
+        timestamp may be ahead of this host's wall clock."""
         self._m = dialect.load()
         self._msgid = self._m.MAVLINK_MSG_ID_FLEET_STATE
         self._crc_extra = {k: v.crc_extra for k, v in self._m.mavlink_map.items()}
-        self._key = key
+        self._keys: Mapping[int, bytes] | None = None if isinstance(keys, bytes) else keys
+        self._key = keys if isinstance(keys, bytes) else b""
+        self._ahead = int(max_ahead_s * 100_000)
         self._streams: dict[tuple[int, int, int], int] = {}
 
     def _crc_ok(self, frame: bytes, plen: int, msgid: int) -> bool:
@@ -155,7 +161,9 @@ class StateDecoder:
             if not self._crc_ok(frame, plen, msgid):
                 raise DecodeError("bad_crc", f"checksum wrong, msgid {msgid}")
             raise DecodeError("unsigned", f"unsigned frame from system {sysid}")
-        if not hmac.compare_digest(_sha256(self._key + frame[:-6]).digest()[:6], frame[-6:]):
+        key = self._key if self._keys is None else self._keys.get(key_uav, b"")
+        if not key or not hmac.compare_digest(_sha256(key + frame[:-6]).digest()[:6],
+                                              frame[-6:]):
             if not self._crc_ok(frame, plen, msgid):
                 raise DecodeError("bad_crc", f"checksum wrong, msgid {msgid}")
             raise DecodeError("bad_signature", f"signature mismatch from system {sysid}")
@@ -164,7 +172,11 @@ class StateDecoder:
         stamp = tlow | (thigh << 32)
         stream = (link_id, sysid, compid)
         last = self._streams.get(stream)
-        if last is None and stamp + _NEW_STREAM_WINDOW < mavlink_time(wall_s):
+        now = mavlink_time(wall_s)
+        if stamp > now + self._ahead:
+            raise DecodeError("future", f"timestamp {(stamp - now) / 1e5:.3f} s ahead on stream "
+                              f"{stream}")
+        if last is None and stamp + _NEW_STREAM_WINDOW < now:
             raise DecodeError("replay", f"new stream {stream} starts over a minute in the past")
         if last is not None and stamp <= last:
             raise DecodeError("replay", f"timestamp {stamp} not after {last} on stream {stream}")

@@ -32,6 +32,8 @@ from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
 from fleet.peer.view import View
+from fleet.trust.files import signing_keys
+from fleet.trust.zsec import Role
 
 _log = log.get("fleet.peer")
 
@@ -107,14 +109,17 @@ class Daemon:
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
         self.view = View(cfg.roster, cfg.status.stale_after_s)
-        self.intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
-        self.latest = LatestStates(self.keys, cfg.roster, cfg.signing_key(), _log, uav,
-                                   self.clock.wall, self.clock.monotonic)
+        self.signing_keys = signing_keys(cfg)  # every drone's (verify), this drone's signs
+        ahead_s = cfg.security.max_drift_ms / 1000
+        self.intake = Intake(self.keys, cfg.roster, self.signing_keys, _log, me=uav,
+                             max_ahead_s=ahead_s)
+        self.latest = LatestStates(self.keys, cfg.roster, self.signing_keys, _log, uav,
+                                   self.clock.wall, self.clock.monotonic, ahead_s)
         self.services = list(services or [])
         # uav/* families beyond state and telemetry -> the service that takes them (its start()
         # registers here, e.g. "work": fleet.peer.work.WorkRelay)
         self.families: dict[str, Callable[[Accepted, float], None]] = {}
-        self._encoder = StateEncoder(uav, cfg.signing_key(), self.clock.wall())
+        self._encoder = StateEncoder(uav, self.signing_keys[uav], self.clock.wall())
         self.report: m.WorkerReport | None = None
         self.worker_alive = False
         self.worker_attaches = 0  # since the daemon started; more than one: a worker restarted
@@ -133,8 +138,8 @@ class Daemon:
     def open(self) -> None:
         cfg, k, inbox = self.cfg, self.keys, self.inbox
         try:
-            self.fleet = zenoh.open(zconf.fleet_config(cfg.zenoh, self.member.listen,
-                                                       self.member.connect))
+            self.fleet = zenoh.open(zconf.session_config(cfg, Role.uav(self.uav),
+                                                         self.member.listen, self.member.connect))
             self.local = zenoh.open(zconf.local_config(cfg.local_endpoint(self.uav),
                                                        listen=True))
         except zenoh.ZError as exc:

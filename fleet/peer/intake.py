@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
 from fleet import messages as m
 from fleet.errors import DecodeError
@@ -39,13 +39,14 @@ class Accepted:
 
 
 class Intake:
-    def __init__(self, keys: Keys, roster: list[int], key: bytes, logger: logging.Logger,
-                 me: int | None = None) -> None:
+    def __init__(self, keys: Keys, roster: list[int], key: bytes | Mapping[int, bytes],
+                 logger: logging.Logger, me: int | None = None,
+                 max_ahead_s: float = 0.5) -> None:
         self.keys = keys
         self.roster = set(roster)
         self.me = me
         self.counts: Counter[str] = Counter()
-        self._state = StateDecoder(key)
+        self._state = StateDecoder(key, max_ahead_s)
         self._once = OnceLogger(logger)
         self._parsed: dict[str, tuple[str, ...]] = {}
 

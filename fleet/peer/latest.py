@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections import Counter
-from typing import Callable
+from typing import Callable, Mapping
 
 from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
@@ -29,13 +29,13 @@ from fleet.peer.intake import Intake
 
 
 class LatestStates:
-    def __init__(self, keys: Keys, roster: list[int], signing_key: bytes,
+    def __init__(self, keys: Keys, roster: list[int], signing_key: bytes | Mapping[int, bytes],
                  logger: logging.Logger, me: int, wall: Callable[[], float],
-                 mono: Callable[[], float]) -> None:
+                 mono: Callable[[], float], max_ahead_s: float = 0.5) -> None:
         self.me = me
         self._keys, self._roster = keys, frozenset(roster)
-        self._intake = Intake(keys, roster, signing_key, logger, me=me)
-        self._decoder = StateDecoder(signing_key)
+        self._intake = Intake(keys, roster, signing_key, logger, me=me, max_ahead_s=max_ahead_s)
+        self._decoder = StateDecoder(signing_key, max_ahead_s)
         self._uav_of: dict[str, int] = {}
         self._wall, self._mono = wall, mono
         self._lock = threading.Lock()

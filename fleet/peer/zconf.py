@@ -13,8 +13,11 @@ import os
 
 import zenoh
 
-from fleet.config import ZenohOptions
+from fleet import log
+from fleet.config import FleetConfig, ZenohOptions
 from fleet.errors import ConfigError
+
+_log = log.get("fleet.trust")
 
 
 # Quality of service of the drop-zone lease's messages (asks, votes, notes, the worker's requests
@@ -56,7 +59,9 @@ def _set(cfg: zenoh.Config, key: str, value: object) -> None:
 
 
 def fleet_config(opts: ZenohOptions, listen: list[str], connect: list[str],
-                 mode: str | None = None) -> zenoh.Config:
+                 mode: str | None = None, security: dict | None = None) -> zenoh.Config:
+    """A fleet session's config; ``security`` is :func:`fleet.trust.zsec.session_security`'s
+    (mutual TLS and access control), ``None`` or ``{}`` for none."""
     cfg = zenoh.Config()
     _set(cfg, "mode", mode or opts.mode)
     _set(cfg, "listen/endpoints", list(listen))
@@ -68,12 +73,26 @@ def fleet_config(opts: ZenohOptions, listen: list[str], connect: list[str],
     _set(cfg, "transport/link/tx/keep_alive", opts.keep_alive)
     _set(cfg, "connect/retry", {"period_init_ms": min(250, opts.retry_max_ms),
                                 "period_max_ms": opts.retry_max_ms, "period_increase_factor": 2})
+    for key, value in (security or {}).items():
+        _set(cfg, key, value)
     for key, value in opts.extra_json5.items():
         try:
             cfg.insert_json5(key, value)
         except zenoh.ZError as exc:
             raise ConfigError(f"$.zenoh.extra_json5.{key}", f"zenoh refused it: {exc}") from None
     return cfg
+
+
+def session_config(cfg: FleetConfig, role, listen: list[str], connect: list[str],
+                   mode: str | None = None) -> zenoh.Config:
+    """The fleet session of ``role`` (:class:`fleet.trust.zsec.Role`) with the fleet file's
+    transport security; every fleet session is built here (plain mode says so in the log)."""
+    from fleet.trust.zsec import session_security
+
+    if cfg.security.mode == "plain":
+        _log.warning("PLAIN mode: no TLS, no access control, one shared signing key (%s); for "
+                     "tests only", role.cn)
+    return fleet_config(cfg.zenoh, listen, connect, mode, session_security(cfg, role))
 
 
 def local_config(endpoint: str, *, listen: bool) -> zenoh.Config:

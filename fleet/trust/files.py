@@ -1,0 +1,81 @@
+"""Where each process's key files are, from the fleet file, checked before use.
+
+In tls mode the fleet file's ``[security] keys_dir`` holds what ``fleet keys`` wrote:
+``ca.pem`` (the CA certificate; ``ca.key`` stays with whoever issues keys), and per identity
+``<cn>.pem`` / ``<cn>.key`` (``uav-<N>``, ``operator-<name>``, ``router-<name>``) and each
+drone's MAVLink signing key ``uav-<N>.sign``.  ``[security] ca`` and ``[[uav]] cert``/``key``
+override the default paths.  A private key that others can read is refused.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from fleet.errors import ConfigError
+from fleet.trust.pki import CA_CERT, KeyFileError, check_private
+
+if TYPE_CHECKING:
+    from fleet.config import FleetConfig
+    from fleet.trust.zsec import Role
+
+
+def signing_key_path(keys_dir: str | Path, uav: int) -> Path:
+    return Path(keys_dir) / f"uav-{uav}.sign"
+
+
+def _exists(p: Path, what: str) -> Path:
+    if not p.is_file():
+        raise KeyFileError(f"{what} {p} is missing (make it with `fleet keys issue`)")
+    return p
+
+
+def identity_paths(cfg: "FleetConfig", role: "Role") -> tuple[Path, Path, Path]:
+    """(CA certificate, certificate, private key) of ``role``'s fleet session."""
+    sec = cfg.security
+    d = Path(sec.keys_dir)
+    ca = Path(sec.ca) if sec.ca else d / CA_CERT
+    cert, key = d / f"{role.cn}.pem", d / f"{role.cn}.key"
+    if role.kind == "uav":
+        u = cfg.member(int(role.name))
+        cert, key = Path(u.cert) if u.cert else cert, Path(u.key) if u.key else key
+    elif role.kind == "operator" and role.name not in sec.operators:
+        raise ConfigError("$.security.operators", f"operator {role.name!r} is not listed "
+                          f"(operators: {', '.join(sec.operators) or 'none'})")
+    elif role.kind == "router" and role.name not in sec.routers:
+        raise ConfigError("$.security.routers", f"router {role.name!r} is not listed")
+    _exists(ca, "CA certificate")
+    _exists(cert, f"certificate of {role.cn}")
+    check_private(_exists(key, f"private key of {role.cn}"))
+    return ca, cert, key
+
+
+def default_operator(cfg: "FleetConfig") -> "Role":
+    """The role of a ground-station tool: the first operator of the fleet file."""
+    from fleet.trust.zsec import Role
+
+    ops = cfg.security.operators
+    if cfg.security.mode == "tls" and not ops:
+        raise ConfigError("$.security.operators", "no operator: a ground-station tool needs an "
+                          "operator certificate (list a name here and run `fleet keys issue "
+                          "--operator NAME`)")
+    return Role.operator(ops[0] if ops else "plain")
+
+
+def signing_keys(cfg: "FleetConfig") -> dict[int, bytes]:
+    """Each roster drone's MAVLink 2 signing key (plain mode: the fleet's one shared key)."""
+    if cfg.security.mode == "plain":
+        key = cfg.signing_key()
+        return dict.fromkeys(cfg.roster, key)
+    out = {}
+    for uav in cfg.roster:
+        p = check_private(_exists(signing_key_path(cfg.security.keys_dir, uav),
+                                  f"signing key of drone {uav}"))
+        try:
+            key = bytes.fromhex(p.read_text().strip())
+        except ValueError:
+            raise KeyFileError(f"signing key {p}: expected 64 hex digits") from None
+        if len(key) != 32:
+            raise KeyFileError(f"signing key {p}: 32 bytes expected, got {len(key)}")
+        out[uav] = key
+    return out
