@@ -41,6 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--peers-only", action="store_true",
                    help="only the peer daemons and the lease cycling through them (15 s)")
     p.add_argument("--seconds", type=float, default=15.0, help="--peers-only: how long")
+    p.add_argument("--plain", action="store_true",
+                   help="no TLS, no access control (tests only); default: fresh keys, secured")
     p.set_defaults(func=main)
 
 
@@ -72,7 +74,7 @@ def main(args: argparse.Namespace) -> int:
     margs = argparse.Namespace(config=args.config, field=args.field, discs=args.discs,
                                seed=args.seed, time_limit_s=args.time_limit_s, speedup="none",
                                out=args.out, no_live=args.no_live, gust_m_s2=0.0,
-                               search_all=False)
+                               search_all=False, plain=args.plain)
     return mission.main(margs)
 
 
@@ -83,9 +85,12 @@ def peers_only(args: argparse.Namespace) -> int:
     from fleet.gcs.observer import Observer
     from fleet.gcs.table import fleet_table
 
-    cfg = fconfig.load(args.config)
+    from fleet.trust.run import secure_run
+
     run = Path(args.out) / time.strftime("demo-%Y%m%d-%H%M%S")
     run.mkdir(parents=True, exist_ok=True)
+    cfg, config_path = secure_run(args.config, run, args.plain)
+    args = argparse.Namespace(**{**vars(args), "config": config_path})
     procs = {f"peer{u}": _spawn(["peer", "--config", args.config, "--uav", str(u)],
                                 run / f"peer{u}.log") for u in cfg.roster}
     zone = cfg.zone[0].name

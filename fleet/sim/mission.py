@@ -49,6 +49,9 @@ def register(sub) -> None:
     p.add_argument("--search-all", action="store_true",
                    help="let the drones scan their whole partitions; by default the operator "
                         "(this command) sends go_home once every disc is delivered")
+    p.add_argument("--plain", action="store_true",
+                   help="no TLS and no access control (tests only); by default a plain fleet "
+                        "file is flown secured with fresh keys made for this run")
     p.add_argument("--gust-m-s2", type=float, default=0.0,
                    help="gusts (spread of their acceleration); 0.4 is the vehicle simulator's "
                         "default, under which the 6 cm magnet often needs several attempts")
@@ -129,11 +132,15 @@ def main(args: argparse.Namespace) -> int:
     from fleet.mission import field as mfield
     from fleet.sim.process import free_udp_block
 
+    from fleet.trust.run import secure_run
+
     cfg = fconfig.load(args.config)
     field = mfield.load(args.field)
     check_agreement(cfg, field)
     run = Path(args.out) / time.strftime("mission-%Y%m%d-%H%M%S")
     run.mkdir(parents=True, exist_ok=True)
+    cfg, config_path = secure_run(args.config, run, getattr(args, "plain", False))
+    args = argparse.Namespace(**{**vars(args), "config": config_path})
     world_port = free_udp_block(1)
     pty_dir = str((run / "pty").resolve())
     procs = Procs(run)

@@ -8,9 +8,11 @@ import random
 import time
 from collections import Counter
 
+import msgspec
 import pytest
 import zenoh
 
+from fleet import config
 from fleet import messages as m
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
@@ -51,9 +53,10 @@ def payloads(rng: random.Random, keys: Keys, good_frame: bytes, key: bytes):
                     "event/wrong_schema"))
         out.append((keys.command("abort"), junk + b"\xc1", "command/*"))
         out.append((keys.uav(rng.choice([0, 9, 77]), "state"), junk, "state/unknown_uav"))
-    # Signed frames of drone 2 on drone 3's key.  Stamped an hour ahead so that the real drone 2's
-    # frames never make them look like replays (a refused frame does not move its stream on).
-    later = time.time() + 3600
+    # Signed frames of drone 2 on drone 3's key.  Stamped 50 s ahead (the test's drift bound is
+    # 60 s) so that the real drone 2's frames never make them look like replays (a refused frame
+    # does not move its stream on).
+    later = time.time() + 50
     enc = StateEncoder(2, key, later)
     for _ in range(50):
         out.append((keys.uav(3, "state"), enc.encode(CompactState(2, 3), later),
@@ -70,7 +73,12 @@ def family_totals(counts: dict[str, int]) -> Counter:
 
 
 def test_flood_of_malformed_payloads(tmp_path, fleet):
-    cfg, path = make(tmp_path, 3)
+    # plain mode: a session of no certificate must reach the daemons for their own checks to
+    # be tested (on the secured fleet the access control stops it first: tests/system/test_trust)
+    cfg, path = make(tmp_path, 3, secure=False)
+    cfg = msgspec.structs.replace(cfg, security=msgspec.structs.replace(
+        cfg.security, max_drift_ms=60000))
+    path.write_text(config.dumps(cfg))
     keys = Keys(cfg.fleet)
     for u in cfg.roster:
         fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])

@@ -96,17 +96,17 @@ def test_requester_killed_mid_request(tmp_path, fleet):
 
 
 class NoteSpy:
-    """A bare zenoh session that records drone 1's lease notes and can replay them later
-    (a stale message from an old lease, as a resumed or delayed drone would send it)."""
+    """A zenoh session with drone 1's certificate that records drone 1's lease notes and can
+    replay them later (a stale message from an old lease, as a resumed or delayed drone, or a
+    holder of drone 1's key, would send it: the access control lets it through, the epochs
+    must not)."""
 
     def __init__(self, cfg) -> None:
-        import zenoh
-
-        from fleet.peer import zconf
+        from fleet.trust.zsec import Role
+        from tests.trust_sessions import member
 
         self.notes: list[tuple[str, bytes, object]] = []
-        connect = [ep for u in cfg.uav for ep in u.listen]
-        self.s = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
+        self.s = member(cfg, Role.uav(1))
         # lease/1 (Released, Yielded) and held/1 (Held, for observers)
         self.sub = self.s.declare_subscriber(f"fleet/{cfg.fleet}/zone/*/*/1", self._on)
 
