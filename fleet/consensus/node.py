@@ -38,6 +38,7 @@ class DroneCore:
         if not self.voters:
             raise ConsensusError("at least one zone is needed")
         self.stats: Counter[str] = Counter()
+        self._last: dict[tuple[str, int], int] = {}  # (kind, sender) -> last stamp taken
 
     # ---- the worker's API (through the shell) ------------------------------------------
 
@@ -64,7 +65,7 @@ class DroneCore:
                 voter.on_occupancy(event.uav, event.inside, event.stamp)
             return []
         msg = self._decode(event.payload)
-        if msg is None:
+        if msg is None or not self._fresh(event, msg, now):
             return []
         zone = msg.zone
         if zone not in self.voters:
@@ -102,6 +103,25 @@ class DroneCore:
             for k, v in self.requesters[zone].stats.items():
                 total[f"requester.{k}"] += v
         return dict(total)
+
+    def _fresh(self, event: Event, msg: ZoneMsg, now: Now) -> bool:
+        """The one replay and clock check of every lease message: a stamp more than
+        ``max_ahead_s`` ahead of this drone's wall clock is refused (``future_stamp``; the HLC
+        would adopt it), and so is one not after the last taken from the same sender and kind
+        (``replay``): every message takes a fresh stamp of its sender's HLC, which never goes
+        back, so an old ask, vote, note or clear sent again is caught here.  The sender is the
+        key's drone (votes, notes) or the message's (asks; clears: 0, the operator)."""
+        if (msg.stamp >> 16) > now.wall_s * 1000 + self.cfg.max_ahead_s * 1000:
+            self.stats["future_stamp"] += 1
+            return False
+        sender = getattr(event, "sender_uav", None)
+        k = (type(msg).__name__, msg.uav if sender is None else sender)
+        last = self._last.get(k)
+        if last is not None and msg.stamp <= last:
+            self.stats["replay"] += 1
+            return False
+        self._last[k] = msg.stamp  # bounded: 6 kinds x the roster (senders come from keys)
+        return True
 
     def _decode(self, payload: bytes) -> ZoneMsg | None:
         try:

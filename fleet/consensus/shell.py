@@ -79,7 +79,8 @@ STATUS_PERIOD_S = 0.2
 def lease_config(cfg: FleetConfig) -> LeaseConfig:
     lc = cfg.lease
     return LeaseConfig(lease_s=lc.duration_s, min_enter_s=lc.enter_margin_s,
-                       renew_below_s=lc.renew_before_s)
+                       renew_below_s=lc.renew_before_s,
+                       max_ahead_s=cfg.security.max_drift_ms / 1000)
 
 
 def local_key(zone: str, topic: str) -> str:

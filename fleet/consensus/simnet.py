@@ -10,6 +10,8 @@ threads, no wall clock: the same seed gives the same run.
 
 from __future__ import annotations
 
+import dataclasses
+
 import heapq
 import random
 from dataclasses import dataclass, field
@@ -137,7 +139,11 @@ class SimNet:
         return self.check
 
     def start(self, d: Drone) -> None:
-        d.core = DroneCore(d.uav, self.roster, [ZONE], self.now(d), self.cfg.lease)
+        # the fleet's drift bound must cover its clocks' offsets (as a real fleet configures it)
+        lease = self.cfg.lease
+        if lease.max_ahead_s < 2 * self.cfg.offset_s + 0.5:
+            lease = dataclasses.replace(lease, max_ahead_s=2 * self.cfg.offset_s + 0.5)
+        d.core = DroneCore(d.uav, self.roster, [ZONE], self.now(d), lease)
         d.request_t = None
         if not d.inside:  # else the worker is still flying out; phys_exit asks again
             self.at(self.t + self.rng.uniform(*self.cfg.idle_s), "want", (d.uav, d.cycle))

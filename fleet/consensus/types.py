@@ -44,6 +44,7 @@ class LeaseConfig:
     round_s: float = 0.2  # a round closes after this long (or when every voter answered)
     pending_ttl_s: float = 1.0  # a voter forgets a request not asked again for this long
     recover_s: float | None = None  # a restarted voter is silent this long (None: lease_s)
+    max_ahead_s: float = 0.5  # a message stamped further ahead of this drone's clock is refused
 
     def __post_init__(self) -> None:
         if not 0 < self.exit_lead_s < self.min_enter_s < self.good_s:

@@ -4,20 +4,65 @@ In tls mode the fleet file's ``[security] keys_dir`` holds what ``fleet keys`` w
 ``ca.pem`` (the CA certificate; ``ca.key`` stays with whoever issues keys), and per identity
 ``<cn>.pem`` / ``<cn>.key`` (``uav-<N>``, ``operator-<name>``, ``router-<name>``) and each
 drone's MAVLink signing key ``uav-<N>.sign``.  ``[security] ca`` and ``[[uav]] cert``/``key``
-override the default paths.  A private key that others can read is refused.
+override the default paths.  A private key that others can read is refused
+(:func:`check_private`); :func:`write_private` writes 0600 from the start.  No ``cryptography``
+import here: the daemons load this module on every start.
 """
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from fleet.errors import ConfigError
-from fleet.trust.pki import CA_CERT, KeyFileError, check_private
+from fleet.errors import ConfigError, FleetError
 
 if TYPE_CHECKING:
     from fleet.config import FleetConfig
     from fleet.trust.zsec import Role
+
+
+CA_CERT, CA_KEY = "ca.pem", "ca.key"
+
+
+class KeyFileError(FleetError):
+    """A key or certificate file is missing, unsafe or would be overwritten."""
+
+
+def identity_files(out: Path, cn: str) -> tuple[Path, Path]:
+    """(certificate, private key) of identity ``cn`` in the keys folder ``out``."""
+    return out / f"{cn}.pem", out / f"{cn}.key"
+
+
+def write_private(path: Path, data: bytes, force: bool) -> None:
+    """Write ``data`` to ``path`` readable by its owner only (0600 from the start)."""
+    if path.exists() and not force:
+        raise KeyFileError(f"{path} exists: not overwritten (use --force to replace it)")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    try:
+        os.fchmod(fd, 0o600)
+        os.write(fd, data)
+    finally:
+        os.close(fd)
+    os.replace(tmp, path)
+
+
+def check_private(path: str | os.PathLike[str]) -> Path:
+    """``path`` if it is a regular file that only its owner can read or write."""
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError as exc:
+        raise KeyFileError(f"key file {p}: {exc.strerror}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise KeyFileError(f"key file {p} is not a regular file")
+    if st.st_mode & 0o077:
+        raise KeyFileError(f"key file {p} has mode {stat.S_IMODE(st.st_mode):04o}: others can "
+                           f"read it; refused (chmod 600 {p})")
+    return p
 
 
 def signing_key_path(keys_dir: str | Path, uav: int) -> Path:

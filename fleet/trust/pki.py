@@ -2,7 +2,7 @@
 
 Pure file work with ``cryptography`` (no zenoh): :func:`make_ca` makes the fleet's CA,
 :func:`issue` a certificate for one identity (its common name is the identity: ``uav-<N>`` for
-a drone, ``operator-<name>`` for an operator, see :func:`common_name`), signed by the CA, valid
+a drone, ``operator-<name>`` for an operator: :attr:`fleet.trust.zsec.Role.cn`), signed by the CA, valid
 as both TLS server and client (a zenoh peer is both).  Keys are EC P-256 in PKCS#8 PEM.
 :func:`check_private` refuses a key file that others than its owner can read or write.
 Existing files are never overwritten unless ``force`` is given.
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import datetime as dt
 import os
-import stat
 from pathlib import Path
 
 from cryptography import x509
@@ -20,55 +19,11 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from fleet.errors import FleetError
+from fleet.trust.files import (  # noqa: F401 (offered here too)
+    CA_CERT, CA_KEY, KeyFileError, check_private, identity_files, write_private,
+)
 
-CA_CERT, CA_KEY = "ca.pem", "ca.key"
 VALID_DAYS = 3650
-
-
-class KeyFileError(FleetError):
-    """A key or certificate file is missing, unsafe or would be overwritten."""
-
-
-def common_name(uav: int | None = None, operator: str | None = None) -> str:
-    if (uav is None) == (operator is None):
-        raise ValueError("exactly one of uav and operator")
-    return f"uav-{uav}" if uav is not None else f"operator-{operator}"
-
-
-def identity_files(out: Path, cn: str) -> tuple[Path, Path]:
-    """(certificate, private key) of identity ``cn`` in the keys folder ``out``."""
-    return out / f"{cn}.pem", out / f"{cn}.key"
-
-
-def write_private(path: Path, data: bytes, force: bool) -> None:
-    """Write ``data`` to ``path`` readable by its owner only (0600 from the start)."""
-    if path.exists() and not force:
-        raise KeyFileError(f"{path} exists: not overwritten (use --force to replace it)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    try:
-        os.fchmod(fd, 0o600)
-        os.write(fd, data)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
-
-
-def check_private(path: str | os.PathLike[str]) -> Path:
-    """``path`` if it is a regular file that only its owner can read or write."""
-    p = Path(path)
-    try:
-        st = p.stat()
-    except OSError as exc:
-        raise KeyFileError(f"key file {p}: {exc.strerror}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise KeyFileError(f"key file {p} is not a regular file")
-    if st.st_mode & 0o077:
-        raise KeyFileError(f"key file {p} has mode {stat.S_IMODE(st.st_mode):04o}: others can "
-                           f"read it; refused (chmod 600 {p})")
-    return p
 
 
 def _name(cn: str, fleet: str) -> x509.Name:

@@ -97,7 +97,8 @@ def test_voter_is_silent_for_one_lease_after_start() -> None:
     ask = Ask("z", 1, 1, 1, ReqRef(1, 1), 1)
     (reply,) = core.handle(AskReceived(1, 1, encode(ask)), at(100.0 + CFG.lease_s - 0.01))
     assert isinstance(reply, Reply) and reply.vote.reason == "recovering"
-    (reply,) = core.handle(AskReceived(2, 1, encode(ask)), at(100.0 + CFG.lease_s))
+    again = Ask("z", 1, 1, 2, ReqRef(1, 1), 2)  # a requester stamps every ask afresh
+    (reply,) = core.handle(AskReceived(2, 1, encode(again)), at(100.0 + CFG.lease_s))
     assert reply.vote.granted
 
 
@@ -109,7 +110,7 @@ def test_voter_grants_earliest_pending_and_rejects_stale_epoch() -> None:
     (r,) = core.handle(AskReceived(2, 2, encode(late)), at(5.1))
     assert r.vote.reason == "busy" and r.vote.promised == ReqRef(40, 1)
     core.handle(NoteReceived(1, encode(Released("z", 1, 1, 60, ReqRef(40, 1)))), at(5.2))
-    (r,) = core.handle(AskReceived(3, 2, encode(late)), at(5.3))
+    (r,) = core.handle(AskReceived(3, 2, encode(Ask("z", 2, 1, 55, ReqRef(50, 2), 1))), at(5.3))
     assert r.vote.reason == "stale_epoch" and r.vote.epoch == 1
     (r,) = core.handle(AskReceived(4, 2, encode(Ask("z", 2, 2, 61, ReqRef(50, 2), 2))), at(5.4))
     assert r.vote.granted and r.vote.promised_epoch == 2
@@ -135,7 +136,7 @@ def test_drone_last_known_inside_blocks_until_operator_clear() -> None:
     (r,) = core.handle(AskReceived(1, 2, encode(ask)), at(5.0))
     assert r.vote.reason == "occupied" and r.vote.occupied == (1,)
     core.handle(ClearReceived(encode(Clear("z", 0, 0, 11, 1))), at(6.0))
-    (r,) = core.handle(AskReceived(2, 2, encode(ask)), at(6.0))
+    (r,) = core.handle(AskReceived(2, 2, encode(Ask("z", 2, 1, 51, ReqRef(50, 2), 2))), at(6.0))
     assert r.vote.granted
 
 
@@ -145,3 +146,37 @@ def test_zones_are_independent() -> None:
     eb = core.request("b", at(5.0))
     assert [e.zone for e in ea + eb] == ["a", "b"]
     assert decode(ea[0].payload).zone == "a"
+
+
+def test_replayed_lease_messages_and_future_stamps_are_refused_and_counted() -> None:
+    core = DroneCore(3, ROSTER, ["z"], at(0.0), CFG)
+    ask = Ask("z", 1, 1, 40, ReqRef(40, 1), 1)
+    (r,) = core.handle(AskReceived(1, 1, encode(ask)), at(5.0))
+    assert r.vote.granted
+    assert core.handle(AskReceived(2, 1, encode(ask)), at(5.1)) == []  # the same ask again
+    released = Released("z", 1, 1, 60, ReqRef(40, 1))
+    core.handle(NoteReceived(1, encode(released)), at(5.2))
+    assert core.voters["z"].promise is None
+    # drone 1 asks again; an old Released of it, sent again, must not free the new promise
+    (r,) = core.handle(AskReceived(3, 1, encode(Ask("z", 1, 2, 70, ReqRef(70, 1), 2))), at(5.3))
+    assert r.vote.granted
+    core.handle(NoteReceived(1, encode(released)), at(5.4))
+    assert core.voters["z"].promise is not None and core.voters["z"].promise.req == ReqRef(70, 1)
+    clear = Clear("z", 0, 0, 80, 1)
+    core.handle(ClearReceived(encode(clear)), at(5.5))
+    core.handle(ClearReceived(encode(clear)), at(5.6))
+    # a stamp an hour ahead of this drone's clock (HLC: physical milliseconds << 16)
+    hour = int((at(5.7).wall_s + 3600) * 1000) << 16
+    future = Ask("z", 2, 1, hour, ReqRef(hour, 2), 1)
+    assert core.handle(AskReceived(4, 2, encode(future)), at(5.7)) == []
+    assert core.hlc.last.physical_ms < hour >> 16  # not adopted by this drone's clock
+    stats = core.statistics()
+    assert stats["replay"] == 3 and stats["future_stamp"] == 1, stats
+    # a requester's votes: an old vote sent again is refused too
+    req = DroneCore(1, ROSTER, ["z"], at(0.0), CFG)
+    (q, *_) = req.request("z", at(10.0))
+    a = decode(q.payload)
+    vote = Vote("z", 2, 1, 90, 1, a.round, a.req, True, "granted")
+    req.handle(VoteReceived(2, encode(vote)), at(10.01))
+    req.handle(VoteReceived(2, encode(vote)), at(10.02))
+    assert req.statistics()["replay"] == 1
