@@ -143,7 +143,8 @@ class FleetConfig(Strict):
         if ep:
             return ep
         run = os.environ.get("XDG_RUNTIME_DIR") or "/tmp"
-        return f"unixsock-stream/{run}/fleet-{self.fleet}-{uav}.sock"
+        # in a folder of this user's alone (the daemon makes it 0700 and checks it)
+        return f"unixsock-stream/{run}/fleet-{os.getuid()}/fleet-{self.fleet}-{uav}.sock"
 
 
 def _check(cfg: FleetConfig, source: str | None) -> FleetConfig:

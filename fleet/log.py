@@ -58,14 +58,24 @@ def get(name: str) -> logging.Logger:
 
 
 class OnceLogger:
-    """Log the first occurrence of each key at WARNING, count all of them."""
+    """Log the first occurrence of each key at WARNING, count all of them.  At most
+    ``max_keys`` keys are remembered (and logged): past that one line says so and the rest is
+    only counted, so a stranger inventing senders cannot grow memory or the log."""
 
-    def __init__(self, logger: logging.Logger) -> None:
+    def __init__(self, logger: logging.Logger, max_keys: int = 256) -> None:
         self._logger = logger
         self._seen: set[tuple[Any, ...]] = set()
+        self.max_keys = max_keys
+        self.unlogged = 0  # occurrences of new keys once the set was full
 
     def warn_once(self, key: tuple[Any, ...], msg: str, *args: Any, **extra: Any) -> bool:
         if key in self._seen:
+            return False
+        if len(self._seen) >= self.max_keys:
+            if self.unlogged == 0:
+                self._logger.warning("%d kinds of bad input logged: further new ones are "
+                                     "counted, not logged", self.max_keys, extra=extra)
+            self.unlogged += 1
             return False
         self._seen.add(key)
         self._logger.warning(msg + " (further ones are counted, not logged)", *args, extra=extra)

@@ -137,6 +137,7 @@ class FleetView(Msg, tag="view"):
     inbox_dropped: int = 0
     zones: list[ZoneView] = []
     zone_stats: dict[str, int] = {}
+    accepted: dict[str, int] = {}  # messages that passed the daemon's checks, per family
     # the daemon's own worker: how many times one attached since the daemon started (a worker
     # that finds more than one is a restart) and when the current one did (the daemon's
     # CLOCK_MONOTONIC, which the worker shares; 0.0: none attached yet)

@@ -64,6 +64,7 @@ class DroneCore:
             else:
                 voter.on_occupancy(event.uav, event.inside, event.stamp)
             return []
+        self.stats["in"] += 1  # every message event, whatever becomes of it
         msg = self._decode(event.payload)
         if msg is None or not self._fresh(event, msg, now):
             return []
@@ -115,7 +116,11 @@ class DroneCore:
             self.stats["future_stamp"] += 1
             return False
         sender = getattr(event, "sender_uav", None)
-        k = (type(msg).__name__, msg.uav if sender is None else sender)
+        who = msg.uav if sender is None else sender
+        if who not in self.roster and who != 0:
+            return True  # not stored (a stranger's ids must not grow this map): the voter or
+            # requester counts it as spoofed
+        k = (type(msg).__name__, who)
         last = self._last.get(k)
         if last is not None and msg.stamp <= last:
             self.stats["replay"] += 1

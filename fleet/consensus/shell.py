@@ -251,6 +251,7 @@ class ZoneService:
             self._intake.drop("local", "bad_lease_request", "worker",
                               f"zone {zone!r}, action {req.action!r}")
             return
+        self._intake.accepted["local"] += 1
         if req.action == "request":
             self._asked_at[zone] = now.mono_s  # when the request reached this daemon
             fx = self.core.request(zone, now)
@@ -345,7 +346,9 @@ class ZoneService:
 
     def status(self) -> dict[str, int]:
         with self._lock:
-            return self.core.statistics() if self.core else {}
+            out = self.core.statistics() if self.core else {}
+            out["local.accepted"] = self._intake.accepted["local"]
+            return out
 
     def bad_input(self) -> Counter[str]:
         with self._lock:

@@ -32,7 +32,7 @@ from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
 from fleet.peer.view import View
-from fleet.trust.files import signing_keys
+from fleet.trust.files import private_socket_dir, signing_keys
 from fleet.trust.zsec import Role
 
 _log = log.get("fleet.peer")
@@ -137,6 +137,7 @@ class Daemon:
     # -- life cycle -------------------------------------------------------------------------
     def open(self) -> None:
         cfg, k, inbox = self.cfg, self.keys, self.inbox
+        private_socket_dir(cfg.local_endpoint(self.uav))
         try:
             self.fleet = zenoh.open(zconf.session_config(cfg, Role.uav(self.uav),
                                                          self.member.listen, self.member.connect))
@@ -309,6 +310,7 @@ class Daemon:
         except DecodeError as exc:
             self.intake.drop("local", exc.kind, "worker", exc.detail)
             return
+        self.intake.accepted["local"] += 1
         own = self.compact_state()
         for svc in self.services:
             svc.observe_state(own)
@@ -319,6 +321,7 @@ class Daemon:
         except DecodeError as exc:
             self.intake.drop("local", exc.kind, "worker", exc.detail)
             return
+        self.intake.accepted["local"] += 1
         self.publish_event(ev.kind, ev.text, ev.data)
 
     def _on_worker_alive(self, item: Item, now: float) -> None:
@@ -366,6 +369,13 @@ class Daemon:
             total += svc.bad_input()
         return dict(total)
 
+    def accepted(self) -> dict[str, int]:
+        """Messages that passed the checks, per family (with :meth:`bad_input` and the inbox's
+        drops, every message that reached the daemon is accounted for)."""
+        out = dict(self.intake.accepted)
+        out["state"] = out.get("state", 0) + self.latest.received
+        return out
+
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None
         carried = {f: getattr(r, f) for f in _CARRIED} if r else {}
@@ -390,7 +400,8 @@ class Daemon:
         stats = {k: v for svc in self.services for k, v in svc.status().items()}
         return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
-                           zones=zones, zone_stats=stats, worker_attaches=self.worker_attaches,
+                           zones=zones, zone_stats=stats, accepted=self.accepted(),
+                           worker_attaches=self.worker_attaches,
                            worker_attached_mono_s=self.worker_attached_mono,
                            worker_detached_s=round(self.worker_detached_s, 3))
 

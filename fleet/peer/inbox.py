@@ -7,6 +7,7 @@ only one that waits on it and the only one that calls zenoh.
 from __future__ import annotations
 
 import queue
+import threading
 import time
 from typing import Any, NamedTuple
 
@@ -24,19 +25,25 @@ class Inbox:
     """``queue.SimpleQueue`` (C, about half the wake-up latency of ``queue.Queue``) with the
     bound kept here: an offer that finds ``maxsize`` items waiting is dropped and counted."""
 
-    def __init__(self, maxsize: int = 65536) -> None:
+    def __init__(self, maxsize: int = 4096, max_bytes: int = 4 << 20) -> None:
         self._q: queue.SimpleQueue[Item | None] = queue.SimpleQueue()
         self.maxsize = maxsize
+        self.max_bytes = max_bytes  # payload bytes waiting: what a flood can make us hold
         self.received = 0
         self.dropped = 0
+        self._bytes = 0
+        self._lock = threading.Lock()
 
     def offer(self, tag: str, key: str, payload: Any) -> bool:
         """Enqueue without waiting; False (and one more drop) when full."""
-        if self._q.qsize() >= self.maxsize:
-            self.dropped += 1
-            return False
+        size = len(payload) + len(key) if isinstance(payload, bytes) else len(key)
+        with self._lock:
+            if self._q.qsize() >= self.maxsize or self._bytes + size > self.max_bytes:
+                self.dropped += 1
+                return False
+            self._bytes += size
+            self.received += 1
         self._q.put_nowait(Item(tag, key, payload, time.monotonic()))
-        self.received += 1
         return True
 
     def offer_stop(self) -> None:
@@ -45,9 +52,14 @@ class Inbox:
     def wait_get(self, timeout_s: float) -> Item | None:
         """The next item, or None on timeout or stop marker."""
         try:
-            return self._q.get(timeout=max(0.0, timeout_s))
+            item = self._q.get(timeout=max(0.0, timeout_s))
         except queue.Empty:
             return None
+        if item is not None:
+            size = len(item.key) + (len(item.payload) if isinstance(item.payload, bytes) else 0)
+            with self._lock:
+                self._bytes -= size
+        return item
 
     def statistics(self) -> dict[str, int]:
         return {"received": self.received, "dropped": self.dropped, "queued": self._q.qsize()}

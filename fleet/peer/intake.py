@@ -29,6 +29,16 @@ _TYPES: dict[str, Any] = {"telemetry": m.Telemetry, "event": m.Event, "view": m.
                           "work": sm.Message}
 # family -> the drone a message speaks for (default: its ``uav`` field)
 _SENDER = {"work": sm.sender}
+# Every counter is ``<family>/<kind>`` from these fixed sets: whatever a stranger puts in a key
+# or payload, the counters (which travel in telemetry) stay this size.  An unknown family counts
+# under ``other``, an unknown kind under ``unknown``.
+FAMILIES = frozenset({"state", "telemetry", "event", "view", "work", "command", "alive",
+                      "zone_vote", "zone_lease", "local", "other"})
+KINDS = frozenset({"bad_key", "unknown_uav", "spoofed", "id_mismatch", "bad_payload",
+                   "wrong_schema", "too_large", "not_mavlink", "bad_crc", "unsigned",
+                   "bad_signature", "replay", "future", "wrong_message", "zone_msg",
+                   "unknown_tag", "bad_lease_request", "wrong_sender", "unknown"})
+MAX_COUNTERS = 64  # a remote drone's counters taken into the view (its telemetry), at most
 
 
 @dataclass(frozen=True)
@@ -46,14 +56,17 @@ class Intake:
         self.roster = set(roster)
         self.me = me
         self.counts: Counter[str] = Counter()
+        self.accepted: Counter[str] = Counter()  # per family: messages that passed
         self._state = StateDecoder(key, max_ahead_s)
         self._once = OnceLogger(logger)
         self._parsed: dict[str, tuple[str, ...]] = {}
 
     def drop(self, family: str, kind: str, sender: str, detail: str) -> None:
+        family = family if family in FAMILIES else "other"
+        kind = kind if kind in KINDS else "unknown"
         self.counts[f"{family}/{kind}"] += 1
-        self._once.warn_once((family, kind, sender), "dropped %s message from %s: %s: %s",
-                             family, sender, kind, detail[:200], uav=self.me)
+        self._once.warn_once((family, kind, sender[:40]), "dropped %s message from %s: %s: %s",
+                             family, sender[:40], kind, detail[:200], uav=self.me)
 
     def accept(self, key: str, payload: bytes, wall_s: float) -> Accepted | None:
         parts = self._parsed.get(key)
@@ -81,6 +94,7 @@ class Intake:
         try:
             if family == "state":
                 msg: Any = self._state.decode(payload, uav, wall_s)
+                self.accepted[family] += 1
                 return Accepted(family, uav, msg)
             kind = _TYPES.get(family)
             if kind is None:
@@ -94,6 +108,10 @@ class Intake:
         if who != uav:
             self.drop(family, "id_mismatch", part, f"message says uav {who}")
             return None
+        if family in ("telemetry", "view") and len(msg.bad_input) > MAX_COUNTERS:
+            self.drop(family, "too_large", part, f"{len(msg.bad_input)} counters")
+            return None
+        self.accepted[family] += 1
         return Accepted(family, uav, msg)
 
     def _command(self, verb: str, payload: bytes) -> Accepted | None:
@@ -105,5 +123,6 @@ class Intake:
         if cmd.verb != verb:
             self.drop("command", "id_mismatch", verb, f"payload verb {cmd.verb!r}")
             return None
+        self.accepted["command"] += 1
         return Accepted("command", cmd.uav, cmd)
 

@@ -124,3 +124,25 @@ def signing_keys(cfg: "FleetConfig") -> dict[int, bytes]:
             raise KeyFileError(f"signing key {p}: 32 bytes expected, got {len(key)}")
         out[uav] = key
     return out
+
+
+def private_socket_dir(endpoint: str) -> Path | None:
+    """Make sure a ``unixsock-stream/`` endpoint's socket is in a folder that only this user
+    can enter: its folder, or one above it, is ours with no access for group and others, and
+    every folder between is ours too (so nobody else can swap one).  A missing folder is made
+    0700.  Other endpoints: None."""
+    if not endpoint.startswith("unixsock-stream/"):
+        return None
+    sock = Path(endpoint[len("unixsock-stream/"):])
+    d = sock.parent
+    if not d.exists():
+        d.mkdir(mode=0o700, parents=True)
+    uid = os.getuid()
+    for p in [d, *d.parents]:
+        st = p.stat()
+        if st.st_uid != uid:
+            break
+        if not st.st_mode & 0o077:
+            return d
+    raise KeyFileError(f"local socket folder {d}: others can enter it (no folder of this user's "
+                       f"alone on its path): chmod 700 {d}, or name another in [[uav]] local")

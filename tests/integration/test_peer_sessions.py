@@ -3,6 +3,8 @@ leaks onto the fleet network."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import threading
 import time
 
@@ -15,7 +17,9 @@ from fleet.peer import zconf
 from fleet.peer.daemon import Daemon
 from fleet.peer.local import LocalClient
 from tests.conftest import wait_for
-from tests.fleetfile import make
+from fleet.trust.zsec import Role
+from tests.fleetfile import OPERATOR, make
+from tests.trust_sessions import member, stranger
 
 
 @pytest.fixture
@@ -54,8 +58,13 @@ def test_daemons_see_each_other_alive(fleet3):
 def test_worker_reports_reach_the_fleet_and_local_keys_never_do(fleet3):
     cfg, ds = fleet3
     seen: list[str] = []
-    spy = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [cfg.uav[0].listen[0]]))
-    spy_sub = spy.declare_subscriber("**", lambda s: seen.append(str(s.key_expr)))
+    # the secured fleet: a ground station's certificate, subscribed to everything (its own
+    # access control would not even declare `**`: a session of no access control of its own)
+    kd = Path(cfg.security.keys_dir)
+    spy = stranger(cfg, kd / "ca.pem", kd / f"operator-{OPERATOR}.pem",
+                   kd / f"operator-{OPERATOR}.key")
+    spy_subs = [spy.declare_subscriber(ke, lambda s: seen.append(str(s.key_expr)))
+                for ke in ("**", f"fleet/{cfg.fleet}/**")]
     keys = Keys(cfg.fleet)
     worker_tokens: list[str] = []
     spy_live = spy.liveliness().declare_subscriber(
@@ -88,7 +97,8 @@ def test_worker_reports_reach_the_fleet_and_local_keys_never_do(fleet3):
         assert status(ds[1], 1) == "alive"  # the daemon keeps running without its worker
     finally:
         spy_live.undeclare()
-        spy_sub.undeclare()
+        for s in spy_subs:
+            s.undeclare()
         spy.close()
     assert seen, "the spy saw nothing at all: the test would prove nothing"
     assert not [k for k in seen if "local" in k.split("/")[:1]], seen
@@ -98,7 +108,7 @@ def test_worker_reports_reach_the_fleet_and_local_keys_never_do(fleet3):
 def test_operator_command_reaches_only_the_addressed_worker(fleet3):
     cfg, ds = fleet3
     keys = Keys(cfg.fleet)
-    gcs = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [u.listen[0] for u in cfg.uav]))
+    gcs = member(cfg, Role.operator(OPERATOR))
     try:
         with LocalClient(cfg.local_endpoint(2)) as w2, LocalClient(cfg.local_endpoint(3)) as w3:
             wait_for(lambda: ds[1].worker_alive and ds[2].worker_alive, 5, "workers attached")

@@ -4,6 +4,8 @@ sharing glue shares out the lanes of a drone whose daemon dies."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import threading
 import time
 
@@ -21,7 +23,9 @@ from fleet.peer.local import LocalClient
 from fleet.peer.work import WorkRelay
 from fleet.worker.sharing import WorkSharing
 from tests.conftest import wait_for
-from tests.fleetfile import make
+from fleet.trust.zsec import Role
+from tests.fleetfile import OPERATOR, make
+from tests.trust_sessions import member, stranger
 
 LANES_OF = {1: (0, 1, 2, 3), 2: (), 3: (4,)}
 ENDS = {i: ((0.0, 2.0 * i), (20.0, 2.0 * i)) for i in range(5)}
@@ -101,17 +105,23 @@ def test_a_worker_speaking_for_another_drone_is_not_relayed(relayed):
 
 def test_a_remote_impostor_on_a_drones_key_is_counted_there(relayed):
     cfg, ds, cs, _kill = relayed
-    spy = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [cfg.uav[0].listen[0]]))
+    # on the secured fleet only a holder of drone 1's certificate may put on drone 1's key (the
+    # access control stops anyone else first): a second session with it is the impostor the
+    # daemon's own check catches; junk on drone 2's key comes from drone 2's certificate
+    keys_dir = Path(cfg.security.keys_dir)
+    spy = member(cfg, Role.uav(1))
+    spy2 = stranger(cfg, keys_dir / "ca.pem", keys_dir / "uav-2.pem", keys_dir / "uav-2.key")
     try:
         def counted():
             spy.put(Keys(cfg.fleet).uav(1, "work"), sm.encode(sm.Progress(1, 0, 0, 1, ())))
-            spy.put(Keys(cfg.fleet).uav(2, "work"), b"\xc1garbage")
+            spy2.put(Keys(cfg.fleet).uav(2, "work"), b"\xc1garbage")
             return ds[0].bad_input().get("work/spoofed") and ds[0].bad_input().get(
                 "work/bad_payload")
 
         wait_for(counted, 10, "daemon 1 to count the impostor and the garbage", every_s=0.1)
     finally:
         spy.close()
+        spy2.close()
     assert not cs[1].work_nowait()  # neither reached drone 1's worker
 
 
