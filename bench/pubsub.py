@@ -2,8 +2,12 @@
 bare UDP socket, plus a daemon's CPU and memory in a 3-drone fleet at 10 Hz.
 
 Prints one JSON object:
-{"ours": {"p50_us", "p99_us", "n"}, "zenoh": {...}, "udp": {...}, "ratio_vs_zenoh": ...,
- "daemon": {"cpu_pct", "rss_mb", "state_hz"}}
+{"ours": {"p50_us", "p99_us", "n"}, "secured": {...}, "zenoh": {...}, "udp": {...},
+ "ratio_vs_zenoh": ..., "ratio_secured_vs_plain": ...,
+ "daemon": {"cpu_pct", "rss_mb", "state_hz"}, "daemon_secured": {...}}
+
+"secured" is "ours" on the secured fleet (mutual TLS, the roster's access control, per-drone
+signing keys), interleaved with the others in the same run; "ours" runs in plain mode.
 
 One-way latency uses CLOCK_MONOTONIC, which every process on a Linux machine shares.  "ours" is
 the full path: StateEncoder + the daemon's publisher in the sender, and zenoh callback -> key
@@ -44,19 +48,25 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def fleet_file(tmp: Path, n: int) -> Path:
+def fleet_file(tmp: Path, n: int, secure: bool = False) -> Path:
+    """A loopback fleet file; ``secure``: fresh keys, mutual TLS, the roster's access control
+    (what a real fleet runs), else plain mode."""
     import msgspec
 
     from fleet import config
+    from fleet.trust.run import make_keys
 
     ports = [free_port() for _ in range(n)]
     cfg = config.local_fleet(n, ports[0], fleet="bench", sock_dir=str(tmp))
     uavs = [msgspec.structs.replace(u, listen=[f"tcp/127.0.0.1:{ports[i]}"],
                                     connect=[f"tcp/127.0.0.1:{ports[j]}" for j in range(i)])
             for i, u in enumerate(cfg.uav)]
-    tmp.mkdir(parents=True, exist_ok=True)
+    tmp.mkdir(parents=True, exist_ok=True, mode=0o700)
+    cfg = msgspec.structs.replace(cfg, uav=uavs)
+    if secure:
+        cfg = config.secured(cfg, str(make_keys(tmp / "keys", cfg, ["bench"])), ["bench"])
     path = tmp / "bench.toml"
-    path.write_text(config.dumps(msgspec.structs.replace(cfg, uav=uavs)))
+    path.write_text(config.dumps(cfg))
     return path
 
 
@@ -141,7 +151,7 @@ def match(sent: list[tuple[int, float]], got: list[tuple[int, float]]) -> list[f
     return lat
 
 
-KINDS = ("udp", "zenoh", "ours")
+KINDS = ("udp", "zenoh", "ours", "secured")
 
 
 def measure(tmp: Path) -> dict[str, list[float]]:
@@ -156,7 +166,8 @@ def measure(tmp: Path) -> dict[str, list[float]]:
     from fleet.peer.daemon import Daemon
 
     seconds = len(KINDS) * N_MSGS / RATE_HZ + 5.0
-    paths = {k: fleet_file(tmp / k, 2) for k in ("zenoh", "ours")}
+    paths = {k: fleet_file(tmp / k, 2, secure=k == "secured") for k in ("zenoh", "ours",
+                                                                        "secured")}
     port = free_port()
     rx = {
         "udp": start_receiver(["--recv", "udp", "--port", str(port), "--seconds", str(seconds)]),
@@ -164,6 +175,8 @@ def measure(tmp: Path) -> dict[str, list[float]]:
                                  "--seconds", str(seconds)]),
         "ours": start_receiver(["--recv", "ours", "--config", str(paths["ours"]),
                                 "--seconds", str(seconds)]),
+        "secured": start_receiver(["--recv", "ours", "--config", str(paths["secured"]),
+                                   "--seconds", str(seconds)]),
     }
     zcfg, ocfg = config.load(paths["zenoh"]), config.load(paths["ours"])
     frame = _frame(zcfg)
@@ -174,6 +187,8 @@ def measure(tmp: Path) -> dict[str, list[float]]:
     d = Daemon(ocfg, 1)
     d.open()
     enc, dpub, clock = d._encoder, d._state_pub, d.clock
+    ds = Daemon(config.load(paths["secured"]), 1)
+    ds.open()
     seq = [0]
 
     def bare_frame() -> bytes:
@@ -193,7 +208,12 @@ def measure(tmp: Path) -> dict[str, list[float]]:
         dpub.put(f)
         return f[4]
 
-    sends = {"udp": send_udp, "zenoh": send_zenoh, "ours": send_ours}
+    def send_secured() -> int:
+        f = ds._encoder.encode(CompactState(1, 0), ds.clock.wall())
+        ds._state_pub.put(f)
+        return f[4]
+
+    sends = {"udp": send_udp, "zenoh": send_zenoh, "ours": send_ours, "secured": send_secured}
     time.sleep(1.0)  # links up
     sent: dict[str, list[tuple[int, float]]] = {k: [] for k in KINDS}
     period = 1.0 / RATE_HZ
@@ -207,6 +227,7 @@ def measure(tmp: Path) -> dict[str, list[float]]:
         sent[kind].append((sends[kind](), t0))
         t_next += period
     d.close()
+    ds.close()
     pub.undeclare()
     s.close()
     tx.close()
@@ -285,8 +306,14 @@ def main() -> int:
         result["ratio_vs_zenoh"] = round(result["ours"]["p50_us"] / result["zenoh"]["p50_us"], 3)
         result["ratio_p99_vs_zenoh"] = round(
             result["ours"]["p99_us"] / result["zenoh"]["p99_us"], 3)
+        result["ratio_secured_vs_plain"] = round(
+            result["secured"]["p50_us"] / result["ours"]["p50_us"], 3)
+        result["ratio_p99_secured_vs_plain"] = round(
+            result["secured"]["p99_us"] / result["ours"]["p99_us"], 3)
         result["daemon"] = daemon_cost(fleet_file(Path(tmp) / "cost", 3))
-    result["targets"] = {"ratio_vs_zenoh_max": 1.3, "cpu_pct_max": 5.0, "rss_mb_max": 80.0}
+        result["daemon_secured"] = daemon_cost(fleet_file(Path(tmp) / "cost_s", 3, secure=True))
+    result["targets"] = {"ratio_vs_zenoh_max": 1.3, "cpu_pct_max": 5.0, "rss_mb_max": 80.0,
+                         "ratio_secured_vs_plain_max": 1.15}
     print(json.dumps(result))
     return 0
 

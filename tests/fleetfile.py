@@ -19,23 +19,15 @@ OPERATOR = "op"
 
 
 def make_keys(keys: Path, cfg: config.FleetConfig, operators: list[str] = [OPERATOR]) -> Path:
-    """A fresh CA and every roster drone's and ``operators``' keys in ``keys`` (what
-    ``fleet keys init`` and ``fleet keys issue --all`` write)."""
-    from fleet.trust import pki
-    from fleet.trust.files import signing_key_path
-    from fleet.trust.zsec import Role
+    """A fresh CA and every roster drone's and ``operators``' keys in ``keys``."""
+    from fleet.trust.run import make_keys as make
 
-    pki.make_ca(keys, cfg.fleet)
-    for u in cfg.roster:
-        pki.issue(keys, Role.uav(u).cn)
-        pki.write_signing_key(signing_key_path(keys, u))
-    for o in operators:
-        pki.issue(keys, Role.operator(o).cn)
-    return keys
+    return make(keys, cfg, list(operators))
 
 
 def make(tmp: Path, n: int = 3, fleet: str = "t", secure: bool = True,
-         **overrides: object) -> tuple[config.FleetConfig, Path]:
+         max_drift_ms: int | None = None, **overrides: object
+         ) -> tuple[config.FleetConfig, Path]:
     ports = free_ports(n)
     cfg = config.local_fleet(n, ports[0], fleet=fleet, sock_dir=str(tmp))
     uavs = [msgspec.structs.replace(
@@ -45,6 +37,9 @@ def make(tmp: Path, n: int = 3, fleet: str = "t", secure: bool = True,
     if secure:
         keys = make_keys(tmp / "keys", cfg)
         cfg = config.secured(cfg, str(keys), operators=[OPERATOR])
+    if max_drift_ms is not None:
+        cfg = msgspec.structs.replace(cfg, security=msgspec.structs.replace(
+            cfg.security, max_drift_ms=max_drift_ms))
     path = tmp / f"{fleet}.toml"
     path.write_text(config.dumps(cfg))
     return config.load(path), path

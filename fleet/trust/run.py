@@ -17,13 +17,25 @@ _log = log.get("fleet.trust")
 RUN_OPERATOR = "sim"
 
 
-def secure_run(config_path: str, run: Path, plain: bool = False
-               ) -> tuple[fconfig.FleetConfig, str]:
-    """(fleet config, path of the fleet file every process of the run is given)."""
+def make_keys(keys: Path, cfg: fconfig.FleetConfig, operators: list[str]) -> Path:
+    """A fresh CA in ``keys`` and every roster drone's and ``operators``' keys (what ``fleet
+    keys init`` and ``fleet keys issue --all`` write)."""
     from fleet.trust import pki
     from fleet.trust.files import signing_key_path
     from fleet.trust.zsec import Role
 
+    pki.make_ca(keys, cfg.fleet)
+    for u in cfg.roster:
+        pki.issue(keys, Role.uav(u).cn)
+        pki.write_signing_key(signing_key_path(keys, u))
+    for o in operators:
+        pki.issue(keys, Role.operator(o).cn)
+    return keys
+
+
+def secure_run(config_path: str, run: Path, plain: bool = False
+               ) -> tuple[fconfig.FleetConfig, str]:
+    """(fleet config, path of the fleet file every process of the run is given)."""
     cfg = fconfig.load(config_path)
     if cfg.security.mode == "tls":
         return cfg, config_path
@@ -31,14 +43,8 @@ def secure_run(config_path: str, run: Path, plain: bool = False
         _log.warning("PLAIN mode asked for (--plain): no TLS, no access control, one shared "
                      "signing key; for tests only")
         return cfg, config_path
-    keys = (run / "keys").resolve()
-    pki.make_ca(keys, cfg.fleet)
-    for u in cfg.roster:
-        pki.issue(keys, Role.uav(u).cn)
-        pki.write_signing_key(signing_key_path(keys, u))
     operators = [*cfg.security.operators, RUN_OPERATOR]
-    for o in operators:
-        pki.issue(keys, Role.operator(o).cn)
+    keys = make_keys((run / "keys").resolve(), cfg, operators)
     secured = fconfig.secured(cfg, str(keys), operators=operators)
     path = run / "fleet.toml"
     path.write_text(fconfig.dumps(secured))

@@ -16,7 +16,9 @@ OFFSETS_S = {1: -4.0, 2: 0.0, 3: 5.5}
 
 
 def test_clock_offsets(tmp_path, fleet):
-    cfg, path = make(tmp_path, 3, lease=lc.fast_lease())
+    # the fleet's drift bound must cover its clocks' offsets (9.5 s apart here): with the
+    # default 500 ms, messages stamped by the drone 5.5 s ahead are refused as from the future
+    cfg, path = make(tmp_path, 3, lease=lc.fast_lease(), max_drift_ms=12000)
     lc.start_daemons(fleet, path, cfg,
                      extra={u: ["--wall-offset-s", str(off)] for u, off in OFFSETS_S.items()})
     lc.wait_mesh(cfg)
