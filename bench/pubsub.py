@@ -165,7 +165,7 @@ def measure(tmp: Path) -> dict[str, list[float]]:
     from fleet.peer import zconf
     from fleet.peer.daemon import Daemon
 
-    seconds = len(KINDS) * N_MSGS / RATE_HZ + 5.0
+    seconds = len(KINDS) * N_MSGS / RATE_HZ + 20.0  # slack: set-up (TLS keys, 2 daemons)
     paths = {k: fleet_file(tmp / k, 2, secure=k == "secured") for k in ("zenoh", "ours",
                                                                         "secured")}
     port = free_port()

@@ -70,7 +70,9 @@ class StateEncoder:
     compare against byte for byte (it costs several times more per frame: this runs 10 times a
     second on a small companion computer and sits on the fleet's latency path)."""
 
-    def __init__(self, uav: int, key: bytes, wall_s: float) -> None:
+    def __init__(self, uav: int, key: bytes, wall_s: float, last_stamp: int = 0) -> None:
+        """``last_stamp``: the last timestamp this drone signed before a restart (persisted):
+        the stream goes on after it even if the wall clock went back."""
         m = dialect.load()
         self._crc_extra = bytes([m.MAVLink_fleet_state_message.crc_extra])
         msgid = m.MAVLINK_MSG_ID_FLEET_STATE
@@ -78,7 +80,7 @@ class StateEncoder:
         self._sysid = uav & 0xFF  # also the signature's link id
         self._key = key
         self._seq = 0
-        self.timestamp = mavlink_time(wall_s)
+        self.timestamp = max(mavlink_time(wall_s), last_stamp)
         self.uav = uav
 
     def encode(self, s: CompactState, wall_s: float) -> bytes:

@@ -32,7 +32,7 @@ from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
 from fleet.peer.view import View
-from fleet.trust.files import private_socket_dir, signing_keys
+from fleet.trust.files import StampFile, private_socket_dir, signing_keys
 from fleet.trust.zsec import Role
 
 _log = log.get("fleet.peer")
@@ -119,7 +119,9 @@ class Daemon:
         # uav/* families beyond state and telemetry -> the service that takes them (its start()
         # registers here, e.g. "work": fleet.peer.work.WorkRelay)
         self.families: dict[str, Callable[[Accepted, float], None]] = {}
-        self._encoder = StateEncoder(uav, self.signing_keys[uav], self.clock.wall())
+        self._stamps = StampFile(cfg, uav)
+        self._encoder = StateEncoder(uav, self.signing_keys[uav], self.clock.wall(),
+                                     self._stamps.load())
         self.report: m.WorkerReport | None = None
         self.worker_alive = False
         self.worker_attaches = 0  # since the daemon started; more than one: a worker restarted
@@ -238,6 +240,10 @@ class Daemon:
             self._state_pub.put(self._encoder.encode(self.compact_state(), self.clock.wall()))
         elif name == "telemetry":
             self._telemetry_pub.put(m.encode(self.telemetry(now)))
+            # the last signing timestamp, for a restart whose clock went back (no margin ahead:
+            # it would be refused as from the future; at most 0.5 s of frames after a crash
+            # fall behind it and are taken for replays until the new stream passes it)
+            self._stamps.save(self._encoder.timestamp)
         elif name == "local_view":
             assert self.local is not None
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))

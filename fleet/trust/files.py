@@ -146,3 +146,31 @@ def private_socket_dir(endpoint: str) -> Path | None:
             return d
     raise KeyFileError(f"local socket folder {d}: others can enter it (no folder of this user's "
                        f"alone on its path): chmod 700 {d}, or name another in [[uav]] local")
+
+
+class StampFile:
+    """The last MAVLink signing timestamp of one drone's stream, kept across restarts (so a
+    daemon whose clock went back after a restart does not sign frames its peers take for
+    replays).  In tls mode beside the drone's keys, else beside its local socket."""
+
+    def __init__(self, cfg: "FleetConfig", uav: int) -> None:
+        d = cfg.security.keys_dir if cfg.security.mode == "tls" else ""
+        if not d:
+            ep = cfg.local_endpoint(uav)
+            d = str(Path(ep.split("/", 1)[1]).parent) if ep.startswith("unixsock") else ""
+        self.path = Path(d) / f"uav-{uav}.sigstamp" if d else None
+
+    def load(self) -> int:
+        if self.path is None:
+            return 0
+        try:
+            return int(self.path.read_text().strip() or 0)
+        except (OSError, ValueError):
+            return 0
+
+    def save(self, stamp: int) -> None:
+        if self.path is not None:
+            try:
+                write_private(self.path, f"{stamp}\n".encode(), force=True)
+            except OSError:
+                pass  # read-only keys folder: the clock alone then

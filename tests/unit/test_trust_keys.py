@@ -134,3 +134,33 @@ def test_state_signed_per_drone_and_future_stamps_bounded(tmp_path):
     # the stamp an hour ahead was not taken as the stream's last: a fresh frame still passes
     fresh = StateEncoder(2, keys[2], now).encode(CompactState(2, 3), now + 0.2)
     assert dec.decode(fresh, 2, now + 0.2).uav == 2
+
+
+def test_replayed_frames_of_a_restarted_sender_are_refused_and_its_stamp_survives(tmp_path):
+    from fleet.trust.files import StampFile
+
+    cfg, _ = secured_fleet(tmp_path)
+    keys = signing_keys(cfg)
+    now = time.time()
+    dec = StateDecoder(keys)
+    enc = StateEncoder(2, keys[2], now)
+    old = [enc.encode(CompactState(2, 3), now + i * 0.1) for i in range(5)]
+    for i, f in enumerate(old):
+        dec.decode(f, 2, now + i * 0.1)
+    stamps = StampFile(cfg, 2)
+    stamps.save(enc.timestamp)
+    assert stat.S_IMODE(stamps.path.stat().st_mode) == 0o600
+    # drone 2 restarts with its wall clock 10 s behind: it goes on after its saved stamp
+    back = now - 10
+    enc2 = StateEncoder(2, keys[2], back, StampFile(cfg, 2).load())
+    fresh = enc2.encode(CompactState(2, 4), back)
+    assert dec.decode(fresh, 2, now + 0.5).state == 4
+    for f in old:  # its frames from before the restart, sent again
+        with pytest.raises(DecodeError) as e:
+            dec.decode(f, 2, now + 0.6)
+        assert e.value.kind == "replay"
+    # without the saved stamp, the restarted drone's frames would all be taken for replays
+    enc3 = StateEncoder(2, keys[2], back)
+    with pytest.raises(DecodeError) as e:
+        dec.decode(enc3.encode(CompactState(2, 4), back), 2, now + 0.7)
+    assert e.value.kind == "replay"
