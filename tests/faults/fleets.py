@@ -11,9 +11,11 @@ from fleet import config
 PORT = 7447
 
 
-def lab_fleet(tmp: Path, lab, fleet: str = "f", proto: str = "tcp",
+def lab_fleet(tmp: Path, lab, fleet: str = "f", proto: str = "tcp", secure: bool = True,
               **overrides: object) -> tuple[config.FleetConfig, Path]:
-    """Drone i listens on <proto>/10.213.0.i:7447 and connects to every drone before it."""
+    """Drone i listens on <proto>/10.213.0.i:7447 and connects to every drone before it;
+    secured (fresh keys, ``tcp/`` made ``tls/``, as tests.fleetfile.make) unless ``secure`` is
+    False or the protocol is not TCP."""
     n = lab.n
     cfg = config.local_fleet(n, PORT, fleet=fleet, sock_dir=str(tmp))
     uavs = [msgspec.structs.replace(
@@ -21,6 +23,10 @@ def lab_fleet(tmp: Path, lab, fleet: str = "f", proto: str = "tcp",
         connect=[f"{proto}/{lab.addr(j + 1)}:{PORT}" for j in range(i)])
         for i, u in enumerate(cfg.uav)]
     cfg = msgspec.structs.replace(cfg, uav=uavs, **overrides)
+    if secure and proto == "tcp":
+        from tests.fleetfile import OPERATOR, make_keys
+
+        cfg = config.secured(cfg, str(make_keys(tmp / "keys", cfg)), operators=[OPERATOR])
     path = tmp / f"{fleet}.toml"
     path.write_text(config.dumps(cfg))
     return config.load(path), path
