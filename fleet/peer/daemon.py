@@ -31,6 +31,7 @@ from fleet.peer import zconf
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
+from fleet.peer.offers import query_offer, sample_offer, token_offer, uav_offer  # noqa: F401
 from fleet.peer.view import View
 from fleet.trust.files import StampFile, private_socket_dir, signing_keys
 from fleet.trust.zsec import Role
@@ -60,44 +61,6 @@ class Service(Protocol):
     def bad_input(self) -> Counter[str]: ...
 
     def close(self) -> None: ...
-
-
-def sample_offer(inbox: Inbox, tag: str):
-    """A zenoh callback that copies key and payload out and offers them (never blocks)."""
-
-    def cb(sample: zenoh.Sample) -> None:
-        inbox.offer(tag, str(sample.key_expr), sample.payload.to_bytes())
-
-    return zconf.direct(cb)
-
-
-def uav_offer(inbox: Inbox, latest: LatestStates):
-    """The fleet's ``uav/*/*`` samples: compact states to their latest-value slot, the rest to
-    the inbox."""
-
-    def cb(sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        if key.endswith("/state"):
-            latest.offer(key, sample.payload.to_bytes())
-        else:
-            inbox.offer("uav", key, sample.payload.to_bytes())
-
-    return zconf.direct(cb)
-
-
-def token_offer(inbox: Inbox, tag: str):
-    def cb(sample: zenoh.Sample) -> None:
-        inbox.offer(tag, str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
-
-    return zconf.direct(cb)
-
-
-def query_offer(inbox: Inbox, tag: str):
-    def cb(query: zenoh.Query) -> None:
-        if not inbox.offer(tag, str(query.key_expr), query):
-            query.drop()
-
-    return zconf.direct(cb)
 
 
 class Daemon:
