@@ -159,10 +159,11 @@ def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet, request):
 
     def counted():
         now = lc.zone_stats(cfg)
-        key = "voter.stale_epoch"
+        key = "replay"  # the core's one replay check (older than drone 1's last note), before
+        # the voter's own epoch check would see it
         return all(now.get(u, {}).get(key, 0) > before[u].get(key, 0) for u in cfg.roster) and now
 
-    after = wait_until(counted, 5, "every voter counting the replayed Released as stale")
+    after = wait_until(counted, 5, "every drone counting the replayed Released as a replay")
     v = lc.views(cfg)
     assert v is not None
     h_after = fleet.start("hold2b", lc.hold_args(path, 2, 0.05, cycles=2, timeout_s=20))
