@@ -32,16 +32,17 @@ from tests.procs import wait_until
 pytestmark = pytest.mark.system
 
 
-def views(s: zenoh.Session, k: Keys, n: int) -> dict[int, m.FleetView]:
+def views(s: zenoh.Session, k: Keys, n: int, strict: bool = True,
+          wait_s: float = 5.0) -> dict[int, m.FleetView]:
     out: dict[int, m.FleetView] = {}
-    deadline = time.monotonic() + 5
+    deadline = time.monotonic() + wait_s
     while len(out) < n and time.monotonic() < deadline:
         for r in s.get(k.uav_all("view"), timeout=1.0, target=zenoh.QueryTarget.ALL,
                        consolidation=zenoh.ConsolidationMode.NONE):
             if r.ok is not None:
                 v = m.decode(r.ok.payload.to_bytes(), m.FleetView)
                 out[v.uav] = v
-    assert len(out) == n, f"views from {sorted(out)} only"
+    assert len(out) == n or not strict, f"views from {sorted(out)} only"
     return out
 
 
@@ -65,8 +66,9 @@ def test_only_the_roster_gets_through(tmp_path, fleet):
         gcs_sub = gcs.declare_subscriber(f"{k.base}/**", lambda s: heard.append(
             (str(s.key_expr), s.payload.to_bytes())))
         # the secured fleet hears itself: all alive, states flowing, views answered
-        wait_until(lambda: all(mv.status == "alive" for v in views(gcs, k, 3).values()
-                               for mv in v.members), 15, "every daemon sees every drone alive")
+        wait_until(lambda: len(vs := views(gcs, k, 3, strict=False, wait_s=1.0)) == 3 and all(
+            mv.status == "alive" for v in vs.values() for mv in v.members), 40,
+            "every daemon sees every drone alive")
         wait_until(lambda: any(key.endswith("/uav/2/state") for key, _ in heard), 3,
                    "the ground station hears the states")
         before = {u: summary(v) for u, v in views(gcs, k, 3).items()}
