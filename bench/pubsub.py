@@ -26,6 +26,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -71,6 +72,17 @@ def fleet_file(tmp: Path, n: int, secure: bool = False) -> Path:
 
 
 # -- receivers (run as subprocesses) ----------------------------------------------------------
+def until_stdin_closed(seconds: float) -> threading.Event:
+    """Set when the sender closes our stdin (all sent), or after ``seconds`` at the latest:
+    a receiver's window does not depend on how long the others took to start."""
+    done = threading.Event()
+    threading.Thread(target=lambda: (sys.stdin.read(), done.set()), daemon=True).start()
+    timer = threading.Timer(seconds, done.set)
+    timer.daemon = True  # must not keep the receiver alive once it has printed
+    timer.start()
+    return done
+
+
 def recv_ours(path: str, seconds: float) -> list[tuple[int, float]]:
     from fleet import config
     from fleet.peer.daemon import Daemon
@@ -84,9 +96,8 @@ def recv_ours(path: str, seconds: float) -> list[tuple[int, float]]:
 
     d.latest.stored = stored  # type: ignore[method-assign]
     d.open()
-    import threading
-
-    threading.Timer(seconds, d.stop).start()
+    done = until_stdin_closed(seconds)
+    threading.Thread(target=lambda: (done.wait(), d.stop()), daemon=True).start()
     print("ready", flush=True)
     d.run()
     d.close()
@@ -105,8 +116,9 @@ def recv_zenoh(path: str, seconds: float) -> list[tuple[int, float]]:
     # a direct callback, as the daemon's own (zconf.direct): the same zenoh path for both
     sub = s.declare_subscriber("bare/state", zconf.direct(
         lambda smp: got.append((smp.payload.to_bytes()[4], time.monotonic()))))
+    done = until_stdin_closed(seconds)
     print("ready", flush=True)
-    time.sleep(seconds)
+    done.wait()
     sub.undeclare()
     s.close()
     return got
@@ -117,9 +129,9 @@ def recv_udp(port: int, seconds: float) -> list[tuple[int, float]]:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", port))
         s.settimeout(0.2)
+        done = until_stdin_closed(seconds)
         print("ready", flush=True)
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+        while not done.is_set():
             try:
                 data = s.recv(2048)
             except TimeoutError:
@@ -130,7 +142,8 @@ def recv_udp(port: int, seconds: float) -> list[tuple[int, float]]:
 
 # -- senders (in this process) ------------------------------------------------------------------
 def start_receiver(args: list[str]) -> subprocess.Popen[str]:
-    p = subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE, text=True)
+    p = subprocess.Popen([sys.executable, __file__, *args], stdout=subprocess.PIPE,
+                         stdin=subprocess.PIPE, text=True)
     assert p.stdout is not None
     line = p.stdout.readline()
     if line.strip() != "ready":
@@ -165,7 +178,7 @@ def measure(tmp: Path) -> dict[str, list[float]]:
     from fleet.peer import zconf
     from fleet.peer.daemon import Daemon
 
-    seconds = len(KINDS) * N_MSGS / RATE_HZ + 20.0  # slack: set-up (TLS keys, 2 daemons)
+    seconds = 600.0  # at most: each receiver stops when its stdin is closed (all sent)
     paths = {k: fleet_file(tmp / k, 2, secure=k == "secured") for k in ("zenoh", "ours",
                                                                         "secured")}
     port = free_port()
@@ -232,8 +245,14 @@ def measure(tmp: Path) -> dict[str, list[float]]:
     s.close()
     tx.close()
     out: dict[str, list[float]] = {}
+    time.sleep(1.0)  # the last frames land
+    for p in rx.values():
+        assert p.stdin is not None
+        p.stdin.close()
     for kind, p in rx.items():
-        text, _ = p.communicate(timeout=seconds + 20)
+        assert p.stdout is not None
+        text = p.stdout.read()
+        p.wait(60)
         lat = match(sent[kind], [tuple(x) for x in json.loads(text)])  # type: ignore[misc]
         if len(lat) < 0.9 * N_MSGS:
             raise RuntimeError(f"{kind}: only {len(lat)} of {N_MSGS} frames matched")
