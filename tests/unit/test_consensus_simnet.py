@@ -64,5 +64,7 @@ def test_the_checker_catches_voters_that_forget_their_grant() -> None:
 
 
 def test_the_checker_catches_clocks_drifting_beyond_the_margin() -> None:
-    # rates 60 % apart, far beyond the 2 % the margins allow for
-    assert seeds_with_overlap(rate_skew=0.6)
+    # rates 60 % apart, far beyond the 2 % the margins allow for (the drift bound on stamps,
+    # which would refuse the fast drone's messages once it is 0.5 s ahead, is set out of the
+    # way: this checks the checker)
+    assert seeds_with_overlap(rate_skew=0.6, lease=LeaseConfig(max_ahead_s=1e9))
