@@ -140,7 +140,10 @@ class Probe:
 
         self.lat_ms: list[float] = []
         self.on = False
-        self.session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "bench probe")
+        from fleet.trust.files import default_operator
+
+        self.session = zconf.open_session(cfg, default_operator(cfg), cfg.gcs_session(),
+                                          "bench probe")
 
         def cb(sample) -> None:
             if self.on:

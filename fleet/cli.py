@@ -29,6 +29,7 @@ GROUPS: dict[str, str] = {
     "mission": "fleet.mission.cli",
     "worker": "fleet.worker.cli",
     "router": "fleet.peer.router",
+    "keys": "fleet.trust.cli",
 }
 
 

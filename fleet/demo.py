@@ -34,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--peers-only", action="store_true",
                    help="only the peer daemons and the lease cycling through them (15 s)")
     p.add_argument("--seconds", type=float, default=15.0, help="--peers-only: how long")
+    p.add_argument("--plain", action="store_true",
+                   help="no TLS, no access control (tests only); default: fresh keys, secured")
     p.set_defaults(func=main)
 
 
@@ -48,9 +50,12 @@ def main(args: argparse.Namespace) -> int:
 def peers_only(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    cfg = fconfig.load(args.config)
+    from fleet.trust.run import secure_run
+
     run = Path(args.out) / time.strftime("demo-%Y%m%d-%H%M%S")
     run.mkdir(parents=True, exist_ok=True)
+    cfg, config_path = secure_run(args.config, run, args.plain)
+    args = argparse.Namespace(**{**vars(args), "config": config_path})
     procs = Procs(run)
     zone = cfg.zone[0].name
     console = Console()

@@ -168,9 +168,10 @@ def _views(cfg: fconfig.FleetConfig, wait_s: float = 1.5) -> list:
     from fleet import messages as m
     from fleet.keys import Keys
     from fleet.peer import zconf
+    from fleet.trust.files import default_operator
 
     keys = Keys(cfg.fleet)
-    with zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet zone") as s:
+    with zconf.open_session(cfg, default_operator(cfg), cfg.gcs_session(), "fleet zone") as s:
         views: dict[int, Any] = {}
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline and len(views) < len(cfg.uav):
@@ -211,6 +212,7 @@ def clear_main(args: argparse.Namespace) -> int:
     from fleet.gcs.observer import Observer
     from fleet.keys import Keys
     from fleet.peer import zconf
+    from fleet.trust.files import default_operator
 
     cfg = fconfig.load(args.config)
     cfg.member(args.uav)
@@ -234,7 +236,8 @@ def clear_main(args: argparse.Namespace) -> int:
                   target_uav=args.uav, cmd_id=cmd_id)
     keys = Keys(cfg.fleet)
     others = [u for u, st in statuses.items() if st in ("alive", "stale")]  # who can answer
-    s = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet zone clear")
+    s = zconf.open_session(cfg, default_operator(cfg), cfg.gcs_session(),
+                          "fleet zone clear")
     try:
         out = send(s, keys, keys.command("zone/clear"), encode(clear), "zone_clear", cmd_id,
                    others, args.deadline)

@@ -61,7 +61,10 @@ def command_main(args: argparse.Namespace) -> int:
     for u in args.uav or []:
         cfg.member(u)  # a clear error for a drone outside the roster
     verb = args.verb.replace("-", "_")
-    session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet gcs command")
+    from fleet.trust.files import default_operator
+
+    session = zconf.open_session(cfg, default_operator(cfg), cfg.gcs_session(),
+                                 "fleet gcs command")
     try:
         out = command(session, cfg.fleet, verb, None if args.all else args.uav, cfg.roster,
                       args.deadline, args.operator, args.repeat, args.cmd_id)

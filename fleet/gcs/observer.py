@@ -31,6 +31,8 @@ from fleet.peer.offers import sample_offer, token_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Intake
 from fleet.peer.view import View
+from fleet.trust.files import default_operator, signing_keys
+from fleet.trust.zsec import Role
 
 _log = log.get("fleet.gcs")
 EVENTS_KEPT = 200
@@ -43,12 +45,12 @@ class ObserverDied(FleetError):
 
 class Observer:
     def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0,
-                 keep_events: int = EVENTS_KEPT) -> None:
+                 keep_events: int = EVENTS_KEPT, role: Role | None = None) -> None:
         self.cfg = cfg
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
         self.view = View(cfg.roster, cfg.status.stale_after_s)
-        self.intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log)
+        self.intake = Intake(self.keys, cfg.roster, signing_keys(cfg), _log)
         self.remote_bad: dict[int, dict[str, int]] = {}
         self.events: list[m.Event] = []
         self.alerts = Alerts(cfg.roster)
@@ -59,7 +61,8 @@ class Observer:
         self._period = view_query_period_s
         self.keep_events = keep_events  # the newest events kept in ``events``
         self.views_answered = 0
-        self.session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "ground station")
+        self.session = zconf.open_session(cfg, role or default_operator(cfg), cfg.gcs_session(),
+                                          "ground station")
         k = self.keys
         self._view_handler = zconf.direct(self._view_reply_cb)
         self._views: dict[int, m.FleetView] = {}

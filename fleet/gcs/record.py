@@ -31,6 +31,7 @@ from fleet.gcs.channels import Classifier, Record, schema_of
 from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.peer import zconf
+from fleet.trust.files import default_operator
 from fleet.peer.inbox import Inbox
 
 _log = log.get("fleet.gcs.record")
@@ -96,7 +97,8 @@ class Recorder:
         self.undecodable = 0
         self.failure: BaseException | None = None
         self._stop = threading.Event()
-        self.session = zconf.open_session(cfg.zenoh, cfg.gcs_session(), "fleet gcs record")
+        self.session = zconf.open_session(cfg, default_operator(cfg), cfg.gcs_session(),
+                                          "fleet gcs record")
         inbox = self.inbox
 
         def on_sample(s: zenoh.Sample) -> None:

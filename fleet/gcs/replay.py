@@ -35,6 +35,7 @@ from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
+from fleet.trust.files import default_operator
 
 _log = log.get("fleet.gcs.replay")
 REPLAYED = {"state", "telemetry", "event", "ack", "work"}
@@ -143,7 +144,7 @@ def main(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     joined = cfg.gcs_session()
-    session = zconf.open_session(cfg.zenoh, msgspec.structs.replace(
+    session = zconf.open_session(cfg, default_operator(cfg), msgspec.structs.replace(
         joined, listen=[*joined.listen, *args.listen]), "fleet gcs replay")
     try:
         check_fleet_id(as_fleet, recorded, cfg.fleet, session)

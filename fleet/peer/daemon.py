@@ -34,6 +34,8 @@ from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
 from fleet.peer.view import View
+from fleet.trust.files import StampFile, private_socket_dir, signing_keys
+from fleet.trust.zsec import Role
 
 _log = log.get("fleet.peer")
 
@@ -72,14 +74,19 @@ class Daemon:
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
         self.view = View(cfg.roster, cfg.status.stale_after_s)
-        self.intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
-        self.latest = LatestStates(self.keys, cfg.roster, cfg.signing_key(), _log, uav,
-                                   self.clock.wall, self.clock.monotonic)
+        self.signing_keys = signing_keys(cfg)  # every drone's (verify), this drone's signs
+        ahead_s = cfg.security.max_drift_ms / 1000
+        self.intake = Intake(self.keys, cfg.roster, self.signing_keys, _log, me=uav,
+                             max_ahead_s=ahead_s)
+        self.latest = LatestStates(self.keys, cfg.roster, self.signing_keys, _log, uav,
+                                   self.clock.wall, self.clock.monotonic, ahead_s)
         self.services = list(services or [])
         # uav/* families beyond state and telemetry -> the service that takes them (its start()
         # registers here, e.g. "work": fleet.peer.work.WorkRelay)
         self.families: dict[str, Callable[[Accepted, float], None]] = {}
-        self._encoder = StateEncoder(uav, cfg.signing_key(), self.clock.wall())
+        self._stamps = StampFile(cfg, uav)
+        self._encoder = StateEncoder(uav, self.signing_keys[uav], self.clock.wall(),
+                                     self._stamps.load())
         self.report: m.WorkerReport | None = None
         self.delivered_before = 0  # by this drone's earlier workers (a restart counts from 0)
         self.worker_alive = False
@@ -100,8 +107,9 @@ class Daemon:
     # -- life cycle -------------------------------------------------------------------------
     def open(self) -> None:
         cfg, k, inbox = self.cfg, self.keys, self.inbox
+        private_socket_dir(cfg.local_endpoint(self.uav))
         try:
-            self.fleet = zenoh.open(zconf.session_config(cfg.zenoh, self.session))
+            self.fleet = zenoh.open(zconf.session_config(cfg, Role.uav(self.uav), self.session))
             self.local = zenoh.open(zconf.local_config(cfg.local_endpoint(self.uav),
                                                        listen=True))
         except zenoh.ZError as exc:
@@ -204,6 +212,10 @@ class Daemon:
         elif name == "telemetry":
             self._telemetry_pub.put(m.encode(self.telemetry(now)))
             self.sent["telemetry"] += 1
+            # the last signing timestamp, for a restart whose clock went back (no margin ahead:
+            # it would be refused as from the future; at most 0.5 s of frames after a crash
+            # fall behind it and are taken for replays until the new stream passes it)
+            self._stamps.save(self._encoder.timestamp)
         elif name == "local_view":
             assert self.local is not None
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
@@ -288,6 +300,7 @@ class Daemon:
         except DecodeError as exc:
             self.intake.drop("local", exc.kind, "worker", exc.detail)
             return
+        self.intake.accepted["local"] += 1
         own = self.compact_state()
         for svc in self.services:
             svc.observe_state(own)
@@ -298,6 +311,7 @@ class Daemon:
         except DecodeError as exc:
             self.intake.drop("local", exc.kind, "worker", exc.detail)
             return
+        self.intake.accepted["local"] += 1
         self.publish_event(ev.kind, ev.text, ev.data)
 
     def _on_worker_alive(self, item: Item, now: float) -> None:
@@ -351,6 +365,13 @@ class Daemon:
             total += svc.bad_input()
         return dict(total)
 
+    def accepted(self) -> dict[str, int]:
+        """Messages that passed the checks, per family (with :meth:`bad_input` and the inbox's
+        drops, every message that reached the daemon is accounted for)."""
+        out = dict(self.intake.accepted)
+        out["state"] = out.get("state", 0) + self.latest.received
+        return out
+
     def telemetry(self, now: float) -> m.Telemetry:
         r = self.report if self.worker_alive else None
         carried = {f: getattr(r, f) for f in _CARRIED} if r else {}
@@ -379,7 +400,8 @@ class Daemon:
         stats.update(self.commands.statistics())
         return m.FleetView(uav=self.uav, stamp_s=self.clock.wall(), members=members,
                            bad_input=self.bad_input(), inbox_dropped=self.inbox.dropped,
-                           zones=zones, zone_stats=stats, worker_attaches=self.worker_attaches,
+                           zones=zones, zone_stats=stats, accepted=self.accepted(),
+                           worker_attaches=self.worker_attaches,
                            worker_attached_mono_s=self.worker_attached_mono,
                            worker_detached_s=round(self.worker_detached_s, 3))
 

@@ -13,8 +13,11 @@ import os
 
 import zenoh
 
-from fleet.config import Session, ZenohOptions
+from fleet import log
+from fleet.config import FleetConfig, Session, ZenohOptions
 from fleet.errors import ConfigError
+
+_log = log.get("fleet.trust")
 
 
 # Quality of service of the drop-zone lease's messages (asks, votes, notes, the worker's requests
@@ -56,7 +59,9 @@ def _set(cfg: zenoh.Config, key: str, value: object) -> None:
 
 
 def fleet_config(opts: ZenohOptions, listen: list[str], connect: list[str],
-                 mode: str | None = None) -> zenoh.Config:
+                 mode: str | None = None, security: dict | None = None) -> zenoh.Config:
+    """A fleet session's config; ``security`` is :func:`fleet.trust.zsec.session_security`'s
+    (mutual TLS and access control), ``None`` or ``{}`` for none."""
     cfg = zenoh.Config()
     _set(cfg, "mode", mode or opts.mode)
     _set(cfg, "listen/endpoints", list(listen))
@@ -68,6 +73,8 @@ def fleet_config(opts: ZenohOptions, listen: list[str], connect: list[str],
     _set(cfg, "transport/link/tx/keep_alive", opts.keep_alive)
     _set(cfg, "connect/retry", {"period_init_ms": min(250, opts.retry_max_ms),
                                 "period_max_ms": opts.retry_max_ms, "period_increase_factor": 2})
+    for key, value in (security or {}).items():
+        _set(cfg, key, value)
     for key, value in opts.extra_json5.items():
         try:
             cfg.insert_json5(key, value)
@@ -76,18 +83,26 @@ def fleet_config(opts: ZenohOptions, listen: list[str], connect: list[str],
     return cfg
 
 
-def session_config(opts: ZenohOptions, session: Session) -> zenoh.Config:
-    """A fleet session joining as ``session`` says (:mod:`fleet.sites`)."""
-    return fleet_config(opts, session.listen, session.connect, mode=session.mode)
+def session_config(cfg: FleetConfig, role, session: Session) -> zenoh.Config:
+    """The fleet session of ``role`` (:class:`fleet.trust.zsec.Role`), joining as ``session``
+    says (:mod:`fleet.sites`), with the fleet file's transport security; every fleet session is
+    built here (plain mode says so in the log)."""
+    from fleet.trust.zsec import session_security
+
+    if cfg.security.mode == "plain":
+        _log.warning("PLAIN mode: no TLS, no access control, one shared signing key (%s); for "
+                     "tests only", role.cn)
+    return fleet_config(cfg.zenoh, session.listen, session.connect, session.mode,
+                        session_security(cfg, role))
 
 
-def open_session(opts: ZenohOptions, session: Session, who: str) -> zenoh.Session:
+def open_session(cfg: FleetConfig, role, session: Session, who: str) -> zenoh.Session:
     """:func:`session_config`'s session opened; a LinkError (exit 3: retried by a service
     manager) when zenoh refuses, for example a client whose router is not up yet."""
     from fleet.errors import LinkError
 
     try:
-        return zenoh.open(session_config(opts, session))
+        return zenoh.open(session_config(cfg, role, session))
     except zenoh.ZError as exc:
         raise LinkError(f"{who}: cannot join the fleet ({session.mode}, connect "
                         f"{session.connect}): {exc}") from None

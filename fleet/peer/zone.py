@@ -80,7 +80,8 @@ STATUS_PERIOD_S = 0.2
 def lease_config(cfg: FleetConfig) -> LeaseConfig:
     lc = cfg.lease
     return LeaseConfig(lease_s=lc.duration_s, min_enter_s=lc.enter_margin_s,
-                       renew_below_s=lc.renew_before_s)
+                       renew_below_s=lc.renew_before_s,
+                       max_ahead_s=cfg.security.max_drift_ms / 1000)
 
 
 def local_key(zone: str, topic: str) -> str:
@@ -106,7 +107,7 @@ class ZoneService:
         self._decls: list[Any] = []
         self._next_status = 0.0
         self._asked_at: dict[str, float] = {}
-        self._intake = Intake(self.keys, cfg.roster, cfg.signing_key(), _log, me=uav)
+        self._intake = Intake(self.keys, cfg.roster, {}, _log, me=uav)
         self._cleared: OrderedDict[str, m.CommandAck] = OrderedDict()  # cmd_id -> answer
         self.d: Daemon | None = None
 
@@ -272,6 +273,7 @@ class ZoneService:
             self._intake.drop("local", "bad_lease_request", "worker",
                               f"zone {zone!r}, action {req.action!r}")
             return
+        self._intake.accepted["local"] += 1
         if req.action == "request":
             self._asked_at[zone] = now.mono_s  # when the request reached this daemon
             fx = self.core.request(zone, now)
@@ -366,7 +368,9 @@ class ZoneService:
 
     def status(self) -> dict[str, int]:
         with self._lock:
-            return self.core.statistics() if self.core else {}
+            out = self.core.statistics() if self.core else {}
+            out["local.accepted"] = self._intake.accepted["local"]
+            return out
 
     def bad_input(self) -> Counter[str]:
         with self._lock:

@@ -69,6 +69,9 @@ def add_arguments(p) -> None:
                    help="where the wind blows from (default: from the seed)")
     p.add_argument("--gust-m-s2", type=float, default=0.0,
                    help="an extra unmodelled gust acceleration (spread)")
+    p.add_argument("--plain", action="store_true",
+                   help="no TLS and no access control (tests only); by default a plain fleet "
+                        "file is flown secured with fresh keys made for this run")
     p.add_argument("--survive-losses", action="store_true",
                    help="a process that exits does not end the mission (fault tests)")
 
@@ -109,6 +112,7 @@ def _world_args(args, cfg, world_port: int, pty_dir: str, truth: Path) -> list[s
 
 def main(args: argparse.Namespace) -> int:
     from fleet.mission import field as mfield
+    from fleet.trust.run import secure_run
     from fleet.sim.process import free_udp_block
 
     cfg = fconfig.load(args.config)
@@ -116,6 +120,8 @@ def main(args: argparse.Namespace) -> int:
     check_agreement(cfg, field)
     run = Path(args.out) / time.strftime("mission-%Y%m%d-%H%M%S")
     run.mkdir(parents=True, exist_ok=True)
+    cfg, config_path = secure_run(args.config, run, args.plain)
+    args = argparse.Namespace(**{**vars(args), "config": config_path})
     world_port = free_udp_block(1)
     pty_dir = str((run / "pty").resolve())
     truth_path = run / "truth.json"

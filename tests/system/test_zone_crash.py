@@ -96,17 +96,17 @@ def test_requester_killed_mid_request(tmp_path, fleet):
 
 
 class NoteSpy:
-    """A bare zenoh session that records drone 1's lease notes and can replay them later
-    (a stale message from an old lease, as a resumed or delayed drone would send it)."""
+    """A zenoh session with drone 1's certificate that records drone 1's lease notes and can
+    replay them later (a stale message from an old lease, as a resumed or delayed drone, or a
+    holder of drone 1's key, would send it: the access control lets it through, the epochs
+    must not)."""
 
     def __init__(self, cfg) -> None:
-        import zenoh
-
-        from fleet.peer import zconf
+        from fleet.trust.zsec import Role
+        from tests.trust_sessions import member
 
         self.notes: list[tuple[str, bytes, object]] = []
-        connect = [ep for u in cfg.uav for ep in u.listen]
-        self.s = zenoh.open(zconf.fleet_config(cfg.zenoh, [], connect))
+        self.s = member(cfg, Role.uav(1))
         # lease/1 (Released, Yielded) and held/1 (Held, for observers)
         self.sub = self.s.declare_subscriber(f"fleet/{cfg.fleet}/zone/*/*/1", self._on)
 
@@ -159,10 +159,11 @@ def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet, request):
 
     def counted():
         now = lc.zone_stats(cfg)
-        key = "voter.stale_epoch"
+        key = "replay"  # the core's one replay check (older than drone 1's last note), before
+        # the voter's own epoch check would see it
         return all(now.get(u, {}).get(key, 0) > before[u].get(key, 0) for u in cfg.roster) and now
 
-    after = wait_until(counted, 5, "every voter counting the replayed Released as stale")
+    after = wait_until(counted, 5, "every drone counting the replayed Released as a replay")
     v = lc.views(cfg)
     assert v is not None
     h_after = fleet.start("hold2b", lc.hold_args(path, 2, 0.05, cycles=2, timeout_s=20))

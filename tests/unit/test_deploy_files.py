@@ -10,6 +10,7 @@ import pytest
 
 from fleet import config
 from fleet.peer import zconf
+from fleet.trust.zsec import Role
 from fleet.peer.router import router_config
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
@@ -20,16 +21,16 @@ DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
 def test_every_session_of_a_deploy_file(name):
     cfg = config.load(DEPLOY / name)
     for u in cfg.roster:
-        z = zconf.session_config(cfg.zenoh, cfg.uav_session(u))
+        z = zconf.session_config(cfg, Role.uav(u), cfg.uav_session(u))
         assert json.loads(z.get_json("transport/link/tx/lease")) == cfg.zenoh.lease_ms
-    zconf.session_config(cfg.zenoh, cfg.gcs_session())
+    zconf.session_config(cfg, Role.operator("deploy-check"), cfg.gcs_session())
     for r in cfg.router:
         assert json.loads(router_config(cfg, r.name).get_json("mode")) == "router"
 
 
 def test_the_wifi_field_scouts_on_the_wireless_interface_with_tls():
     cfg = config.load(DEPLOY / "field-wifi.toml")
-    z = zconf.session_config(cfg.zenoh, cfg.uav_session(1))
+    z = zconf.session_config(cfg, Role.uav(1), cfg.uav_session(1))
     assert json.loads(z.get_json("scouting/multicast/enabled")) is True
     assert json.loads(z.get_json("scouting/multicast/interface")) == "wlan0"
     assert json.loads(z.get_json("transport/link/tls/enable_mtls")) is True
