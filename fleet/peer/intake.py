@@ -32,7 +32,7 @@ _SENDER = {"work": sm.sender}
 # Every counter is ``<family>/<kind>`` from these fixed sets: whatever a stranger puts in a key
 # or payload, the counters (which travel in telemetry) stay this size.  An unknown family counts
 # under ``other``, an unknown kind under ``unknown``.
-FAMILIES = frozenset({"state", "telemetry", "event", "view", "work", "command", "alive",
+FAMILIES = frozenset({"state", "telemetry", "event", "view", "work", "ack", "command", "alive",
                       "zone_vote", "zone_lease", "local", "other"})
 KINDS = frozenset({"bad_key", "unknown_uav", "spoofed", "id_mismatch", "bad_payload",
                    "wrong_schema", "too_large", "not_mavlink", "bad_crc", "unsigned",

@@ -34,11 +34,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def security_entries(cfg: fconfig.FleetConfig, name: str) -> dict[str, object]:
     """zenoh config entries for router ``name``'s TLS and access control, from the fleet file
     the same way as the peers' (``fleet.trust``: certificate ``router-<name>``); empty when
-    this build has no transport security or the fleet file asks for none."""
-    try:
-        from fleet.trust.zsec import Role, session_security  # type: ignore[import-not-found]
-    except ModuleNotFoundError:
-        return {}
+    the fleet file asks for none (plain mode)."""
+    from fleet.trust.zsec import Role, session_security
+
     return session_security(cfg, Role.router(name))
 
 

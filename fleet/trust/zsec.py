@@ -77,7 +77,8 @@ def access_control(fleet: str, roster: Iterable[int], operators: Iterable[str] =
     for n in roster:
         rules.append(_rule(f"uav{n}_put", ["put"], ["ingress"], [
             f"{b}/uav/{n}/state", f"{b}/uav/{n}/telemetry", f"{b}/uav/{n}/event",
-            f"{b}/uav/{n}/work", f"{b}/zone/*/lease/{n}", f"{b}/zone/*/held/{n}"]))
+            f"{b}/uav/{n}/work", f"{b}/uav/{n}/ack", f"{b}/zone/*/lease/{n}",
+            f"{b}/zone/*/held/{n}"]))
         rules.append(_rule(f"uav{n}_token", ["liveliness_token"], ["ingress"],
                            [f"{b}/alive/{n}", f"{b}/alive/{n}/worker"]))
         rules.append(_rule(f"uav{n}_answer", ["declare_queryable", "reply"], ["ingress"],
