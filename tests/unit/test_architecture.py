@@ -18,10 +18,11 @@ LAYERS: dict[str, int] = {
     "sites": 1,
     "consensus": 2, "mission": 2, "vision": 2, "px4": 2, "gripper": 2,
     "config": 3,
-    "peer": 4,
-    "worker": 5, "gcs": 5, "sim": 5,
-    "fastsim": 6,
-    "app": 7,
+    "trust": 4,
+    "peer": 5,
+    "worker": 6, "gcs": 6, "sim": 6,
+    "fastsim": 7,
+    "app": 8,
 }
 MAX_LINES, MAX_DOC_LINES = 400, 30
 
