@@ -10,10 +10,11 @@ import threading
 import time
 
 from fleet import config as fconfig
+from fleet.gcs import map_cli
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("gcs", help="ground station: watch, snapshot")
+    p = sub.add_parser("gcs", help="ground station: watch, snapshot, serve (the live map)")
     gsub = p.add_subparsers(dest="gcs_command", metavar="COMMAND", required=True)
     w = gsub.add_parser("watch", help="live table of every roster drone")
     w.add_argument("-c", "--config", required=True)
@@ -25,6 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--wait", type=float, default=3.0, help="longest wait for the fleet, s")
     s.set_defaults(func=snapshot_main)
+    map_cli.register(gsub)
 
 
 def snapshot_main(args: argparse.Namespace) -> int:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any
+from typing import Any, Callable
 
 import zenoh
 
@@ -20,15 +20,17 @@ from fleet.keys import Keys, parse_uav
 from fleet.peer import zconf
 from fleet.peer.daemon import sample_offer, token_offer
 from fleet.peer.inbox import Inbox, Item
-from fleet.peer.intake import Intake
+from fleet.peer.intake import Accepted, Intake
 from fleet.peer.view import View
 
 _log = log.get("fleet.gcs")
 
 
 class Observer:
-    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0) -> None:
+    def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0,
+                 on_message: Callable[[Accepted], None] | None = None) -> None:
         self.cfg = cfg
+        self.on_message = on_message  # called on the owner thread with every accepted message
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox()
         self.view = View(cfg.roster, cfg.status.stale_after_s)
@@ -115,6 +117,8 @@ class Observer:
         acc = self.intake.accept(item.key, item.payload, time.time())
         if acc is None:
             return
+        if self.on_message is not None:
+            self.on_message(acc)
         if acc.family == "state":
             self.view.on_state(acc.msg, now)
         elif acc.family == "telemetry":

@@ -1,0 +1,81 @@
+"""``fleet gcs serve``: wires the observer, the map's picture and the web server together."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import threading
+import time
+
+from fleet import config as fconfig, log
+from fleet.errors import ConfigError
+from fleet.mission import sharing_messages as sm
+from fleet.peer.intake import Accepted
+
+_log = log.get("fleet.gcs.serve")
+
+
+def register(gsub: argparse._SubParsersAction) -> None:
+    s = gsub.add_parser("serve", help="the live map in a browser, with the operator's buttons")
+    s.add_argument("-c", "--config", required=True)
+    s.add_argument("--field", default=None, help="field file: draws the field, zones and lanes")
+    s.add_argument("--host", default="127.0.0.1",
+                   help="address to serve on (not loopback: needs --token)")
+    s.add_argument("--port", type=int, default=8765)
+    s.add_argument("--token", default=os.environ.get("FLEET_GCS_TOKEN"),
+                   help="operator token every request must carry (default $FLEET_GCS_TOKEN)")
+    s.add_argument("--seconds", type=float, default=None, help="stop after this long")
+    s.set_defaults(func=serve_main)
+
+
+def serve_main(args: argparse.Namespace) -> int:
+    from fleet.gcs.observer import Observer
+    from fleet.gcs.picture import Picture, layout
+    from fleet.gcs.serve import Feed, MapServer
+    from fleet.mission import field as ffield
+    from fleet.mission.plan import build_plan
+    from fleet.peer import zconf
+
+    cfg = fconfig.load(args.config)
+    field = ffield.load(args.field) if args.field else None
+    plan = build_plan(field, len(cfg.roster)) if field is not None else None
+    picture = Picture(field, plan)
+    lock = threading.Lock()
+
+    def on_message(acc: Accepted) -> None:  # the observer's owner thread
+        with lock:
+            if acc.family == "event":
+                ev = acc.msg
+                picture.on_event(ev.uav, ev.kind, ev.text, dict(ev.data), ev.stamp_s)
+            elif acc.family == "work" and isinstance(acc.msg, sm.Progress):
+                picture.on_work(acc.msg.uav, acc.msg.lanes, acc.msg.flown)
+
+    zconf.use_runtime_env(len(cfg.roster))
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, lambda *_: stop.set())
+    lay = layout(field, plan) if field is not None else {"name": "", "area": [], "drop_zones": [],
+                                                         "uavs": []}
+    lay["fleet"] = cfg.fleet
+    lay["roster"] = list(cfg.roster)
+    with Observer(cfg, view_query_period_s=1.0, on_message=on_message) as obs:
+        try:
+            server = MapServer(args.host, args.port, Feed(obs.snapshot, picture, lock), lay,
+                               None, args.token).start()
+        except ValueError as exc:
+            raise ConfigError("--host", str(exc)) from None
+        except OSError as exc:
+            raise ConfigError("--port", f"cannot serve on {args.host}:{args.port}: {exc.strerror}") from None
+        _log.info("live map of fleet %s at %s", cfg.fleet, server.url)
+        print(f"live map: {server.url}", flush=True)
+        end = None if args.seconds is None else time.monotonic() + args.seconds
+        try:
+            while not stop.wait(0.2) and not server.stop.is_set():
+                if end is not None and time.monotonic() >= end:
+                    break
+        finally:
+            server.close()
+    if server.failed is not None:
+        return 1
+    return 0
