@@ -56,10 +56,12 @@ def _files(tmp: Path) -> tuple[Path, Path]:
 
 
 def _in_ns(ns: str, args: list[str], log: Path | None = None, **kw) -> subprocess.Popen:
-    out = open(log, "wb") if log else subprocess.PIPE
-    return subprocess.Popen(["ip", "netns", "exec", ns, *args], stdout=out,
-                            stderr=subprocess.STDOUT if log else None, start_new_session=True,
-                            cwd=ROOT, **kw)
+    if log is None:
+        return subprocess.Popen(["ip", "netns", "exec", ns, *args], stdout=subprocess.PIPE,
+                                start_new_session=True, cwd=ROOT, **kw)
+    with open(log, "wb") as out:  # the child keeps its own copy of the descriptor
+        return subprocess.Popen(["ip", "netns", "exec", ns, *args], stdout=out,
+                                stderr=subprocess.STDOUT, start_new_session=True, cwd=ROOT, **kw)
 
 
 def _descendants(pid: int) -> list[int]:
@@ -160,3 +162,8 @@ def test_the_map_shows_the_mission_live_and_commands_a_drone(tmp_path, loopback_
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+        if drive.stdout:
+            drive.stdout.close()
+        if drive.stdin:
+            drive.stdin.close()
