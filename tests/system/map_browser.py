@@ -69,6 +69,7 @@ def main(argv: list[str]) -> int:
             moved = [b[0] for b, a in zip(before, after) if b[1:] != a[1:]]
             step("positions", before=before, after=after, moved=moved)
 
+            driver.save_screenshot(shot.replace(".png", "-flying.png"))
             rate = driver.execute_script("return window.fleetMap.times.length / 2;")
             step("feed_rate", per_s=rate)
 

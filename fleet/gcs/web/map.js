@@ -33,7 +33,7 @@ function fmt(v, digits = 1, unit = "") { return v === null || v === undefined ? 
 
 // ---- the static layer ------------------------------------------------------------------
 
-const view = {minE: -20, maxE: 20, minN: -20, maxN: 20, fixed: false};
+const view = {minE: -20, maxE: 20, minN: -20, maxN: 20, fixed: false, glyph: 1};
 
 function fitView(points) {
   if (!points.length) return;
@@ -44,6 +44,7 @@ function fitView(points) {
   const svg = document.getElementById("map");
   svg.setAttribute("viewBox", `${view.minE} ${-view.maxN} ${view.maxE - view.minE} ${view.maxN - view.minN}`);
   svg.setAttribute("preserveAspectRatio", "xMidYMid meet");
+  view.glyph = Math.max(0.3, (view.maxE - view.minE) / 50);  // drone symbols scale with the view
   drawOverlay();
 }
 
@@ -154,7 +155,7 @@ function updateDrone(d) {
   if (d.e_m === null) { g.setAttribute("visibility", "hidden"); return; }
   g.setAttribute("visibility", "visible");
   g.dataset.e = d.e_m; g.dataset.n = d.n_m;
-  g.setAttribute("transform", `translate(${d.e_m} ${-d.n_m})`);
+  g.setAttribute("transform", `translate(${d.e_m} ${-d.n_m}) scale(${view.glyph})`);
   g.querySelector(".body").setAttribute("transform", `rotate(${d.course_deg || 0})`);
   g.querySelector(".cross").setAttribute("visibility", d.status === "lost" ? "visible" : "hidden");
   g.querySelector(".label").textContent = `${d.uav} ${d.status === "alive" ? d.state : d.status.toUpperCase()}`;
