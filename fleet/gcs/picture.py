@@ -131,4 +131,4 @@ def _course_deg(track) -> float | None:
     if len(track) < 2:
         return None
     (_, e0, n0), (_, e1, n1) = track[-2], track[-1]
-    return round(math.degrees(math.atan2(e1 - e0, n1 - n0)) % 360.0, 1)
+    return round(math.degrees(math.atan2(e1 - e0, n1 - n0)), 1) % 360.0
