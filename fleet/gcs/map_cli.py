@@ -8,6 +8,8 @@ import signal
 import threading
 import time
 
+import msgspec
+
 from fleet import config as fconfig, log
 from fleet.errors import ConfigError
 from fleet.mission import sharing_messages as sm
@@ -25,6 +27,8 @@ def register(gsub: argparse._SubParsersAction) -> None:
     s.add_argument("--port", type=int, default=8765)
     s.add_argument("--token", default=os.environ.get("FLEET_GCS_TOKEN"),
                    help="operator token every request must carry (default $FLEET_GCS_TOKEN)")
+    s.add_argument("--fleet", default=None,
+                   help="watch this fleet id instead of the file's (a replay: `<fleet>-replay`)")
     s.add_argument("--seconds", type=float, default=None, help="stop after this long")
     s.set_defaults(func=serve_main)
 
@@ -38,6 +42,8 @@ def serve_main(args: argparse.Namespace) -> int:
     from fleet.peer import zconf
 
     cfg = fconfig.load(args.config)
+    if args.fleet:
+        cfg = msgspec.structs.replace(cfg, fleet=args.fleet)
     field = ffield.load(args.field) if args.field else None
     plan = build_plan(field, len(cfg.roster)) if field is not None else None
     picture = Picture(field, plan)
