@@ -13,11 +13,13 @@ import threading
 import time
 
 from fleet import config as fconfig
+from fleet.gcs import map_cli
 from fleet.worker.operator import VERBS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command, record, replay, plot, bridge")
+    p = sub.add_parser("gcs", help="ground station: watch, snapshot, command, record, replay, "
+                                   "plot, bridge, serve (the live map)")
     gsub = p.add_subparsers(dest="gcs_command", metavar="COMMAND", required=True)
     w = gsub.add_parser("watch", help="live table of every roster drone")
     w.add_argument("-c", "--config", required=True)
@@ -47,6 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=command_main)
     _register_recording(gsub)
+    map_cli.register(gsub)
 
 
 def command_main(args: argparse.Namespace) -> int:
