@@ -1,40 +1,29 @@
-"""Every zenoh key expression the fleet uses, built and parsed in this one module.
+"""Every zenoh key expression the fleet uses, built and parsed here (README, "Key expressions").
 
-Fleet network (between drones and the ground station):
+Fleet network; a drone writes only under its own ``uav/<uav>``, ``alive/<uav>``, ``vote/<uav>``,
+``lease/<uav>`` and ``held/<uav>`` keys, so access control pins each to one certificate:
 
-    fleet/<fleet>/alive/<uav>                 liveliness token of the drone's peer daemon
-    fleet/<fleet>/alive/<uav>/worker          liveliness token of its worker (mirrored by the daemon)
+    fleet/<fleet>/alive/<uav>[/worker]        liveliness tokens of the daemon and its worker
     fleet/<fleet>/uav/<uav>/state             compact state, signed MAVLink 2 FLEET_STATE, 10 Hz
-    fleet/<fleet>/uav/<uav>/telemetry         msgspec Telemetry, 2 Hz
-    fleet/<fleet>/uav/<uav>/event             msgspec Event, on event
-    fleet/<fleet>/uav/<uav>/view              queryable: the daemon's view of the fleet (msgspec)
-    fleet/<fleet>/uav/<uav>/ack               msgspec CommandAck: the daemon's answer to an
-                                              operator command (fleet.peer.commands), on command
-    fleet/<fleet>/uav/<uav>/work              work sharing: the drone's Progress, Claim, ClaimReply,
-                                              Adopt (fleet.mission.sharing_messages), on change
+    fleet/<fleet>/uav/<uav>/telemetry|event   msgspec Telemetry (2 Hz), Event (on event)
+    fleet/<fleet>/uav/<uav>/view              queryable: the daemon's view of the fleet
+    fleet/<fleet>/uav/<uav>/ack               CommandAck: the daemon's answer to a command
+    fleet/<fleet>/uav/<uav>/work              work sharing (fleet.mission.sharing_messages)
     fleet/<fleet>/zone/<zone>/vote/<uav>      queryable: the drone's drop-zone voter
-    fleet/<fleet>/zone/<zone>/lease           lease announcements (grants, renewals, releases)
-    fleet/<fleet>/gcs/command/<verb>          operator commands (msgspec Command: start, hold,
-                                              resume, go_home, land, abort), answered on uav/*/ack
-    fleet/<fleet>/gcs/command/zone/clear      operator zone clear (consensus Clear), answered
-                                              on uav/*/ack too
+    fleet/<fleet>/zone/<zone>/lease/<uav>     Released / Yielded notes (every daemon listens)
+    fleet/<fleet>/zone/<zone>/held/<uav>      Held: grants and renewals, for observers only
+    fleet/<fleet>/gcs/command/<verb>          operator commands (start, hold, resume, go_home,
+                                              land, abort), answered on uav/*/ack
+    fleet/<fleet>/gcs/command/zone/clear      operator zone clear, answered on uav/*/ack too
 
-A drone writes only under its own ``uav/<uav>``, ``alive/<uav>`` and ``vote/<uav>`` keys, so
-access control can pin each family to one certificate.
+Local interface (worker <-> its own daemon, over a Unix socket, never on the fleet network):
 
-Local interface (worker <-> its own daemon, on a separate zenoh session over a Unix socket
-that never joins the fleet network):
-
-    local/worker/report        worker -> daemon: mission state, position, telemetry
-    local/worker/alive         liveliness token of the worker
-    local/daemon/alive         liveliness token of the daemon (the worker fences on its loss)
-    local/worker/event         worker -> daemon: an event to publish on the drone's event key
-    local/fleet/view           daemon -> worker: the fleet view (also a queryable)
-    local/fleet/command        daemon -> worker: operator commands addressed to this drone
-    local/worker/ack           worker -> daemon: its answer to one (WorkerAck)
-    local/worker/work          worker -> daemon: a work-sharing message to publish (fleet.peer.work)
-    local/fleet/work           daemon -> worker: a work-sharing message from a peer
-    local/zone/<zone>/...      lease requests and answers (see fleet.consensus)
+    local/worker/report|event|ack|work     worker -> daemon: state, events, command answers,
+                                           work-sharing messages to publish
+    local/worker/alive, local/daemon/alive liveliness of each (the worker fences on the daemon's)
+    local/fleet/view|command|work          daemon -> worker: the fleet view (also a queryable),
+                                           commands addressed to this drone, peers' work messages
+    local/zone/<zone>/...                  lease requests and answers (fleet.peer.zone)
 """
 
 from __future__ import annotations

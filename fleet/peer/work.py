@@ -1,44 +1,8 @@
 """The transport of the work-sharing protocol (:mod:`fleet.mission.sharing`) through the daemon.
 
-A daemon *service* (see :class:`fleet.peer.daemon.Service`) that relays the sharing messages
-(:mod:`fleet.mission.sharing_messages`) between this drone's worker, which runs the
-:class:`~fleet.mission.sharing.SharingCore`, and the other drones' daemons:
+The rest of this module's story is in ``docs/mission.md``, "The work-sharing transport (fleet.peer.work)".
 
-``local/worker/work``           worker -> daemon: one encoded message the core ``Send``s
-``fleet/<f>/uav/<uav>/work``    this drone's messages on the fleet network (its own key only)
-``fleet/<f>/uav/*/work``        the peers' messages (the daemon's ``uav/*`` subscriber; the
-                                :class:`~fleet.peer.intake.Intake` checks them)
-``local/fleet/work``            daemon -> worker: one peer message, as it was checked
-
-Validation, both ways: a payload must decode as a sharing ``Message`` and speak for the drone
-whose key it came on (``Progress.uav``, ``Claim.claimer``, ``ClaimReply.victim``, ``Adopt.uav``):
-from the worker, that is this drone (else ``local/wrong_sender``); from the fleet, the uav of
-the key (``work/id_mismatch``, and ``work/spoofed`` for a remote sample on this drone's own
-key).  Garbage is ``local/bad_payload`` / ``work/bad_payload``, another message type
-``*/wrong_schema``.  Each is counted in the daemon's ``bad_input`` and logged once per kind and
-sender; none stops anything.
-
-Guarantees relied on (what :mod:`fleet.mission.sharing` asks of a transport):
-
-* *Broadcast*: a put on this drone's key reaches every peer daemon that is connected (zenoh
-  peer-to-peer, each daemon subscribes ``uav/*``); the daemon never hears its own puts.
-* *At least once while both drones are up*: zenoh's links are TCP and its default reliability
-  is RELIABLE.  Congestion control is DROP, not BLOCK: these puts run on the daemon's owner
-  thread, which also keeps the fleet view and ticks the drop-zone lease, and a put that
-  blocks on a full queue (a peer whose link is dying, a worker that is hung and reads nothing)
-  would stall the whole daemon for seconds; a queue is full only then (sharing traffic is a
-  few small messages a second).  The local hops are zenoh over a Unix socket on the same
-  machine, same settings.  What is lost anyway (a peer not yet connected, a link that breaks)
-  is healed by the core: ``Progress`` is
-  re-sent about once a second with all the state that matters, and an unanswered ``Claim`` times
-  out (``claim_timeout_s``) and is claimed afresh; a granted ``ClaimReply`` that comes after
-  that is still taken.  One lost for good would leave its lanes with nobody until the victim is
-  reported lost; zenoh's reliable links make this a link-failure case, not a congestion one.
-* *Duplicates, delays, reordering* are harmless: the core keeps the highest ``(epoch, seq)`` per
-  drone and claims name the victim's version.
-* *Lost drones* are not this module's: the worker reads them from the fleet view (liveliness).
-
-Callbacks only offer to the daemon's inbox; every zenoh call here runs on its owner thread.
+Keys, checks and congestion control: ``docs/mission.md``, "The work-sharing transport".
 """
 
 from __future__ import annotations

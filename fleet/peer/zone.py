@@ -6,42 +6,8 @@ queries) or from the daemon's owner thread (ticks, occupancy, views), holds the 
 and runs the core's effects (replies, gets, puts) before letting go, so the core sees one event
 at a time and effects leave in the order the core made them.
 
-Why not the inbox (STYLE.md point 3): an acquisition crosses three event hops (the worker's
-request, a remote voter's ask, the vote back), and queueing each for an owner thread costs a
-thread wake-up each, about 0.1 ms on a busy 2-core board, a quarter of the whole protocol's own
-time (docs/zone-lease.md, "Latency").  The callbacks run on zenoh's receiving threads
-(:func:`fleet.peer.zconf.direct`) and return within ~0.1 ms; the zenoh calls they make never
-wait (gets with a callback, express puts, replies), which is how zenoh's own queryable examples
-answer.  A bug raised in a callback stops the daemon (:meth:`fleet.peer.daemon.Daemon.fail`).
-
-Occupancy comes from the owner thread as it takes the compact states (at least every 20 ms);
-a voter answers with what it has taken so far, as states come at 10 Hz anyway.  The contract it
-fulfils is the one written in :mod:`fleet.consensus`; the key expressions are:
-
-fleet network
-    ``fleet/<f>/zone/<zone>/vote/<uav>``    this drone's voter (queryable, concrete key)
-    ``fleet/<f>/zone/<zone>/vote/*``        asks: get with QueryTarget.ALL, ConsolidationMode.NONE,
-                                            to the other drones' voters (allowed destination
-                                            REMOTE); this drone's own voter answers the same
-                                            Ask in-process, with no zenoh round trip
-    ``fleet/<f>/zone/<zone>/lease/<uav>``   Released / Yielded (every daemon subscribes)
-    ``fleet/<f>/zone/<zone>/held/<uav>``    Held, for observers (ground station, tools) only
-    ``fleet/<f>/gcs/command/zone/clear``    operator Clear (ends a lost holder's claim)
-
-local interface (worker <-> this daemon)
-    ``local/zone/<zone>/request``           worker -> daemon: LeaseRequest(action=request|release)
-    ``local/zone/<zone>/status``            daemon -> worker: LeaseUpdate on every Entered,
-                                            Renewed, MustExit, release, and at 5 Hz while not
-                                            idle (none at once for a request: it would reach
-                                            the worker as the votes come back and compete with
-                                            them for the CPU); also a queryable for the
-                                            current status
-
-Occupancy: when a zone has geometry in the fleet file, every compact state with a position
-(this drone's own worker reports included) tells the voters whether that drone is inside.
-A state without a position says nothing, so a drone whose worker died inside stays "inside".
-If this drone's worker dies while it wants or holds a lease, the requester abandons it without
-a Released: the voters' promises run out on their own (the drone may still be in the zone).
+Why not the inbox, occupancy, and the key expressions: ``docs/zone-lease.md``, "The zone
+service in the daemon".
 """
 
 from __future__ import annotations

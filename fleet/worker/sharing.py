@@ -2,73 +2,11 @@
 
 Runs this drone's :class:`~fleet.mission.sharing.SharingCore` through the plan glue of
 :class:`~fleet.mission.shared_work.SharedWork` (the same the fast simulator uses) and does what
-the core asks of its shell, on the worker's one thread, once per tick:
+the core asks of its shell, on the worker's one thread, once per tick (the list is in the doc
+below).
 
-* before the FSM step (:meth:`WorkSharing.inputs`): the peers' messages the daemon relayed
-  (:meth:`fleet.peer.local.LocalClient.work_nowait`) into ``receive``; ``peer_lost`` once for
-  each roster drone that is gone: the daemon's fleet view shows it ``lost`` (liveliness: its
-  daemon is gone), or its ``worker_alive``, once seen True, False for ``WORKER_GRACE_S`` (5 s) in
-  a row (a drone without its worker streams no setpoints: PX4 leaves OFFBOARD and holds, returns
-  or lands, it flies none of its lanes);
-  ``report(pos, carrying, busy_s)`` once a second, else ``tick(now)``; the newest ``Work`` as the
-  FSM's ``WorkUpdate``, with ``more_work_expected`` and ``delegate``
-  (:func:`fleet.mission.discs.hand_on`: the disc is far from the drop zone, so leave it as a
-  spot lane, collected after the lanes or claimed by an idle peer);
-* after it (:meth:`WorkSharing.commands`): the FSM's ``LaneDone`` and ``HandOver``.
-
-Every ``Send`` goes to the daemon with ``put_work`` (:mod:`fleet.peer.work` publishes it).
-Lanes changing hands are logged and sent as events: ``work_taken``, ``work_given``,
-``work_adopted`` (data: the peer and the lanes).  Once
-the FSM has left the search for good (going home, landing, landed, aborted) the core is
-*retired* (``retire``): it broadcasts so, hands what it holds back to the survivors (they split
-it), refuses claims, claims nothing and is never given a lost drone's lanes.
-
-:meth:`WorkSharing.mine` tells perception which discs are this drone's to pick: those nearest to
-a lane it owns or has flown (each lane has one owner at a time, so two drones never come down
-on one disc), and those near a spot lane or adopted spot it holds.
-
-**A restarted worker** (:func:`wait_restart`: its daemon has counted an attachment before it)
-starts with ``rejoin``: a new epoch and no lanes, and claims work like a drone that finished its
-area.  It cannot know whether its peers adopted its lanes (they did if it was gone longer than
-the grace period on their clocks, each at its own moment), so it never flies them on its own
-account: its ``Progress.rejoined`` makes every peer that had not taken it for lost do so then,
-and the lanes of its previous epoch are split over the others as for a loss, once.  So a quick
-restart (a service manager within the grace period) and a slow one end the same way; the grace
-period only decides whether the others start on its lanes before it is back.  When the daemon
-does not show the attachment in time (or predates the count) the worker starts from the plan,
-not as a rejoin: a rejoined drone takes no share of the gone drones' lanes, so if every worker
-of a slow fleet took itself for a restart nobody would fly anything, while a wrong "first
-start" can at worst fly some lanes twice.  A daemon that restarts together with its worker counts
-from zero, and the new worker starts from the plan: a drone back after a whole restart may fly
-lanes already adopted (the core's "a drone back with a new epoch", known limit).  A worker
-restarted while its drone is in the air runs the same preflight as at the start, untested
-against PX4 mid-failsafe.
-
-**A worker detached and back** (hung by SIGSTOP or a stall past the local session's lease, or
-its local link broken, while its daemon stayed up; or its daemon restarted under it) is the same
-case seen from inside: the daemon shows a later attachment than the worker's own first
-(``FleetView.worker_attached_mono_s``).  When its peers may have taken the drone for lost
-meanwhile (a daemon that restarted, counting attachments from one again; or a worker gone for
-``worker_detached_s`` of at least the grace period less 1.5 s), the worker rejoins on its next
-tick (:meth:`WorkSharing._check_detached`: a new core with the next epoch, no lanes, an empty
-``WorkUpdate`` for the FSM, the event ``work_rejoined``), unless it has retired; its lanes then
-end with one owner each, as after a restart.  A shorter gap changes nothing: no peer can have
-adopted its lanes, and a needless rejoin would spend the drone's one record (a drone lost a
-second time after rejoining leaves what it claimed since with nobody, the core's known limit).
-
-**Partitions.**  A lost daemon counts after ``LOST_CONFIRM_S`` (1.5 s: a partition's links do
-not all drop at once).  A drone whose daemon sees fewer daemons alive than a majority of the
-roster (itself included; a stale one does not count) takes no lost drone's lanes for
-``MINORITY_WAIT_S`` (60 s): cut off by a partition it
-is more likely the odd one out than the last one flying, and adopting would fly the majority's
-lanes twice.  It flies its own on; the majority shares them out.  When they meet again it finds
-itself in a peer's ``Progress.lost`` and rejoins (:meth:`WorkSharing._check_told_lost`), as any
-drone a peer took for lost does (a hang, a flapping link): so every lane ends with one owner,
-whichever side detected what.  Alone for longer than the wait it takes everything (the others
-may have crashed); healed, the drones told they were lost rejoin and the lanes still end with one
-owner each (tested for 1 | 2 and 1 | 1 | 1 with an in-memory bus, and 1 | 2 through real
-daemons in network namespaces: ``tests/faults/test_sharing_partition.py``), the rejoined ones
-re-flying some.
+How it rejoins, its loss and minority rules and their known limits: ``docs/mission.md``,
+"The worker's side of work sharing".
 """
 
 from __future__ import annotations
