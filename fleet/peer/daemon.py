@@ -7,9 +7,8 @@ services that plug into it (the drop-zone lease) and serves the worker over the 
 inbox and the timers; callbacks only offer to the inbox, with two exceptions: the compact
 states, a latest-value stream whose callback verifies each frame and keeps it per drone
 (:mod:`fleet.peer.latest`), and the drop-zone lease, whose events run its core in the callback
-under the service's own lock (:mod:`fleet.peer.zone`: three event hops per acquisition,
-each a thread wake-up saved).  Every callback is direct (:func:`fleet.peer.zconf.direct`): it
-runs on zenoh's receiving thread and returns at once.
+under the service's own lock (:mod:`fleet.peer.zone`).  Every callback is direct
+(:func:`fleet.peer.zconf.direct`): it runs on zenoh's receiving thread and returns at once.
 """
 
 from __future__ import annotations
@@ -17,7 +16,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import Counter
-from typing import Any, Callable, Protocol
+from typing import Any, Callable
 
 import zenoh
 
@@ -33,35 +32,12 @@ from fleet.peer.offers import query_offer, sample_offer, token_offer, uav_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
+from fleet.peer.service import Service
 from fleet.peer.view import View
 from fleet.trust.files import StampFile, private_socket_dir, signing_keys
 from fleet.trust.zsec import Role
 
 _log = log.get("fleet.peer")
-
-
-class Service(Protocol):
-    """A part of the daemon with its own zenoh declarations (for example the zone lease)."""
-
-    tags: frozenset[str]
-
-    def start(self, daemon: "Daemon") -> None: ...
-
-    def handle(self, item: Item, now: float) -> None: ...
-
-    def tick(self, now: float) -> None: ...
-
-    def status(self) -> dict[str, Any]: ...
-
-    def observe_state(self, s: CompactState) -> None: ...
-
-    def worker_lost(self) -> None: ...
-
-    def zone_views(self, now: float) -> list[m.ZoneView]: ...
-
-    def bad_input(self) -> Counter[str]: ...
-
-    def close(self) -> None: ...
 
 
 class Daemon:

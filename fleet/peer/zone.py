@@ -1,6 +1,6 @@
 """The zenoh shell of the drop-zone lease: runs a :class:`DroneCore` inside the peer daemon.
 
-It is a daemon *service* (see :class:`fleet.peer.daemon.Service`) and a monitor: every entry
+It is a daemon *service* (see :class:`fleet.peer.service.Service`) and a monitor: every entry
 into the core, from a zenoh callback (asks, votes, notes, the worker's requests, status
 queries) or from the daemon's owner thread (ticks, occupancy, views), holds the service's lock
 and runs the core's effects (replies, gets, puts) before letting go, so the core sees one event
