@@ -42,6 +42,7 @@ from fleet.sim import truth as struth
 from fleet.sim.procs import Procs, Stopped, StopSignals
 
 _log = log.get("fleet.sim.mission")
+MAP_PORT = 8780
 
 
 def register(sub) -> None:
@@ -69,6 +70,9 @@ def add_arguments(p) -> None:
                    help="where the wind blows from (default: from the seed)")
     p.add_argument("--gust-m-s2", type=float, default=0.0,
                    help="an extra unmodelled gust acceleration (spread)")
+    p.add_argument("--map-port", type=int, default=MAP_PORT,
+                   help="serve the live map (`fleet gcs serve`) on 127.0.0.1 at this port (taken: "
+                        "a free one; 0: no map)")
     p.add_argument("--plain", action="store_true",
                    help="no TLS and no access control (tests only); by default a plain fleet "
                         "file is flown secured with fresh keys made for this run")
@@ -137,6 +141,11 @@ def main(args: argparse.Namespace) -> int:
                                      args.field, "--out", str(run / "mission.mcap")])
             for u in cfg.roster:
                 procs.spawn(f"peer{u}", ["peer", "--config", args.config, "--uav", str(u)])
+            if args.map_port:
+                port = _map_port(args.map_port)
+                procs.spawn("map", ["gcs", "serve", "--config", args.config, "--field",
+                                    args.field, "--port", str(port)])
+                print(f"live map: http://127.0.0.1:{port}/", flush=True)
             cam_dir = Path(tempfile.mkdtemp(prefix="fleet-cam-"))  # short: a socket path <= 107
             for u in cfg.roster:
                 procs.spawn(f"camera{u}", ["sim", "camera", "--uav", str(u), "--world-port",
@@ -208,6 +217,20 @@ def _compat(truth: dict | None, roster: list[int], t0: float, rep: dict) -> dict
                                 "exit_s": None if b is None else round(b - t0, 2)}
                                for u, a, b in iv],
             "zone_overlaps": overlaps(iv, end)}
+
+
+def _map_port(wanted: int) -> int:
+    """``wanted`` when it is free on 127.0.0.1, else a free port."""
+    import socket
+
+    for port in (wanted, 0):
+        with socket.socket() as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return sock.getsockname()[1]
+    raise ConfigError("--map-port", "no free port on 127.0.0.1 for the live map")
 
 
 def _wait_log(procs: Procs, name: str, text: str, timeout_s: float) -> None:

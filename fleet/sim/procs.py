@@ -125,11 +125,11 @@ class Procs:
         return codes
 
     def stop_all_in_order(self) -> dict[str, int]:
-        """Workers, then their cameras, the peer daemons, the recorder, then everything else
-        (the simulator)."""
+        """Workers, then their cameras, the peer daemons, the recorder and the map, then
+        everything else (the simulator)."""
         codes: dict[str, int] = {}
         done: list[str] = []
-        for prefix in ("worker", "camera", "peer", "recorder"):
+        for prefix in ("worker", "camera", "peer", "recorder", "map"):
             names = [n for n in self.procs if n.startswith(prefix)]
             codes |= self.stop(names)
             done += names

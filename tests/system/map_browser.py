@@ -52,7 +52,14 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as profile:
         driver = browser(profile)
         try:
-            driver.get(url)
+            deadline = time.monotonic() + 60  # the launcher starts the map after the simulator
+            while True:
+                driver.get(url)
+                if driver.title == "fleet: live map":
+                    break
+                if time.monotonic() > deadline:
+                    raise AssertionError(f"the map at {url} never answered")
+                time.sleep(0.5)
             cards = " && ".join(
                 f"document.querySelector('#drone-card-{u}')?.dataset.status === 'alive' && "
                 f"['search','takeoff','picking','go_to_drop','waiting_to_drop','drop']"

@@ -45,7 +45,7 @@ def files(tmp_path: Path, n: int = 3, name: str = "systest") -> tuple[Path, Path
 
 def launch(fleet: Path, field: Path, runs: Path, *extra: str) -> subprocess.Popen[bytes]:
     cmd = [sys.executable, "-m", "fleet.cli_main", "sim", "mission", "--config", str(fleet),
-           "--field", str(field), "--no-live", "--out", str(runs), *extra]
+           "--field", str(field), "--no-live", "--out", str(runs), "--map-port", "0", *extra]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             start_new_session=True)
 

@@ -116,11 +116,12 @@ def test_the_map_shows_the_mission_live_and_commands_a_drone(tmp_path, loopback_
     ns = loopback_ns
     fleet, field = _files(tmp_path)
     py = [sys.executable, "-m", "fleet.cli_main"]
+    # the launcher serves the map itself (`fleet gcs serve` on the run's secured fleet file)
     mission = _in_ns(ns, [*py, "sim", "mission", "--config", str(fleet), "--field", str(field),
-                          "--discs", "3", "--seed", "5", "--time-limit-s", "120", "--no-live",
-                          "--out", str(tmp_path / "runs")], tmp_path / "mission.log")
-    serve = _in_ns(ns, [*py, "gcs", "serve", "--config", str(fleet), "--field", str(field),
-                        "--port", str(PORT)], tmp_path / "serve.log")
+                          "--discs", "3", "--seed", "5", "--time-limit-s", "150", "--no-live",
+                          "--map-port", str(PORT), "--survive-losses",
+                          "--out", str(tmp_path / "runs")],
+                     tmp_path / "mission.log")
     ARTIFACTS.mkdir(exist_ok=True)
     shot = ARTIFACTS / "map.png"
     shot.unlink(missing_ok=True)
@@ -131,8 +132,9 @@ def test_the_map_shows_the_mission_live_and_commands_a_drone(tmp_path, loopback_
     steps: dict[str, dict] = {}
 
     def logs() -> str:
+        maps = sorted((tmp_path / "runs").glob("mission-*/map.log"))
         return "\n".join(f"--- {p.name}\n{p.read_text(errors='replace')[-3000:]}"
-                         for p in (tmp_path / "mission.log", tmp_path / "serve.log"))
+                         for p in (tmp_path / "mission.log", *maps))
 
     try:
         for line in drive.stdout:
@@ -154,10 +156,10 @@ def test_the_map_shows_the_mission_live_and_commands_a_drone(tmp_path, loopback_
             n.startswith(base) for n in steps["resources"]["names"]), why
         assert shot.stat().st_size > 10_000, why
     finally:
-        for p in (drive, serve, mission):
+        for p in (drive, mission):
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGINT)
-        for p in (drive, serve, mission):
+        for p in (drive, mission):
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
