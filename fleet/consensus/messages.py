@@ -58,6 +58,9 @@ class Vote(msgspec.Struct, frozen=True, tag="vote"):
     promised_epoch: int = 0
     head: ReqRef | None = None  # the earliest pending request this voter knows
     occupied: tuple[int, ...] = ()  # uavs whose last known position is inside the zone
+    # how long, on the voter's clock, until it may vote for someone else: its promise's expiry
+    # (or the end of its recovery wait); 0 when free.  A waiter asks again right then.
+    free_in_s: float = 0.0
 
 
 class Held(msgspec.Struct, frozen=True, tag="held"):

@@ -11,7 +11,10 @@ Rules (docs/zone-lease.md section 4):
   ``min_enter_s`` left and only when no voter reports another drone inside; it renews below
   ``renew_below_s`` and says MustExit ``exit_lead_s`` before its own expiry;
 - not holding at the end of a round, it yields its votes when a voter knows an earlier request,
-  and proposes a higher epoch when a voter answered ``stale_epoch``.
+  and proposes a higher epoch when a voter answered ``stale_epoch``;
+- waiting, it asks every ``retry_s``, and sooner on the *expiry edge*: when a quorum of voters
+  will be free by what they said (``Vote.free_in_s``), so a takeover after a holder's crash
+  costs the lease plus about one round trip, not plus a retry period.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from fleet.clock import Hlc, HybridClock
 from fleet.consensus.messages import Ask, Held, Released, ReqRef, Vote, Yielded
 from fleet.consensus.types import Effect, Entered, LeaseConfig, MustExit, Now, Publish
 from fleet.consensus.types import QueryVoters, Renewed
+
+EDGE_S = 0.002  # ask this long after the edge (voters expire their promise on their own clock)
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,7 @@ class Requester:
         self.closed = True
         self.answered: set[int] = set()
         self.yield_flag = self.bump_flag = False
+        self.free_at: dict[int, float] = {}  # voter -> when it said it may vote again
 
     # ---- the worker's API -----------------------------------------------------------------
 
@@ -119,6 +125,10 @@ class Requester:
             return []
         self.latest[sender] = v.round
         self.views[sender] = v
+        if v.granted or v.free_in_s <= 0.0:
+            self.free_at.pop(sender, None)
+        else:
+            self.free_at[sender] = now.mono_s + v.free_in_s
         if v.granted:
             self.votes[sender] = (v.promised_epoch, self.sent[v.round] + self.cfg.good_s)
         else:
@@ -169,6 +179,10 @@ class Requester:
                 self.sent.clear()
                 self.stats["yielded"] += 1
             self.bump_flag = self.yield_flag = False
+        edge = self._quorum_free_at(t)
+        if t < edge and edge + EDGE_S < self.next_ask:
+            self.next_ask = edge + EDGE_S  # the expiry edge comes before the next retry
+            self.stats["edge_asks"] += 1
         if self._round_closed(t) and t >= self.next_ask:
             out += self._ask(now)
         return out
@@ -190,6 +204,11 @@ class Requester:
                   self.round)
         self.stats["asks"] += 1
         return [QueryVoters(self.zone, ask, self.cfg.round_s)]
+
+    def _quorum_free_at(self, t: float) -> float:
+        """When a quorum of voters will be free by their latest answers (unknown: now)."""
+        times = sorted(max(t, self.free_at.get(u, t)) for u in self.roster)
+        return times[self.quorum - 1]
 
     def _occupants(self, now: Now) -> set[int]:
         """Drones that a voter reports inside, from answers to recent asks only."""

@@ -91,11 +91,13 @@ class Voter:
 
     def _reply(self, query_id: int, ask: Ask, granted: bool, reason: str, now: Now) -> Reply:
         p = self.promise
+        free_at = max(p.expires_mono_s if p else 0.0, self.ready_mono_s)
         vote = Vote(
             zone=self.zone, uav=self.uav, epoch=self.epoch, stamp=self.hlc.now(now.wall_s).pack(),
             to_uav=ask.uav, round=ask.round, req=ask.req, granted=granted, reason=reason,
             promised=p.req if p else None, promised_epoch=p.epoch if p else 0, head=self.head(),
             occupied=tuple(sorted(u for u, (inside, _) in self.inside.items() if inside)),
+            free_in_s=round(max(0.0, free_at - now.mono_s), 4),
         )
         return Reply(query_id, self.zone, vote)
 

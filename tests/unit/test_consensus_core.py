@@ -145,3 +145,36 @@ def test_zones_are_independent() -> None:
     eb = core.request("b", at(5.0))
     assert [e.zone for e in ea + eb] == ["a", "b"]
     assert decode(ea[0].payload).zone == "a"
+
+
+def test_waiter_asks_on_the_expiry_edge_after_a_holder_crash() -> None:
+    """Voters say when their promise runs out (``free_in_s``); a waiter asks again right then,
+    not at its next retry, so a takeover costs the lease plus one tick here."""
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    expiry = net.t + CFG.lease_s  # every voter granted uav 1 now
+    net.step(0.1)
+    net.run(2, net.cores[2].request("z", at(net.t)))  # retries at +0.25 k: none near the expiry
+    net.down = {1}  # the holder's daemon dies, without a Released
+    entered_at = None
+    for _ in range(100):
+        net.step(0.05)
+        if net.cores[2].status("z", at(net.t)).holding:
+            entered_at = net.t
+            break
+    assert entered_at is not None
+    assert expiry <= entered_at < expiry + 0.06, (entered_at, expiry)
+    assert net.cores[2].statistics().get("requester.edge_asks", 0) >= 1, net.cores[2].statistics()
+
+
+def test_vote_says_when_the_voter_is_free_again() -> None:
+    core = DroneCore(2, ROSTER, ["z"], at(0.0), CFG)
+    t = CFG.lease_s + 1.0
+    a1, a3 = Ask("z", 1, 1, 1, ReqRef(1, 1), 1), Ask("z", 3, 1, 2, ReqRef(2, 3), 1)
+    (r1,) = core.handle(AskReceived(1, 1, encode(a1)), at(t))
+    (r3,) = core.handle(AskReceived(2, 3, encode(a3)), at(t + 1.0))
+    assert r1.vote.granted and r3.vote.reason == "busy"
+    assert abs(r3.vote.free_in_s - (CFG.lease_s - 1.0)) < 1e-6
+    (rec,) = DroneCore(3, ROSTER, ["z"], at(0.0), CFG).handle(AskReceived(3, 1, encode(a1)),
+                                                               at(1.0))
+    assert rec.vote.reason == "recovering" and abs(rec.vote.free_in_s - (CFG.lease_s - 1.0)) < 1e-6
