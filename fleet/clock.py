@@ -34,6 +34,29 @@ class SystemClock:
         return time.time() + self.wall_offset_s
 
 
+class SteppedClock(SystemClock):
+    """A :class:`SystemClock` whose wall offset is read from a file (seconds, one number), so a
+    fault campaign can *step* a running daemon's wall clock, as an NTP step would; re-read at
+    most every ``every_s`` of monotonic time.  A missing or unreadable file keeps the last
+    offset."""
+
+    def __init__(self, path: str, wall_offset_s: float = 0.0, every_s: float = 0.1) -> None:
+        super().__init__(wall_offset_s)
+        self.path, self.every_s = path, every_s
+        self._next_read_s = 0.0
+
+    def wall(self) -> float:
+        mono = time.monotonic()
+        if mono >= self._next_read_s:
+            self._next_read_s = mono + self.every_s
+            try:
+                with open(self.path) as f:
+                    self.wall_offset_s = float(f.read().strip() or 0.0)
+            except (OSError, ValueError):
+                pass
+        return time.time() + self.wall_offset_s
+
+
 @dataclass
 class FakeClock:
     """A clock that moves only when told to: ``advance(dt)``; ``offset_s`` skews the wall clock."""

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import random
 import signal
 import sys
 import threading
@@ -38,6 +39,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     h.add_argument("--uav", type=int, required=True)
     h.add_argument("--zone", default=None)
     h.add_argument("--seconds", type=float, required=True, help="how long to hold each time")
+    h.add_argument("--seconds-max", type=float, default=None,
+                   help="hold a uniform random time between --seconds and this (seeded)")
+    h.add_argument("--seed", type=int, default=0, help="seed of the random hold times")
     h.add_argument("--cycles", type=int, default=1)
     h.add_argument("--timeout", type=float, default=60.0, help="longest wait for a grant, s")
     h.add_argument("--json", action="store_true")
@@ -84,6 +88,7 @@ def hold_main(args: argparse.Namespace) -> int:
     cfg.member(args.uav)
     zone = _zone(cfg, args.zone)
     out = Printer(args.json, args.uav)
+    args.rng = random.Random(args.seed)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
@@ -120,8 +125,13 @@ def _one_cycle(client, zone: str, args, out: Printer, stop: threading.Event,
                 epoch = upd.epoch
                 if upd.acquire_s is not None:
                     protocol = {"daemon_acquire_ms": round(upd.acquire_s * 1000, 3)}
-    out("enter", epoch=epoch, **protocol, **tag)
-    end = time.monotonic() + args.seconds
+    # the fence on the machine clock, for histories (the deadline is on this host's monotonic)
+    out("enter", epoch=epoch, fence_t=round(time.time() + deadline - time.monotonic(), 4),
+        **protocol, **tag)
+    hold_s = args.seconds
+    if args.seconds_max is not None and args.seconds_max > args.seconds:
+        hold_s = args.rng.uniform(args.seconds, args.seconds_max)
+    end = time.monotonic() + hold_s
     while True:
         now = time.monotonic()
         if not client.daemon_alive:
@@ -134,7 +144,11 @@ def _one_cycle(client, zone: str, args, out: Printer, stop: threading.Event,
                 out("abort", reason=upd.reason or upd.event, **tag)
                 return 5
             if upd.holding and upd.epoch == epoch:
-                deadline = max(deadline, min(upd.deadline_mono_s, t_rx + upd.remaining_s))
+                new = min(upd.deadline_mono_s, t_rx + upd.remaining_s)
+                if new > deadline + 0.05 and upd.event == "renewed":
+                    out("fence", epoch=epoch,
+                        fence_t=round(time.time() + new - time.monotonic(), 4), **tag)
+                deadline = max(deadline, new)
         now = time.monotonic()
         if now >= deadline - FENCE_LEAD_S:
             out("abort", reason="lease expiring without renewal", **tag)

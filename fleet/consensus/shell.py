@@ -47,6 +47,7 @@ a Released: the voters' promises run out on their own (the drone may still be in
 from __future__ import annotations
 
 import itertools
+import os
 import threading
 from collections import Counter
 from typing import TYPE_CHECKING, Any
@@ -76,10 +77,21 @@ _log = log.get("fleet.consensus")
 STATUS_PERIOD_S = 0.2
 
 
+# A deliberately broken lease for the fault campaign's own test (tests/faults/test_campaign.py):
+# with this variable set to "1" a restarted voter votes at once, forgetting the promises it
+# made before its crash.  Only the environment turns it on, never a fleet file; it is logged.
+UNSAFE_FORGETFUL_VOTER_ENV = "FLEET_UNSAFE_TEST_FORGETFUL_VOTER"
+
+
 def lease_config(cfg: FleetConfig) -> LeaseConfig:
     lc = cfg.lease
+    recover_s = None
+    if os.environ.get(UNSAFE_FORGETFUL_VOTER_ENV) == "1":
+        _log.error("%s=1: this voter forgets its promises on restart (UNSAFE, tests only)",
+                   UNSAFE_FORGETFUL_VOTER_ENV)
+        recover_s = 0.0
     return LeaseConfig(lease_s=lc.duration_s, min_enter_s=lc.enter_margin_s,
-                       renew_below_s=lc.renew_before_s)
+                       renew_below_s=lc.renew_before_s, recover_s=recover_s)
 
 
 def local_key(zone: str, topic: str) -> str:

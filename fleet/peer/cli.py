@@ -20,11 +20,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="zenoh endpoint to connect to (replaces the fleet file's)")
     p.add_argument("--wall-offset-s", type=float, default=0.0,
                    help="skew this daemon's wall clock (fault tests: clock offsets)")
+    p.add_argument("--wall-offset-file", default=None,
+                   help="read the wall clock's offset (s) from this file while running "
+                        "(fault campaigns: clock steps)")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from fleet.clock import SystemClock
+    from fleet.clock import SteppedClock, SystemClock
     from fleet.consensus.shell import zone_services
     from fleet.peer.daemon import Daemon
     from fleet.peer.work import WorkRelay
@@ -40,7 +43,9 @@ def main(args: argparse.Namespace) -> int:
     from fleet.peer import zconf
 
     zconf.use_runtime_env(len(cfg.roster) - 1)
-    daemon = Daemon(cfg, args.uav, clock=SystemClock(args.wall_offset_s),
+    clock = (SteppedClock(args.wall_offset_file, args.wall_offset_s) if args.wall_offset_file
+             else SystemClock(args.wall_offset_s))
+    daemon = Daemon(cfg, args.uav, clock=clock,
                     services=zone_services(cfg, args.uav) + [WorkRelay(args.uav, cfg.fleet)])
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: daemon.stop())
