@@ -270,11 +270,12 @@ class HoldLoop:
     code) until :meth:`stop`.  ``streams()`` gives every process's stream."""
 
     def __init__(self, fleet, path, uav: int, seconds: float, cycles: int = 1000,
-                 timeout_s: float = 60.0) -> None:
+                 timeout_s: float = 60.0, extra: list[str] = ()) -> None:
         import threading
 
         self.fleet, self.path, self.uav = fleet, path, uav
         self.seconds, self.cycles, self.timeout_s = seconds, cycles, timeout_s
+        self.extra = list(extra)  # more `fleet zone hold` arguments (random hold times, seed)
         self.procs: list = []
         self.codes: list[int] = []
         self._stop = threading.Event()
@@ -286,7 +287,7 @@ class HoldLoop:
         while not self._stop.is_set():
             k += 1
             p = self.fleet.start(f"hold{self.uav}_{k}", hold_args(
-                self.path, self.uav, self.seconds, self.cycles, self.timeout_s))
+                self.path, self.uav, self.seconds, self.cycles, self.timeout_s) + self.extra)
             self.procs.append(p)
             while p.p.poll() is None and not self._stop.is_set():
                 self._stop.wait(0.05)

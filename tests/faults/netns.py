@@ -189,6 +189,23 @@ class NetLab:
                     addrs = ", ".join(self.addr(j) for j in others)
                     self._rule(i, f"ip saddr {{ {addrs} }} counter drop")
 
+    def drop_from(self, i: int, sources: list[int]) -> None:
+        """One way: drone i drops what arrives from ``sources`` (they still hear i)."""
+        if sources:
+            addrs = ", ".join(self.addr(j) for j in sources)
+            self._rule(i, f"ip saddr {{ {addrs} }} counter drop")
+
+    def limit_rate(self, kbit: int, drones: list[int] | None = None) -> None:
+        """A bandwidth limit on what each drone sends (``tc ... tbf``: netem is not here)."""
+        for i in drones or range(1, self.n + 1):
+            sh("ip", "netns", "exec", self.ns(i), "tc", "qdisc", "replace", "dev", "eth0",
+               "root", "tbf", "rate", f"{int(kbit)}kbit", "burst", "4kb", "latency", "200ms")
+
+    def unlimit_rate(self, drones: list[int] | None = None) -> None:
+        for i in drones or range(1, self.n + 1):
+            sh("ip", "netns", "exec", self.ns(i), "tc", "qdisc", "del", "dev", "eth0", "root",
+               check=False)
+
     def loss(self, percent: int, drones: list[int] | None = None) -> None:
         """Each drone drops ``percent`` % of the packets it receives from the others."""
         for i in drones or range(1, self.n + 1):

@@ -1,0 +1,96 @@
+"""A fault campaign for the drop-zone lease (issue 15), printing JSON.
+
+    bench/faults.py [--cycles N] [--seed S] [--out DIR]
+
+Runs :class:`tests.faults.campaign.Campaign` at N = 3 and N = 5: each drone's daemon in its own
+network namespace under the lab nemesis (kills, stops, partitions, one-way cuts, flaps, loss,
+a bandwidth limit, clock offsets and steps), then on loopback behind the seeded UDP shim (delay,
+reordering, duplication).  ``--cycles`` is the total of lease cycles over the four runs (60 %
+lab, 40 % shim, half each at N = 3 and 5).  Every history goes to ``DIR/history-<run>.jsonl``
+and through :func:`tests.faults.history.check`; the JSON has the figures of each run and of all
+together.  Needs root (namespaces, nftables, tc).  Exit code 1 on any overlap or minority entry.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from tests.faults import history  # noqa: E402
+from tests.faults.campaign import Campaign  # noqa: E402
+
+LEASE_S = 1.5
+
+
+def run_one(workdir: Path, n: int, mode: str, seed: int, cycles: int, max_s: float,
+            window_s=(2.0, 4.0)) -> tuple[list[float], dict]:
+    t0 = time.monotonic()
+    with Campaign(workdir, n, mode, seed, LEASE_S, window_s=window_s,
+                  log=lambda s: print(s, file=sys.stderr)) as c:
+        c.run(cycles, max_s)
+        windows = c.windows
+    records = c.records  # filled by close()
+    history.write(workdir / "history.jsonl", records)
+    res = history.check(records, n, LEASE_S)
+    for p in res.problems()[:5]:
+        print(p, file=sys.stderr)
+    out = {"n": n, "mode": mode, "seconds": round(time.monotonic() - t0, 1), "windows": windows,
+           "history": str(workdir / "history.jsonl"), **history.summary(res)}
+    return res.takeovers.get("kill_holder_daemon", []), out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cycles", type=int, default=10_000, help="lease cycles in total")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--out", default=None, help="folder for the histories (default: a temp one)")
+    ap.add_argument("--max-s", type=float, default=None,
+                    help="time budget per run (default: 2 s per cycle, at least 120 s)")
+    ap.add_argument("--runs", default="lab3,lab5,shim3,shim5",
+                    help="which runs, comma-separated (lab3, lab5, shim3, shim5)")
+    args = ap.parse_args(argv)
+    out_dir = Path(args.out or tempfile.mkdtemp(prefix="fleet-faults-"))
+    share = {"lab3": 0.3, "lab5": 0.3, "shim3": 0.2, "shim5": 0.2}
+    runs = [r for r in args.runs.split(",") if r]
+    total = sum(share[r] for r in runs)
+    results, crash = [], []
+    for k, name in enumerate(runs):
+        mode, n = name[:-1], int(name[-1])
+        cycles = max(1, round(args.cycles * share[name] / total))
+        max_s = args.max_s or max(120.0, 2.0 * cycles)
+        tk, res = run_one(out_dir / name, n, mode, args.seed + k, cycles, max_s)
+        print(json.dumps(res), file=sys.stderr)
+        results.append(res)
+        crash += tk
+    merged: dict[str, dict] = {}
+    for r in results:
+        for kind, d in r["by_fault"].items():
+            m = merged.setdefault(kind, {"cycles": 0, "seconds": 0.0})
+            m["cycles"] += d["cycles"]
+            m["seconds"] += d["seconds"]
+    for m in merged.values():
+        m["entries_per_min"] = round(60 * m["cycles"] / m["seconds"], 1) if m["seconds"] else None
+        m["seconds"] = round(m["seconds"], 1)
+    report = {
+        "seed": args.seed, "lease_s": LEASE_S, "bound_s": LEASE_S + 0.1,
+        "cycles": sum(r["cycles"] for r in results), "cycles_asked": args.cycles,
+        "overlaps": sum(r["overlaps"] for r in results),
+        "minority_entries": sum(r["minority_entries"] for r in results),
+        "fcfs_inversions_pct": round(sum(r["fcfs_inversions_pct"] * r["cycles"] for r in results)
+                                     / max(1, sum(r["cycles"] for r in results)), 2),
+        "takeover_p50_s": history.pct(crash, 50), "takeover_p99_s": history.pct(crash, 99),
+        "takeovers": len(crash),
+        "by_fault": dict(sorted(merged.items())), "runs": results,
+    }
+    print(json.dumps(report, indent=1))
+    return 1 if report["overlaps"] or report["minority_entries"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
