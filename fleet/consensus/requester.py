@@ -28,6 +28,7 @@ from fleet.consensus.types import Effect, Entered, LeaseConfig, MustExit, Now, P
 from fleet.consensus.types import QueryVoters, Renewed
 
 EDGE_S = 0.002  # ask this long after the edge (voters expire their promise on their own clock)
+ANSWER_WAIT_S = 0.05  # a voter silent this long after an ask does not count for the edge
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,8 @@ class Requester:
         self.answered: set[int] = set()
         self.yield_flag = self.bump_flag = False
         self.free_at: dict[int, float] = {}  # voter -> when it said it may vote again
+        self.edge = False  # next_ask is an expiry edge
+        self.last_sent = float("-inf")
 
     # ---- the worker's API -----------------------------------------------------------------
 
@@ -125,10 +128,10 @@ class Requester:
             return []
         self.latest[sender] = v.round
         self.views[sender] = v
-        if v.granted or v.free_in_s <= 0.0:
-            self.free_at.pop(sender, None)
-        else:
-            self.free_at[sender] = now.mono_s + v.free_in_s
+        # free for me from when I asked (granted or free), or from when it said its promise
+        # to someone else (or its recovery) ends
+        self.free_at[sender] = (self.sent[v.round] if v.granted or v.free_in_s <= 0.0
+                                else now.mono_s + v.free_in_s)
         if v.granted:
             self.votes[sender] = (v.promised_epoch, self.sent[v.round] + self.cfg.good_s)
         else:
@@ -179,11 +182,14 @@ class Requester:
                 self.sent.clear()
                 self.stats["yielded"] += 1
             self.bump_flag = self.yield_flag = False
-        edge = self._quorum_free_at(t)
-        if t < edge and edge + EDGE_S < self.next_ask:
+        edge = self._edge(t)
+        if edge is not None and edge + EDGE_S < self.next_ask:
             self.next_ask = edge + EDGE_S  # the expiry edge comes before the next retry
+            self.edge = True
             self.stats["edge_asks"] += 1
-        if self._round_closed(t) and t >= self.next_ask:
+        # an edge ask does not wait for the round to close: with a voter dead (the crashed
+        # holder's own) no round closes before round_s; rounds may overlap, each counts alone
+        if (self._round_closed(t) or self.edge) and t >= self.next_ask:
             out += self._ask(now)
         return out
 
@@ -200,15 +206,23 @@ class Requester:
         self.sent[self.round] = t
         self.round_until, self.closed, self.answered = t + self.cfg.round_s, False, set()
         self.next_ask = t + self.cfg.retry_s
+        self.edge = False
+        self.last_sent = t
         ask = Ask(self.zone, self.uav, self.epoch, self.hlc.now(now.wall_s).pack(), self.req,
                   self.round)
         self.stats["asks"] += 1
         return [QueryVoters(self.zone, ask, self.cfg.round_s)]
 
-    def _quorum_free_at(self, t: float) -> float:
-        """When a quorum of voters will be free by their latest answers (unknown: now)."""
-        times = sorted(max(t, self.free_at.get(u, t)) for u in self.roster)
-        return times[self.quorum - 1]
+    def _edge(self, t: float) -> float | None:
+        """When a quorum of voters will be free by their answers, if that is after my last
+        ask; else None.  A voter that has not answered my last ask within ``ANSWER_WAIT_S``
+        (dead, perhaps the crashed holder's own) is not counted as ever free."""
+        last = self.last_sent
+        fresh = t - last < ANSWER_WAIT_S
+        times = sorted(self.free_at[u] if u in self.free_at and (
+            fresh or self.latest.get(u) == self.round) else float("inf") for u in self.roster)
+        edge = times[self.quorum - 1]
+        return edge if last < edge < float("inf") else None
 
     def _occupants(self, now: Now) -> set[int]:
         """Drones that a voter reports inside, from answers to recent asks only."""

@@ -178,3 +178,24 @@ def test_vote_says_when_the_voter_is_free_again() -> None:
     (rec,) = DroneCore(3, ROSTER, ["z"], at(0.0), CFG).handle(AskReceived(3, 1, encode(a1)),
                                                                at(1.0))
     assert rec.vote.reason == "recovering" and abs(rec.vote.free_in_s - (CFG.lease_s - 1.0)) < 1e-6
+
+
+def test_the_edge_waits_for_the_voters_that_answer_not_for_a_dead_one() -> None:
+    """With the holder's own voter dead, the quorum is the two others: the later of their two
+    expiries is the edge (a dead voter is not counted as free)."""
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    net.step(0.05)
+    net.cores[3].voters["z"].promise.expires_mono_s += 0.08  # voter 3 granted a little later
+    expiry_3 = net.cores[3].voters["z"].promise.expires_mono_s
+    net.step(0.05)
+    net.run(2, net.cores[2].request("z", at(net.t)))
+    del net.cores[1]  # the holder's daemon, and with it its voter, is gone
+    entered_at = None
+    for _ in range(100):
+        net.step(0.05)
+        if net.cores[2].status("z", at(net.t)).holding:
+            entered_at = net.t
+            break
+    assert entered_at is not None and expiry_3 <= entered_at < expiry_3 + 0.06, \
+        (entered_at, expiry_3)
