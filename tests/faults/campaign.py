@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tests import lease_check as lc
-from tests.faults import fleets, netns
+from tests.faults import fleets, history, netns
 from tests.faults.shim import Faults
 from tests.procs import Fleet
 
@@ -111,8 +111,7 @@ class Campaign:
             loop.stop()
         for u, loop in self.loops.items():
             for p in loop.procs:
-                for ev in lc.events_of(p):
-                    self.records.append({**ev, "ev": ev.pop("event"), "uav": u, "proc": p.name})
+                self.records += history.worker_records(u, p)
         for p in self.daemons.values():
             p.signal(signal.SIGCONT)
         self.fleet.stop_all()

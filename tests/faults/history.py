@@ -30,6 +30,13 @@ from pathlib import Path
 INF = math.inf
 
 
+def worker_records(uav: int, proc) -> list[dict]:
+    """The history records of one `fleet zone hold --json` process (a ``tests.procs.Proc``)."""
+    from tests.lease_check import events_of
+
+    return [{**ev, "ev": ev.pop("event"), "uav": uav, "proc": proc.name} for ev in events_of(proc)]
+
+
 def write(path: Path, records: list[dict]) -> None:
     with open(path, "w") as f:
         for r in sorted(records, key=lambda r: r["t"]):
