@@ -46,8 +46,9 @@ someone else, so a lane has one owner at a time and no lane is flown twice on pu
   leave one unowned) for about one message delay, then converge on the same split without the
   retired drone; the retired drone itself never takes a share (it knows it is retired).  Known
   limits: a partly flown current lane, and a lane flown by a drone lost before its next
-  ``Progress``, are flown again; a drone lost a second time after rejoining leaves the lanes it
-  claimed since with nobody (one record per drone).
+  ``Progress``, are flown again.  Records are per drone *and epoch*: a drone lost again after
+  rejoining gets a new record for its new epoch (the old one stays), a lane in several records
+  of one drone goes with the newest, and ``Adopt.lost_epoch`` says which record it is about.
 * **Restarts** - a drone whose process restarts mid-mission (its worker, under the same daemon)
   comes back with a new epoch and ``rejoin``: no lanes of its own, like a drone that finished its
   area, so it claims work from the busiest peer; it is never given lanes of the records (nor of
@@ -105,11 +106,13 @@ class SharingCore:
         self.views = {u: Progress(u, 0, 0, 0, tuple(ls)) for u, ls in lanes_of.items()}
         self.live = set(lanes_of)
         self.gone: dict[int, dict] = {}  # lost or retired uav -> what it left (see the docstring)
+        self.past: dict[tuple[int, int], dict] = {}  # (uav, epoch) -> a record before the latest
         self.retired_of: dict[int, int] = {}  # peers known retired -> the epoch they retired in
         # gone, then back with a new epoch: given no record lanes (me too, when I am a restart)
         self.rejoined: set[int] = {me} if rejoin else set()
         self.planned = frozenset() if rejoin else frozenset(lanes_of[me])
-        self.adopted: tuple[int, ...] = ()  # my share of the records' lanes, as last computed
+        # my share of the records' lanes, as last computed: (lane, (uav, epoch) of its record)
+        self.adopted: tuple[tuple[int, tuple[int, int]], ...] = ()
         self.adopted_spots: tuple[Xy, ...] = ()
         self.grants: dict[int, set[tuple[int, tuple[int, ...]]]] = {u: set() for u in lanes_of}
         self.done: set[int] = set()
@@ -284,7 +287,8 @@ class SharingCore:
             self.stats["stale"] += 1
             return []
         out: list[Effect] = []
-        if p.rejoined and p.epoch > old.epoch and p.uav not in self.gone:
+        k = self.gone.get(p.uav)
+        if p.rejoined and p.epoch > old.epoch and (k is None or k["epoch"] < old.epoch):
             out = self.peer_lost(p.uav, now)  # its previous epoch is gone: a record, as if lost
         k = self.gone.get(p.uav)
         news: set[int] = set()
@@ -385,9 +389,12 @@ class SharingCore:
         self.live.discard(uav)
         if self.pending is not None and self.pending[0].victim == uav:
             self.pending = None
-        if uav in self.gone:
-            return self.tick(now)  # retired before: its record stands, the survivors are the same
         v = self.views[uav]
+        if uav in self.gone:
+            k = self.gone[uav]
+            if v.epoch <= k["epoch"]:
+                return self.tick(now)  # retired before: its record stands, the same survivors
+            self.past[(uav, k["epoch"])] = k  # lost again after a rejoin: a record per epoch
         self.gone[uav] = self._record(uav, (v.x_m, v.y_m) if v.carrying else None, retired=False)
         return self._reassign({uav}) + self.tick(now)
 
@@ -396,6 +403,9 @@ class SharingCore:
             self.grants[a.lost] |= set(a.grants)
         news = {u for u, epoch in a.retired if self._mark_retired(u, epoch)}
         k = self.gone.get(a.lost)
+        current = k is not None and a.lost_epoch in (-1, k["epoch"])
+        if k is not None and not current:
+            k = self.past.get((a.lost, a.lost_epoch))  # an earlier record (or one I lack)
         if k is not None:
             if a.base_version > k["base_version"]:
                 k["base_version"], k["base"] = a.base_version, a.base
@@ -411,7 +421,7 @@ class SharingCore:
         behind = k is not None and (a.base_version < k["base_version"]
                                     or not k["grants"] <= set(a.grants))
         if behind or not set(self.retired_of.items()) <= set(a.retired):
-            if a.lost in self.gone:
+            if current:
                 return [Send(self._adopt(a.lost))]  # the sender knows less: tell it what I know
         return []
 
@@ -421,23 +431,37 @@ class SharingCore:
         if self.retired:
             retired[self.me] = self.epoch
         return Adopt(self.me, uav, k["base_version"], tuple(k["base"]), tuple(sorted(k["grants"])),
-                     k["spot"], tuple(sorted(retired.items())))
+                     k["spot"], tuple(sorted(retired.items())), k["epoch"])
 
     def shares(self) -> tuple[dict[int, tuple[int, ...]], list[tuple[int, Xy]]]:
         """Who owns the lanes of the records (survivor -> lanes) and their spots (survivor, spot),
         from this drone's knowledge alone."""
-        survivors = self.survivors()
-        roster = sorted(self.views)
-        owners: dict[int, tuple[int, ...]] = {}
-        spots: list[tuple[int, Xy]] = []
-        taken: set[int] = set(self.done).union(*(v.flown for v in self.views.values()))
+        owners, spots = self._shares()
+        return {u: tuple(ln for ln, _ in ls) for u, ls in owners.items()}, spots
+
+    def _records(self) -> list[tuple[tuple[int, int], dict]]:
+        """Every record, by uav, and of one uav the newest epoch first (its lanes win)."""
+        out = []
         for g in sorted(self.gone):
             k = self.gone[g]
+            out.append(((g, k["epoch"]), k))
+            out += sorted(((key, r) for key, r in self.past.items() if key[0] == g),
+                          key=lambda kr: -kr[0][1])
+        return out
+
+    def _shares(self):
+        survivors = self.survivors()
+        roster = sorted(self.views)
+        owners: dict[int, tuple[tuple[int, tuple[int, int]], ...]] = {}
+        spots: list[tuple[int, Xy]] = []
+        taken: set[int] = set(self.done).union(*(v.flown for v in self.views.values()))
+        for key, k in self._records():
+            g = key[0]
             granted = {ln for ver, lanes in k["grants"] if ver > k["base_version"] for ln in lanes}
             todo = [ln for ln in k["base"] if ln not in granted]
             cands = [u for u in roster if u != g]
             for u, lanes in route(todo, cands, survivors, self.length_m).items():
-                owners[u] = owners.get(u, ()) + tuple(ln for ln in lanes if ln not in taken)
+                owners[u] = owners.get(u, ()) + tuple((ln, key) for ln in lanes if ln not in taken)
             taken |= set(todo)
             if k["spot"] is not None and survivors:
                 spots.append((survivors[0], k["spot"]))
@@ -449,12 +473,16 @@ class SharingCore:
         out: list[Effect] = [Send(self._adopt(g)) for g in sorted(news)]
         if self.retired:
             return out
-        owners, spot_list = self.shares()
+        owners, spot_list = self._shares()
         share = owners.get(self.me, ())
+        share_lanes = {ln for ln, _ in share}
         spots = tuple(s for u, s in spot_list if u == self.me)
         old, old_spots = set(self.adopted), set(self.adopted_spots)
-        kept = [ln for ln in self.own if ln not in old or ln in share]
-        self.own = kept + [ln for ln in share if ln not in old and ln not in self.done and ln not in kept]
+        old_lanes = {ln for ln, _ in old}
+        kept = [ln for ln in self.own if ln not in old_lanes or ln in share_lanes]
+        # a lane adopted before, then granted away, and now in a newer record is mine again
+        self.own = kept + [ln for ln, key in share if (ln, key) not in old
+                           and ln not in self.done and ln not in kept]
         self.spots = [s for s in self.spots if s not in old_spots or s in spots] + \
             [s for s in spots if s not in old_spots]
         self.adopted, self.adopted_spots = tuple(share), spots

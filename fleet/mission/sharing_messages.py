@@ -59,6 +59,7 @@ class Adopt(msgspec.Struct, frozen=True, tag=True):
     grants: tuple[tuple[int, tuple[int, ...]], ...] = ()  # (victim version after, lanes)
     spot: Xy | None = None
     retired: tuple[tuple[int, int], ...] = ()  # (uav, epoch) of the drones the sender knows retired
+    lost_epoch: int = -1  # the epoch of the record (a drone lost again after a rejoin has two)
 
 
 Message = Progress | Claim | ClaimReply | Adopt

@@ -76,6 +76,6 @@ def test_checker_catches_a_forgetful_voter(tmp_path, fleet, monkeypatch):
     records = history.worker_records(1, h1) + history.worker_records(2, h2)
     res = history.check(records, 3, 10.0)
     print("\n".join(res.overlaps))
-    assert len(res.overlaps) == 1, res.overlaps
+    assert len(res.overlaps) == 1, (res.overlaps, records, fleet.dump_logs())
     assert "uav 1 inside" in res.overlaps[0] and "uav 2 from" in res.overlaps[0]
     assert "enter" in res.overlaps[0].split("events around it:")[1]  # the events are printed

@@ -349,3 +349,33 @@ def test_random_losses_and_retirements_in_the_simulator_leave_no_lane_unflown_or
         assert up[home_uav].retired, f"{where}: sent home, not retired"
     if cut_s == 2400.0:
         assert res.completed, where
+
+
+def test_a_drone_lost_again_after_rejoining_leaves_no_lane_with_nobody():
+    """Records per drone and epoch: drone 3 is lost, rejoins (epoch 1), claims lanes, and is
+    lost again; what it claimed since goes to the survivors, who agree, and nothing is owned
+    twice (one record per drone, before, left those lanes with nobody)."""
+    cs = cores(3)
+    flood(cs, [(u, cs[u].peer_lost(3, 1.0)) for u in (1, 2)], 1.0, up=(1, 2))
+    assert all(len(us) == 1 for us in owners(cs, LANES[3], (1, 2)).values())
+    cs[3] = SharingCore(3, {u: LANES[u] for u in (1, 2, 3)}, ENDS, epoch=1, rejoin=True)
+    flood(cs, [(3, cs[3].report((5.0, 0.0), False, 2.0))], 2.0)
+    flood(cs, [(u, cs[u].report((float(u), 0.0), False, 2.1)) for u in (1, 2)], 2.1)
+    flood(cs, [(3, cs[3].report((5.0, 0.0), False, 2.2))], 2.2)
+    assert 3 in cs[1].live and 3 in cs[2].live and cs[3].own, "it claimed work on rejoining"
+    claimed = list(cs[3].own)
+    flood(cs, [(u, cs[u].peer_lost(3, 3.0)) for u in (1, 2)], 3.0, up=(1, 2))
+    left = set(LANES[1]) | set(LANES[2]) | set(LANES[3])
+    got = owners(cs, left, (1, 2))
+    assert all(len(us) == 1 for us in got.values()), {ln: us for ln, us in got.items()
+                                                      if len(us) != 1}
+    assert all(got[ln] for ln in claimed)
+    assert cs[1].shares() == cs[2].shares()
+    assert (3, 0) in cs[1].past and cs[1].gone[3]["epoch"] == 1
+
+
+def test_adopt_names_the_epoch_of_its_record():
+    cs = cores(3)
+    out = cs[1].peer_lost(3, 1.0)
+    (adopt,) = [m for m in sends(out) if isinstance(m, Adopt)]
+    assert adopt.lost == 3 and adopt.lost_epoch == 0
