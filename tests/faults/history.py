@@ -34,7 +34,11 @@ def worker_records(uav: int, proc) -> list[dict]:
     """The history records of one `fleet zone hold --json` process (a ``tests.procs.Proc``)."""
     from tests.lease_check import events_of
 
-    return [{**ev, "ev": ev.pop("event"), "uav": uav, "proc": proc.name} for ev in events_of(proc)]
+    out = []
+    for ev in events_of(proc):
+        kind = ev.pop("event")
+        out.append({**ev, "ev": kind, "uav": uav, "proc": proc.name})
+    return out
 
 
 def write(path: Path, records: list[dict]) -> None:

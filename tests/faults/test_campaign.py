@@ -56,25 +56,29 @@ def test_campaign_shim(tmp_path):
 
 
 def test_checker_catches_a_forgetful_voter(tmp_path, fleet, monkeypatch):
-    """Drone 1 holds the zone for 8 s of a 10 s lease; drones 2 and 3's daemons are killed and
-    restarted.  Their voters, broken to forget on restart, grant drone 2 while 1 is inside."""
+    """Drone 1 holds the zone (a 40 s lease: no renewal in the test); drones 2 and 3's daemons
+    are killed and restarted.  Their voters, broken to forget on restart, grant drone 2 while 1
+    is inside; then drone 1 is told to leave (SIGTERM: it exits and releases)."""
     monkeypatch.setenv(UNSAFE_FORGETFUL_VOTER_ENV, "1")
-    lease = config.Lease(duration_s=10.0, enter_margin_s=0.7, renew_before_s=1.0)
+    lease = config.Lease(duration_s=40.0, enter_margin_s=0.7, renew_before_s=1.0)
     cfg, path = make(tmp_path, 3, lease=lease)
     daemons = lc.start_daemons(fleet, path, cfg)
     lc.wait_mesh(cfg, timeout_s=20)
-    h1 = fleet.start("hold1", lc.hold_args(path, 1, 8.0))
+    h1 = fleet.start("hold1", lc.hold_args(path, 1, 35.0))
     lc.wait_event(h1, "enter", 15, what="(drone 1 first)")
     for u in (2, 3):
         daemons[u].signal(signal.SIGKILL)
         daemons[u].p.wait(5)
     for u in (2, 3):
         fleet.start(f"peer{u}b", ["peer", "--config", str(path), "--uav", str(u)])
+    lc.wait_mesh(cfg, timeout_s=20)
     h2 = fleet.start("hold2", lc.hold_args(path, 2, 0.2, timeout_s=15))
     lc.wait_event(h2, "exit", 20, what="(drone 2, granted by forgetful voters)")
-    lc.wait_event(h1, "exit", 15, what="(drone 1 leaves after its 8 s)")
+    h1.signal(signal.SIGTERM)
+    lc.wait_event(h1, "exit", 10, what="(drone 1 told to leave)")
+    assert "UNSAFE" in fleet.procs["peer2b"].log()
     records = history.worker_records(1, h1) + history.worker_records(2, h2)
-    res = history.check(records, 3, 10.0)
+    res = history.check(records, 3, 40.0)
     print("\n".join(res.overlaps))
     assert len(res.overlaps) == 1, (res.overlaps, records, fleet.dump_logs())
     assert "uav 1 inside" in res.overlaps[0] and "uav 2 from" in res.overlaps[0]
