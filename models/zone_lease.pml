@@ -214,6 +214,13 @@ byte inside = 0;
      ny[IX(r, 0)] = yc[r]; ny[IX(r, 1)] = yc[r]; ny[IX(r, 2)] = yc[r]; ny[IX(r, r)] = 0; \
      yc[r]++ }
 
+/* a waiting requester that has seen an epoch at or above its own (a busy voter's promise to
+ * another) proposes max seen + 1 before asking again, as on a stale_epoch answer
+ * (Requester.stale, the early bump that keeps a takeover to one round trip) */
+#define BUMPS(r) \
+  :: atomic { EPOCHS && ph[r] == 1 && !dead[r] && mx[r] >= ep[r] && mx[r] < EMAX -> \
+     ep[r] = mx[r] + 1; good[IX(r, 0)] = 0; good[IX(r, 1)] = 0; good[IX(r, 2)] = 0 }
+
 #define HEAR(r, v) \
   :: atomic { nt[IX(r, v)] > 0 && linked(r, v) -> \
      if \
@@ -273,6 +280,7 @@ init {
   EXIT(0) EXIT(1) EXIT(2)
   FLEE(0) FLEE(1) FLEE(2)
   YIELDS(0) YIELDS(1) YIELDS(2)
+  BUMPS(0) BUMPS(1) BUMPS(2)
   HEAR(0, 1) HEAR(0, 2) HEAR(1, 0) HEAR(1, 2) HEAR(2, 0) HEAR(2, 1)
   LOSE(1) LOSE(2) LOSE(3) LOSE(5) LOSE(6) LOSE(7)
   CRASH(0) CRASH(1) CRASH(2)

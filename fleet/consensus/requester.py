@@ -28,7 +28,6 @@ from fleet.consensus.types import Effect, Entered, LeaseConfig, MustExit, Now, P
 from fleet.consensus.types import QueryVoters, Renewed
 
 EDGE_S = 0.002  # ask this long after the edge (voters expire their promise on their own clock)
-ANSWER_WAIT_S = 0.05  # a voter silent this long after an ask does not count for the edge
 
 
 @dataclass(frozen=True)
@@ -69,6 +68,7 @@ class Requester:
         self.yield_flag = self.bump_flag = False
         self.free_at: dict[int, float] = {}  # voter -> when it said it may vote again
         self.edge = False  # next_ask is an expiry edge
+        self.stale = False  # a voter has an epoch at or above mine for someone else
         self.last_sent = float("-inf")
 
     # ---- the worker's API -----------------------------------------------------------------
@@ -132,6 +132,9 @@ class Requester:
         # to someone else (or its recovery) ends
         self.free_at[sender] = (self.sent[v.round] if v.granted or v.free_in_s <= 0.0
                                 else now.mono_s + v.free_in_s)
+        if self.phase == "want" and (v.epoch > self.epoch or (
+                v.promised not in (None, self.req) and v.promised_epoch >= self.epoch)):
+            self.stale = True  # this voter would say stale_epoch when free: propose higher
         if v.granted:
             self.votes[sender] = (v.promised_epoch, self.sent[v.round] + self.cfg.good_s)
         else:
@@ -201,6 +204,11 @@ class Requester:
     def _ask(self, now: Now) -> list[Effect]:
         assert self.req is not None
         t = now.mono_s
+        if self.phase == "want" and self.stale:
+            # ask above the epochs the voters told of, or the first ask after their promise
+            # runs out is refused stale_epoch and the bump waits for the round's end
+            self.epoch, self.stale = max(self.epoch, self.max_epoch + 1), False
+            self.stats["early_bumps"] += 1
         self.round += 1
         self.sent = {r: s for r, s in self.sent.items() if s > t - self.cfg.lease_s}
         self.sent[self.round] = t
@@ -214,15 +222,13 @@ class Requester:
         return [QueryVoters(self.zone, ask, self.cfg.round_s)]
 
     def _edge(self, t: float) -> float | None:
-        """When a quorum of voters will be free by their answers, if that is after my last
-        ask; else None.  A voter that has not answered my last ask within ``ANSWER_WAIT_S``
-        (dead, perhaps the crashed holder's own) is not counted as ever free."""
-        last = self.last_sent
-        fresh = t - last < ANSWER_WAIT_S
-        times = sorted(self.free_at[u] if u in self.free_at and (
-            fresh or self.latest.get(u) == self.round) else float("inf") for u in self.roster)
+        """When a quorum of voters will be free by their answers to my last ask, if that is
+        after I sent it; else None.  A voter that has not answered it (dead, perhaps the
+        crashed holder's own) does not count as ever free."""
+        times = sorted(self.free_at[u] if self.latest.get(u) == self.round and u in self.free_at
+                       else float("inf") for u in self.roster)
         edge = times[self.quorum - 1]
-        return edge if last < edge < float("inf") else None
+        return edge if self.last_sent < edge < float("inf") else None
 
     def _occupants(self, now: Now) -> set[int]:
         """Drones that a voter reports inside, from answers to recent asks only."""

@@ -52,8 +52,8 @@ meanwhile (a daemon that restarted, counting attachments from one again; or a wo
 tick (:meth:`WorkSharing._check_detached`: a new core with the next epoch, no lanes, an empty
 ``WorkUpdate`` for the FSM, the event ``work_rejoined``), unless it has retired; its lanes then
 end with one owner each, as after a restart.  A shorter gap changes nothing: no peer can have
-adopted its lanes, and a needless rejoin would spend the drone's one record (a drone lost a
-second time after rejoining leaves what it claimed since with nobody, the core's known limit).
+adopted its lanes, and a needless rejoin would give them away for nothing (the core keeps a
+record per drone and epoch, so a drone lost again after rejoining leaves nothing unowned).
 
 **Partitions.**  A lost daemon counts after ``LOST_CONFIRM_S`` (1.5 s: a partition's links do
 not all drop at once).  A drone whose daemon sees fewer daemons alive than a majority of the
@@ -188,8 +188,8 @@ class WorkSharing:
         restarted (it counts attachments from one again: the drone's liveliness went away), or
         the worker was gone long enough for a peer's grace period (hung past the local
         session's lease, a SIGSTOP, a broken local link).  A shorter gap keeps the lanes: no
-        peer can have adopted them, and a needless rejoin would make a record of this drone
-        (the core keeps one per drone).  A retired drone stays retired."""
+        peer can have adopted them, and a needless rejoin would hand them over for nothing.
+        A retired drone stays retired."""
         if self.started_mono_s is None or self.core.retired:
             return
         view = self.client.latest_view()

@@ -379,3 +379,4 @@ def test_adopt_names_the_epoch_of_its_record():
     out = cs[1].peer_lost(3, 1.0)
     (adopt,) = [m for m in sends(out) if isinstance(m, Adopt)]
     assert adopt.lost == 3 and adopt.lost_epoch == 0
+
