@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 import tempfile
 import time
@@ -55,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", default="lab3,lab5,shim3,shim5",
                     help="which runs, comma-separated (lab3, lab5, shim3, shim5)")
     args = ap.parse_args(argv)
+    # SIGTERM (a timeout, the operator) unwinds like Ctrl-C, so every campaign cleans up
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     out_dir = Path(args.out or tempfile.mkdtemp(prefix="fleet-faults-"))
     share = {"lab3": 0.3, "lab5": 0.3, "shim3": 0.2, "shim5": 0.2}
     runs = [r for r in args.runs.split(",") if r]

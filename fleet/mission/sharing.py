@@ -116,6 +116,7 @@ class SharingCore:
         self.adopted_spots: tuple[Xy, ...] = ()
         self.grants: dict[int, set[tuple[int, tuple[int, ...]]]] = {u: set() for u in lanes_of}
         self.done: set[int] = set()
+        self.given_to: dict[int, int] = {}  # lane -> the drone I last granted it to
         self.pending: tuple[Claim, float] | None = None
         self.claim_timeout_s = claim_timeout_s
         self.speed_m_s = speed_m_s
@@ -326,6 +327,7 @@ class SharingCore:
         self.version += 1
         self.stats["granted"] += 1
         self.grants[self.me].add((self.version, c.lanes))
+        self.given_to.update(dict.fromkeys(c.lanes, c.claimer))
         return [Send(ClaimReply(self.me, self.version, c.claimer, c.lanes, True)), self._progress(),
                 Work(tuple(self.own), tuple(self.spots))]
 
@@ -480,9 +482,13 @@ class SharingCore:
         old, old_spots = set(self.adopted), set(self.adopted_spots)
         old_lanes = {ln for ln, _ in old}
         kept = [ln for ln in self.own if ln not in old_lanes or ln in share_lanes]
-        # a lane adopted before, then granted away, and now in a newer record is mine again
-        self.own = kept + [ln for ln, key in share if (ln, key) not in old
-                           and ln not in self.done and ln not in kept]
+        # a lane adopted before, then granted away, and now in a newer record is mine again;
+        # so is one I granted to a drone now gone that no live drone reports holding (its
+        # records route it to me: nobody else takes it)
+        held = {ln for u in self.live if u != self.me for ln in self.views[u].lanes}
+        self.own = kept + [ln for ln, key in share if ln not in self.done and ln not in kept and (
+            (ln, key) not in old or (self.given_to.get(ln, self.me) not in self.live
+                                     and ln not in held))]
         self.spots = [s for s in self.spots if s not in old_spots or s in spots] + \
             [s for s in spots if s not in old_spots]
         self.adopted, self.adopted_spots = tuple(share), spots

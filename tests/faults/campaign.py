@@ -301,6 +301,9 @@ class Campaign:
     def _heal(self) -> None:
         if self.lab is not None:
             self.lab.heal()
+            if self.drop:  # recorded as soon as the rules are gone (the checker's cut ends here)
+                self.drop.clear()
+                self._net()
             self.lab.unlimit_rate()
         if self.shim is not None and self.shim.faults != Faults():
             self.shim.faults = Faults()

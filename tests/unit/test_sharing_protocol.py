@@ -380,3 +380,57 @@ def test_adopt_names_the_epoch_of_its_record():
     (adopt,) = [m for m in sends(out) if isinstance(m, Adopt)]
     assert adopt.lost == 3 and adopt.lost_epoch == 0
 
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_random_repeated_losses_and_rejoins_leave_every_lane_flown(seed):
+    """The sharing nemesis under a seeded fake clock: drones lost (their peers see it at once)
+    and back with a new epoch, again and again, messages delayed, reordered and duplicated;
+    every lane ends flown.  Lanes flown twice are printed, not failed (see docs/faults.md,
+    "Work sharing under the nemesis")."""
+    rng = random.Random(1000 + seed)
+    n = rng.choice([3, 4])
+    cs = cores(n)
+    lanes = {u: LANES[u] for u in cs}
+    bus = Bus(rng, cs)
+    all_lanes = {ln for u in cs for ln in LANES[u]}
+    epoch = dict.fromkeys(cs, 0)
+    down: dict[int, float] = {}  # lost drone -> when it comes back
+    losses = 0
+    done_by: dict[int, list[tuple[int, float]]] = {}
+    progress = dict.fromkeys(cs, 0.0)
+    next_loss = rng.uniform(3.0, 20.0)
+    t = 0.0
+    while t < 3000.0 and not all_lanes <= set(done_by):
+        t += 0.1
+        bus.deliver(t)
+        if t >= next_loss and t < 200.0 and len(bus.alive) > 2:
+            u = rng.choice(sorted(bus.alive))
+            bus.alive.discard(u)
+            losses += 1
+            down[u] = t + rng.uniform(3.0, 25.0)
+            for v in bus.alive:
+                bus.post(v, cs[v].peer_lost(u, t), t)
+            next_loss = t + rng.uniform(3.0, 20.0)
+        for u, back in list(down.items()):
+            if t >= back:  # a restart: the next epoch, no lanes of its own
+                del down[u]
+                epoch[u] += 1
+                cs[u] = SharingCore(u, lanes, ENDS, epoch=epoch[u], rejoin=True)
+                bus.alive.add(u)
+                bus.post(u, cs[u].report((0.0, 0.0), False, t), t)
+        for u in sorted(bus.alive):
+            c = cs[u]
+            if c.own:
+                progress[u] += 0.02
+                if progress[u] >= 1.0:
+                    progress[u] = 0.0
+                    ln = c.own[0]
+                    done_by.setdefault(ln, []).append((u, round(t, 1)))
+                    bus.post(u, c.lane_done(ln, t), t)
+            if round(t * 10) % 10 == u:
+                bus.post(u, c.report((0.0, 0.0), False, t), t)
+    assert all_lanes <= set(done_by), (f"seed {seed}: {losses} losses; lanes never flown "
+                                       f"{sorted(all_lanes - set(done_by))}")
+    twice = {ln: fl for ln, fl in done_by.items() if len(fl) > 1}
+    print(f"seed {seed}: n={n}, {losses} losses, {len(twice)} lanes flown twice: {twice}")
