@@ -300,10 +300,11 @@ class Campaign:
 
     def _heal(self) -> None:
         if self.lab is not None:
-            self.lab.heal()
-            if self.drop:  # recorded as soon as the rules are gone (the checker's cut ends here)
-                self.drop.clear()
-                self._net()
+            for i in sorted(self.cfg.roster):  # one drone at a time, each recorded at once:
+                self.lab.heal([i])  # a flush can take a second on a loaded machine
+                if any(a == i for a, _ in self.drop):
+                    self.drop = {(a, b) for a, b in self.drop if a != i}
+                    self._net()
             self.lab.unlimit_rate()
         if self.shim is not None and self.shim.faults != Faults():
             self.shim.faults = Faults()

@@ -210,8 +210,8 @@ def check(records: list[dict], n: int, lease_s: float) -> Result:
         d["inversions"] += sum(1 for t in inverted if r["start"] <= t < r["end"])
     for d in res.by_fault.values():
         d["entries_per_min"] = round(60.0 * d["cycles"] / d["seconds"], 1) if d["seconds"] else None
-        d["fcfs_inversions_pct"] = round(100.0 * d.pop("inversions") / d["cycles"], 1) \
-            if d["cycles"] else None
+        inv = d.pop("inversions")
+        d["fcfs_inversions_pct"] = round(100.0 * inv / d["cycles"], 1) if d["cycles"] else None
         d["seconds"] = round(d["seconds"], 1)
     return res
 
