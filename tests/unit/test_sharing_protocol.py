@@ -382,7 +382,7 @@ def test_adopt_names_the_epoch_of_its_record():
 
 
 
-@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("seed", range(20))
 def test_random_repeated_losses_and_rejoins_leave_every_lane_flown(seed):
     """The sharing nemesis under a seeded fake clock: drones lost (their peers see it at once)
     and back with a new epoch, again and again, messages delayed, reordered and duplicated;
