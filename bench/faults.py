@@ -46,6 +46,13 @@ def run_one(workdir: Path, n: int, mode: str, seed: int, cycles: int, max_s: flo
     return res.takeovers.get("kill_holder_daemon", []), out
 
 
+def _on_sigterm(*_: object) -> None:
+    """SIGTERM (a timeout, the operator) unwinds like Ctrl-C, so every campaign cleans up; a
+    second one (``timeout`` forwards its own) must not interrupt that cleanup."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cycles", type=int, default=10_000, help="lease cycles in total")
@@ -56,8 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", default="lab3,lab5,shim3,shim5",
                     help="which runs, comma-separated (lab3, lab5, shim3, shim5)")
     args = ap.parse_args(argv)
-    # SIGTERM (a timeout, the operator) unwinds like Ctrl-C, so every campaign cleans up
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    signal.signal(signal.SIGTERM, _on_sigterm)
     out_dir = Path(args.out or tempfile.mkdtemp(prefix="fleet-faults-"))
     share = {"lab3": 0.3, "lab5": 0.3, "shim3": 0.2, "shim5": 0.2}
     runs = [r for r in args.runs.split(",") if r]
