@@ -11,7 +11,10 @@ Rules (docs/zone-lease.md section 4):
   ``min_enter_s`` left and only when no voter reports another drone inside; it renews below
   ``renew_below_s`` and says MustExit ``exit_lead_s`` before its own expiry;
 - not holding at the end of a round, it yields its votes when a voter knows an earlier request,
-  and proposes a higher epoch when a voter answered ``stale_epoch``.
+  and proposes a higher epoch when a voter answered ``stale_epoch``;
+- waiting, it asks every ``retry_s``, and sooner on the *expiry edge*: when a quorum of voters
+  will be free by what they said (``Vote.free_in_s``), so a takeover after a holder's crash
+  costs the lease plus about one round trip, not plus a retry period.
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ from fleet.clock import Hlc, HybridClock
 from fleet.consensus.messages import Ask, Held, Released, ReqRef, Vote, Yielded
 from fleet.consensus.types import Effect, Entered, LeaseConfig, MustExit, Now, Publish
 from fleet.consensus.types import QueryVoters, Renewed
+
+EDGE_S = 0.002  # ask this long after the edge (voters expire their promise on their own clock)
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,10 @@ class Requester:
         self.closed = True
         self.answered: set[int] = set()
         self.yield_flag = self.bump_flag = False
+        self.free_at: dict[int, float] = {}  # voter -> when it said it may vote again
+        self.edge = False  # next_ask is an expiry edge
+        self.stale = False  # a voter has an epoch at or above mine for someone else
+        self.last_sent = float("-inf")
 
     # ---- the worker's API -----------------------------------------------------------------
 
@@ -119,6 +128,13 @@ class Requester:
             return []
         self.latest[sender] = v.round
         self.views[sender] = v
+        # free for me from when I asked (granted or free), or from when it said its promise
+        # to someone else (or its recovery) ends
+        self.free_at[sender] = (self.sent[v.round] if v.granted or v.free_in_s <= 0.0
+                                else now.mono_s + v.free_in_s)
+        if self.phase == "want" and (v.epoch > self.epoch or (
+                v.promised not in (None, self.req) and v.promised_epoch >= self.epoch)):
+            self.stale = True  # this voter would say stale_epoch when free: propose higher
         if v.granted:
             self.votes[sender] = (v.promised_epoch, self.sent[v.round] + self.cfg.good_s)
         else:
@@ -169,7 +185,14 @@ class Requester:
                 self.sent.clear()
                 self.stats["yielded"] += 1
             self.bump_flag = self.yield_flag = False
-        if self._round_closed(t) and t >= self.next_ask:
+        edge = self._edge(t)
+        if edge is not None and edge + EDGE_S < self.next_ask:
+            self.next_ask = edge + EDGE_S  # the expiry edge comes before the next retry
+            self.edge = True
+            self.stats["edge_asks"] += 1
+        # an edge ask does not wait for the round to close: with a voter dead (the crashed
+        # holder's own) no round closes before round_s; rounds may overlap, each counts alone
+        if (self._round_closed(t) or self.edge) and t >= self.next_ask:
             out += self._ask(now)
         return out
 
@@ -181,15 +204,31 @@ class Requester:
     def _ask(self, now: Now) -> list[Effect]:
         assert self.req is not None
         t = now.mono_s
+        if self.phase == "want" and self.stale:
+            # ask above the epochs the voters told of, or the first ask after their promise
+            # runs out is refused stale_epoch and the bump waits for the round's end
+            self.epoch, self.stale = max(self.epoch, self.max_epoch + 1), False
+            self.stats["early_bumps"] += 1
         self.round += 1
         self.sent = {r: s for r, s in self.sent.items() if s > t - self.cfg.lease_s}
         self.sent[self.round] = t
         self.round_until, self.closed, self.answered = t + self.cfg.round_s, False, set()
         self.next_ask = t + self.cfg.retry_s
+        self.edge = False
+        self.last_sent = t
         ask = Ask(self.zone, self.uav, self.epoch, self.hlc.now(now.wall_s).pack(), self.req,
                   self.round)
         self.stats["asks"] += 1
         return [QueryVoters(self.zone, ask, self.cfg.round_s)]
+
+    def _edge(self, t: float) -> float | None:
+        """When a quorum of voters will be free by their answers to my last ask, if that is
+        after I sent it; else None.  A voter that has not answered it (dead, perhaps the
+        crashed holder's own) does not count as ever free."""
+        times = sorted(self.free_at[u] if self.latest.get(u) == self.round and u in self.free_at
+                       else float("inf") for u in self.roster)
+        edge = times[self.quorum - 1]
+        return edge if self.last_sent < edge < float("inf") else None
 
     def _occupants(self, now: Now) -> set[int]:
         """Drones that a voter reports inside, from answers to recent asks only."""

@@ -2,11 +2,10 @@
 
 Runs this drone's :class:`~fleet.mission.sharing.SharingCore` through the plan glue of
 :class:`~fleet.mission.shared_work.SharedWork` (the same the fast simulator uses) and does what
-the core asks of its shell, on the worker's one thread, once per tick (the list is in the doc
-below).
+the core asks of its shell, on the worker's one thread, once per tick.
 
-How it rejoins, its loss and minority rules and their known limits: ``docs/mission.md``,
-"The worker's side of work sharing".
+What it does each tick, how it rejoins, its loss and minority rules and their known limits:
+``docs/mission.md``, "The worker's side of work sharing".
 """
 
 from __future__ import annotations
@@ -126,8 +125,8 @@ class WorkSharing:
         restarted (it counts attachments from one again: the drone's liveliness went away), or
         the worker was gone long enough for a peer's grace period (hung past the local
         session's lease, a SIGSTOP, a broken local link).  A shorter gap keeps the lanes: no
-        peer can have adopted them, and a needless rejoin would make a record of this drone
-        (the core keeps one per drone).  A retired drone stays retired."""
+        peer can have adopted them, and a needless rejoin would hand them over for nothing.
+        A retired drone stays retired."""
         if self.started_mono_s is None or self.core.retired:
             return
         view = self.client.latest_view()

@@ -180,3 +180,57 @@ def test_replayed_lease_messages_and_future_stamps_are_refused_and_counted() -> 
     req.handle(VoteReceived(2, encode(vote)), at(10.01))
     req.handle(VoteReceived(2, encode(vote)), at(10.02))
     assert req.statistics()["replay"] == 1
+
+
+def test_waiter_asks_on_the_expiry_edge_after_a_holder_crash() -> None:
+    """Voters say when their promise runs out (``free_in_s``); a waiter asks again right then,
+    not at its next retry, so a takeover costs the lease plus one tick here."""
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    expiry = net.t + CFG.lease_s  # every voter granted uav 1 now
+    net.step(0.1)
+    net.run(2, net.cores[2].request("z", at(net.t)))  # retries at +0.25 k: none near the expiry
+    net.down = {1}  # the holder's daemon dies, without a Released
+    entered_at = None
+    for _ in range(100):
+        net.step(0.05)
+        if net.cores[2].status("z", at(net.t)).holding:
+            entered_at = net.t
+            break
+    assert entered_at is not None
+    assert expiry <= entered_at < expiry + 0.06, (entered_at, expiry)
+    assert net.cores[2].statistics().get("requester.edge_asks", 0) >= 1, net.cores[2].statistics()
+
+
+def test_vote_says_when_the_voter_is_free_again() -> None:
+    core = DroneCore(2, ROSTER, ["z"], at(0.0), CFG)
+    t = CFG.lease_s + 1.0
+    a1, a3 = Ask("z", 1, 1, 1, ReqRef(1, 1), 1), Ask("z", 3, 1, 2, ReqRef(2, 3), 1)
+    (r1,) = core.handle(AskReceived(1, 1, encode(a1)), at(t))
+    (r3,) = core.handle(AskReceived(2, 3, encode(a3)), at(t + 1.0))
+    assert r1.vote.granted and r3.vote.reason == "busy"
+    assert abs(r3.vote.free_in_s - (CFG.lease_s - 1.0)) < 1e-6
+    (rec,) = DroneCore(3, ROSTER, ["z"], at(0.0), CFG).handle(AskReceived(3, 1, encode(a1)),
+                                                               at(1.0))
+    assert rec.vote.reason == "recovering" and abs(rec.vote.free_in_s - (CFG.lease_s - 1.0)) < 1e-6
+
+
+def test_the_edge_waits_for_the_voters_that_answer_not_for_a_dead_one() -> None:
+    """With the holder's own voter dead, the quorum is the two others: the later of their two
+    expiries is the edge (a dead voter is not counted as free)."""
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    net.step(0.05)
+    net.cores[3].voters["z"].promise.expires_mono_s += 0.08  # voter 3 granted a little later
+    expiry_3 = net.cores[3].voters["z"].promise.expires_mono_s
+    net.step(0.05)
+    net.run(2, net.cores[2].request("z", at(net.t)))
+    del net.cores[1]  # the holder's daemon, and with it its voter, is gone
+    entered_at = None
+    for _ in range(100):
+        net.step(0.05)
+        if net.cores[2].status("z", at(net.t)).holding:
+            entered_at = net.t
+            break
+    assert entered_at is not None and expiry_3 <= entered_at < expiry_3 + 0.06, \
+        (entered_at, expiry_3)
