@@ -1,7 +1,5 @@
 """The transport of the work-sharing protocol (:mod:`fleet.mission.sharing`) through the daemon.
 
-The rest of this module's story is in ``docs/mission.md``, "The work-sharing transport (fleet.peer.work)".
-
 Keys, checks and congestion control: ``docs/mission.md``, "The work-sharing transport".
 """
 

@@ -20,7 +20,7 @@ import signal
 import pytest
 
 from fleet import config
-from fleet.consensus.shell import UNSAFE_FORGETFUL_VOTER_ENV
+from fleet.peer.zone import UNSAFE_FORGETFUL_VOTER_ENV
 from tests import lease_check as lc
 from tests.faults import history
 from tests.faults.campaign import Campaign, kinds_for
