@@ -5,73 +5,9 @@ plus *spot lanes* (ids from ``uav * SPOT_BASE``): a disc seen and left for later
 idle peer.  Each drone owns an ordered list of remaining lanes; only the owner hands a lane to
 someone else, so a lane has one owner at a time and no lane is flown twice on purpose:
 
-* **Progress** - every drone broadcasts its remaining lanes (first = the one being flown), its
-  spots, position, whether it carries a disc and how long it expects to be busy off its lanes,
-  with ``(epoch, version, seq)``; ``version`` grows with every change of the list, ``seq`` with
-  every message.  Receivers keep the highest ``(epoch, seq)`` per drone.
-* **Claim / ClaimReply** - a drone with nothing left claims the nearest spot of any peer; if there
-  is none, it picks the live drone expected to finish last (lane length over speed, ``busy_s``,
-  40 s per spot; ties: lower uav id) and claims the tail of its list (never its current lane):
-  as many lanes as keep the claimer's finish, travel included, no later than the victim's.  A
-  claim names the victim's version.  The victim accepts only if that version is still its own
-  (and the lanes are still its, past the current one), then bumps its version; two drones
-  claiming at the same moment are thus ordered by the victim: the first wins, the second is
-  refused and claims again from fresher views.  A grant that arrives after the claimer gave up
-  waiting (``claim_timeout_s``) is still taken: the victim has let the lanes go.
-* **Gone drones: lost or retired** - a drone is *lost* when the transport reports it so, and
-  *retired* when it says so itself (``Progress.retired``): it has left the search for good (going
-  home, landing, landed, aborted).  Retirement is final for an epoch: the mission FSM takes no
-  work once it heads home and a landed drone cannot fly, so instead of taking lanes back a retired
-  drone *hands back* what it holds.  From its retiring ``Progress`` on, its list is frozen (it
-  refuses every claim, adopts nothing and only ever grows, by a grant that arrives after it
-  retired), so that message is the authoritative list of what it leaves.  Every other drone keeps
-  a *record* of each gone drone (its last reported lanes and version, the grants it made after)
-  and the lanes of all records are owned by the *survivors*: live, not retired drones.  The owner
-  of each lane is a function of that knowledge alone, so survivors that know the same agree: each
-  record's lanes, minus the lanes it is known to have granted away since (accepted replies are
-  broadcast), are split into contiguous chunks of equal length over every roster drone but the
-  gone one (sorted ids), and the chunk of a drone that is not a survivor is split the same way
-  over the rest (:func:`route`); a lane in several records (a drone that adopted lanes and went
-  away too) goes with the record of the lowest uav, and a lane known flown goes to nobody
-  (``Progress.flown``: the lanes a drone flew that were not its own in the plan, the only ones
-  that can be in a record).  Splitting over the whole roster first, and dropping flown lanes only
-  after the split, keeps it stable: when a survivor goes, only the lanes routed to it move, and of
-  those only the ones it had not flown are flown again.  A disc a lost drone was carrying becomes
-  a spot search at its last position for the lowest survivor (a retired drone takes its disc
-  home). **Adopt** carries each drone's knowledge of one record (base version, grants) and the
-  ``(uav, epoch)`` of every drone it knows retired; receivers keep the highest version, the union
-  of the grants and the union of the retirements, recompute every split on any change, and answer
-  an Adopt that knows less than they do with their own.  So two survivors that detect a loss at
-  the same moment, one knowing that a third drone retired and one not, may own a chunk twice (or
-  leave one unowned) for about one message delay, then converge on the same split without the
-  retired drone; the retired drone itself never takes a share (it knows it is retired).  Known
-  limits: a partly flown current lane, and a lane flown by a drone lost before its next
-  ``Progress``, are flown again.  Records are per drone *and epoch*: a drone lost again after
-  rejoining gets a new record for its new epoch (the old one stays), a lane in several records
-  of one drone goes with the newest, and ``Adopt.lost_epoch`` says which record it is about.
-* **Restarts** - a drone whose process restarts mid-mission (its worker, under the same daemon)
-  comes back with a new epoch and ``rejoin``: no lanes of its own, like a drone that finished its
-  area, so it claims work from the busiest peer; it is never given lanes of the records (nor of
-  its own record: it is in ``rejoined`` for itself too).  Its ``Progress`` says ``rejoined``; a
-  peer that had not yet taken it for lost makes its last view of the previous epoch a record
-  then, exactly as ``peer_lost`` would, so the previous epoch's lanes are covered whether the
-  restart was quick (nobody noticed) or slow (everybody had adopted them), and peers that saw it
-  differently converge through ``Adopt`` as for any loss.  A peer that had taken it for lost
-  makes it live again without a share.  When every live drone is back from the dead (each was
-  cut off and rejoined), the records go to them: nobody else can be flying those lanes.
-* **Told it was lost** - ``Progress.lost`` lists the ``(uav, epoch)`` of the drones the sender
-  holds records of (lost, not retired, not back).  The core ignores a drone it took for lost
-  until it comes back with a new epoch, so a drone that was only cut off (a partition, a hang)
-  would fly its lanes on while its peers fly them too; its shell reads the peers' Progress and
-  rejoins when one lists it (:mod:`fleet.worker.sharing`), and the rejoin makes every peer
-  agree.
-
-What the transport must do (see :mod:`fleet.mission.sharing_messages`): broadcast every ``Send`` to
-all peers, deliver messages at least once (duplicates, delays, reordering are fine), report
-``peer_lost(uav)`` from liveliness, feed ``lane_done`` for every ``LaneDone`` of the FSM,
-``hand_over`` for every ``HandOver``, ``report(pos, carrying, busy_s)`` about once a second,
-``retire(now)`` once the drone has left the search for good, and call ``tick(now)``.  ``Work``
-effects go to the mission FSM as a ``WorkUpdate``.
+The protocol (claims, records of gone drones and how their lanes are split, retirement,
+rejoins) and what it asks of its transport: ``docs/mission.md``, "The work-sharing protocol
+core".
 """
 
 from __future__ import annotations

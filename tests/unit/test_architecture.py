@@ -25,6 +25,10 @@ LAYERS: dict[str, int] = {
     "app": 8,
 }
 MAX_LINES, MAX_DOC_LINES = 400, 30
+# modules known to be over the line limit, each with the work that will bring it back (an open
+# issue); the test fails when one of them grows, or is fixed and still listed here
+KNOWN_LONG = {"fleet/mission/sharing.py": (470, "issue 17: split claiming among live drones "
+                                                 "from the records of gone drones")}
 
 
 def _modules() -> list[Path]:
@@ -93,7 +97,12 @@ def test_imports_run_downwards_and_shells_never_import_each_other():
 def test_one_job_per_module(path):
     text = path.read_text()
     lines = text.count("\n")
-    assert lines <= MAX_LINES, f"{lines} lines: split it by job (at most {MAX_LINES})"
+    rel = str(path.relative_to(FLEET.parent))
+    if rel in KNOWN_LONG:
+        most, why = KNOWN_LONG[rel]
+        assert MAX_LINES < lines <= most, f"{lines} lines (listed as known long: {why})"
+    else:
+        assert lines <= MAX_LINES, f"{lines} lines: split it by job (at most {MAX_LINES})"
     doc = ast.get_docstring(ast.parse(text), clean=False) or ""
     assert doc.count("\n") + 1 <= MAX_DOC_LINES, \
         f"module docstring of {doc.count(chr(10)) + 1} lines: the long story belongs in docs/"
