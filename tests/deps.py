@@ -23,6 +23,8 @@ TOOLS: dict[str, tuple[str, str]] = {
     "nft": ("nftables", "the fault tests' partitions and loss"),
     "iptables": ("iptables", "the fault tests"),
     "tc": ("iproute2", "the fault tests' bandwidth limits"),
+    "chromium": ("chromium", "the live map's browser test (tests/system/test_map_browser.py)"),
+    "chromedriver": ("chromium-driver", "driving Chromium from the browser test (Selenium)"),
     "systemd-analyze": ("systemd", "checking the units in deploy/systemd (tests/system/test_systemd_units.py)"),
 }
 SBIN = ["/usr/sbin", "/sbin"]
