@@ -27,7 +27,7 @@ import pytest
 
 from fleet.sim.process import free_udp_block
 from tests.procs import FLEET, Fleet, run_fleet, snapshot, wait_until
-from tests.system.test_mission_sim import _files
+from tests.system.mission_files import files
 
 pytestmark = pytest.mark.system
 FLYING = {"search", "picking", "go_to_drop", "waiting_to_drop", "drop"}
@@ -36,7 +36,7 @@ FLYING = {"search", "picking", "go_to_drop", "waiting_to_drop", "drop"}
 @pytest.fixture(scope="module")
 def ctx(tmp_path_factory, request):
     tmp = tmp_path_factory.mktemp("gcs")
-    path, field = _files(tmp)
+    path, field = files(tmp, n=2, name="gcstest")
     fleet = Fleet(tmp)
     c = SimpleNamespace(tmp=tmp, path=path, field=field, fleet=fleet,
                         recording=tmp / "mission.mcap")
@@ -53,10 +53,14 @@ def ctx(tmp_path_factory, request):
         wait_until(lambda: "ready" in sim.log(), 30, "the simulator ready")
         for u in (1, 2):
             fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
+        for u in (1, 2):  # each drone's camera, rendered by the simulator's side
+            fleet.start(f"camera{u}", ["sim", "camera", "--uav", str(u), "--world-port",
+                                       str(world_port), "--socket", str(tmp / f"cam{u}.sock"),
+                                       "--seed", "3"])
         for k, u in enumerate((1, 2)):
             fleet.start(f"worker{u}", ["worker", "--config", str(path), "--uav", str(u),
-                                       "--field", str(field), "--camera", "sim",
-                                       "--world-port", str(world_port), "--gripper",
+                                       "--field", str(field), "--camera",
+                                       f"sim:{tmp / f'cam{u}.sock'}", "--gripper",
                                        f"{pty}/gripper-{k}", "--wait-start"])
         yield c
     finally:

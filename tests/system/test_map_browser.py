@@ -19,40 +19,16 @@ import sys
 import time
 from pathlib import Path
 
-import msgspec
-import pymap3d
 import pytest
 
-from fleet import config as fconfig
-from fleet.config import Zone
 from tests.conftest import ROOT
 from tests.faults import netns
+from tests.system.mission_files import files
 
 pytestmark = pytest.mark.system
-LAT0, LON0 = 22.3050000, 39.1030000
 ARTIFACTS = ROOT / "test-artifacts"
 PORT = 8765
 KILL, HOLD = 3, 1
-
-
-def _ll(e: float, n: float) -> str:
-    lat, lon, _ = pymap3d.enu2geodetic(e, n, 0.0, LAT0, LON0, 0.0)
-    return f"{{ lat_deg = {lat:.7f}, lon_deg = {lon:.7f} }}"
-
-
-def _files(tmp: Path) -> tuple[Path, Path]:
-    """A 24 x 18 m field, drop zone on its south side; three drones (the namespace is ours, so
-    the default ports are free)."""
-    corners = ", ".join(_ll(e, n) for e, n in ((-12, -9), (12, -9), (12, 9), (-12, 9)))
-    field = tmp / "field.toml"
-    field.write_text(f'name = "map-test"\ncorners = [{corners}]\n\n[drop_zone]\n'
-                     f'center = {_ll(0.0, -6.5)}\nwidth_m = 4.0\nlength_m = 4.0\n')
-    lat, lon, _ = pymap3d.enu2geodetic(0.0, -6.5, 0.0, LAT0, LON0, 0.0)
-    cfg = fconfig.local_fleet(3, 7801, fleet="maptest", sock_dir=str(tmp),
-                              zone=[Zone(name="drop", lat_deg=float(lat), lon_deg=float(lon))])
-    path = tmp / "fleet.toml"
-    path.write_text(fconfig.dumps(msgspec.structs.replace(cfg)))
-    return path, field
 
 
 def _in_ns(ns: str, args: list[str], log: Path | None = None, **kw) -> subprocess.Popen:
@@ -114,7 +90,7 @@ def loopback_ns():
 @pytest.mark.timeout(200)
 def test_the_map_shows_the_mission_live_and_commands_a_drone(tmp_path, loopback_ns):
     ns = loopback_ns
-    fleet, field = _files(tmp_path)
+    fleet, field = files(tmp_path, 3, "maptest")
     py = [sys.executable, "-m", "fleet.cli_main"]
     # the launcher serves the map itself (`fleet gcs serve` on the run's secured fleet file)
     mission = _in_ns(ns, [*py, "sim", "mission", "--config", str(fleet), "--field", str(field),
