@@ -4,28 +4,15 @@
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
-from typing import Callable
 
 import pytest
 
 from tests.ports import free_port, free_ports  # noqa: F401  (re-exported for tests)
 from tests.procs import Fleet
+from tests.wait import wait_for  # noqa: F401  (re-exported for tests)
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-def wait_for(cond: Callable[[], object], timeout_s: float, what: str, every_s: float = 0.02):
-    """Poll ``cond`` until it returns something truthy; fail with ``what`` after the deadline."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = cond()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(every_s)
 
 
 @pytest.fixture

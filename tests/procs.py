@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 FLEET = [sys.executable, "-m", "fleet.cli_main"]
@@ -81,12 +80,3 @@ def statuses(snap: dict) -> dict[int, str]:
     return {d["uav"]: d["status"] for d in snap["drones"]}
 
 
-def wait_until(cond, timeout_s: float, what: str, every_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        v = cond()
-        if v:
-            return v
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(every_s)

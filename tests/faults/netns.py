@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 from tests.procs import Proc
+from tests.wait import wait_for
 
 COMMON = "fltz"  # every lab's prefix starts with this; the leftover cleaner keys on it
 SUBNET = "10.213.0"
@@ -246,8 +247,5 @@ class NsProc(Proc):
 
 
 def wait_gone(prefix: str, timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while any(ns.startswith(prefix) for ns in list_netns()):
-        if time.monotonic() > deadline:
-            raise NetError(f"namespaces with prefix {prefix} still there")
-        time.sleep(0.05)
+    wait_for(lambda: not any(ns.startswith(prefix) for ns in list_netns()), timeout_s,
+             f"the namespaces with prefix {prefix} to be gone", every_s=0.05)

@@ -16,7 +16,7 @@ import pytest
 from fleet.errors import LinkError
 from fleet.peer.local import LocalClient
 from tests.faults.fleets import lab_fleet
-from tests.procs import wait_until
+from tests.wait import wait_for
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
 
@@ -47,10 +47,10 @@ def test_partition_and_heal_views(tmp_path, fleet, netlab):
         fleet.procs[f"peer{u}"] = lab.start(u, f"peer{u}", ["peer", "--config", str(path),
                                                             "--uav", str(u)], tmp_path)
     socks = [cfg.local_endpoint(u).split("/", 1)[1] for u in cfg.roster]
-    wait_until(lambda: all(os.path.exists(s) for s in socks), 15, "daemons' local sockets")
+    wait_for(lambda: all(os.path.exists(s) for s in socks), 15, "daemons' local sockets")
     clients = {u: LocalClient(cfg.local_endpoint(u), declare_alive=False) for u in cfg.roster}
     try:
-        wait_until(lambda: all_alive(clients), 15, "all alive in every namespace")
+        wait_for(lambda: all_alive(clients), 15, "all alive in every namespace")
         lab.partition([1], [2, 3])
         t_cut = time.monotonic()
 
@@ -63,14 +63,14 @@ def test_partition_and_heal_views(tmp_path, fleet, netlab):
                     and v[2][3] == v[3][2] == "alive") and v
 
         try:
-            wait_until(split, 20, "1 | 2 partition seen from both sides")
+            wait_for(split, 20, "1 | 2 partition seen from both sides")
         except AssertionError as exc:
             raise AssertionError(f"{exc}; last views {seen[-3:]}") from None
         print(f"partition seen after {time.monotonic() - t_cut:.2f} s")
         assert lab.dropped(1) > 0 and lab.dropped(2) > 0
         lab.heal()
         t_heal = time.monotonic()
-        wait_until(lambda: all_alive(clients), 15, "all alive again after healing")
+        wait_for(lambda: all_alive(clients), 15, "all alive again after healing")
         print(f"healed after {time.monotonic() - t_heal:.2f} s")
 
         lab.loss(20)

@@ -19,8 +19,8 @@ from fleet.mission.plan import build_plan, mission_config
 from fleet.peer.local import LocalClient
 from fleet.worker.sharing import WorkSharing
 from tests.faults.fleets import lab_daemons
-from tests.procs import wait_until
 from tests.sharing_check import owners
+from tests.wait import wait_for
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
 
@@ -49,13 +49,13 @@ def test_a_drone_partitioned_off_rejoins_and_every_lane_keeps_one_owner(tmp_path
             pump()
             return cond()
 
-        wait_until(lambda: step(lambda: all(ws[u].core.views[o].seq for u in cfg.roster
+        wait_for(lambda: step(lambda: all(ws[u].core.views[o].seq for u in cfg.roster
                                             for o in cfg.roster if o != u)), 15,
                    "every worker to hear every other", every_s=0.2)
         lanes3 = {ln.id for ln in PLAN.uavs[2].lanes}
         mine3 = set(ws[3].core.own)
         lab.partition([3], [1, 2])
-        wait_until(lambda: step(lambda: lanes3 <= set(ws[1].core.own) | set(ws[2].core.own)),
+        wait_for(lambda: step(lambda: lanes3 <= set(ws[1].core.own) | set(ws[2].core.own)),
                    25, "the pair to share out drone 3's lanes", every_s=0.2)
         cut_off = set(ws[3].core.own)
         assert cut_off <= mine3, f"the cut-off drone adopted the pair's lanes: {cut_off}"
@@ -66,7 +66,7 @@ def test_a_drone_partitioned_off_rejoins_and_every_lane_keeps_one_owner(tmp_path
             return (ws[3].counts["rejoins"] >= 1 and all(len(v) == 1 for v in own.values())
                     and set(own) == {ln.id for u in PLAN.uavs for ln in u.lanes})
 
-        wait_until(lambda: step(settled), 40, "drone 3 to rejoin and one owner per lane",
+        wait_for(lambda: step(settled), 40, "drone 3 to rejoin and one owner per lane",
                    every_s=0.2)
         assert ws[1].counts["rejoins"] == ws[2].counts["rejoins"] == 0, "the pair did not rejoin"
         print(f"partition: drone 3 kept {sorted(cut_off)}, rejoined "

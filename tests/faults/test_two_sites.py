@@ -25,7 +25,7 @@ import pytest
 from tests import lease_check as lc
 from tests.faults import netns
 from tests.faults.sitelab import SiteLab, two_site_fleet
-from tests.procs import wait_until
+from tests.wait import wait_for
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
 L = 1.5
@@ -61,7 +61,7 @@ def test_two_sites_through_routers(tmp_path, fleet, sitelab):
         p = lab.start(lab.router_ns(site), f"router{site}",
                       ["router", "--config", str(path), "--name", f"r{site}"], tmp_path)
         fleet.procs[p.name] = p
-    wait_until(lambda: all("links: 1 routers" in fleet.procs[f"router{s}"].log() for s in "ab"),
+    wait_for(lambda: all("links: 1 routers" in fleet.procs[f"router{s}"].log() for s in "ab"),
                20, "the two routers linked")
     for u in cfg.roster:
         fleet.procs[f"peer{u}"] = lab.start(lab.drone_ns(u), f"peer{u}",
@@ -72,7 +72,7 @@ def test_two_sites_through_routers(tmp_path, fleet, sitelab):
 
     loops = {u: lc.HoldLoop(fleet, path, u, 0.1) for u in cfg.roster}
     try:
-        wait_until(lambda: all(loop.enters() for loop in loops.values()), 60,
+        wait_for(lambda: all(loop.enters() for loop in loops.values()), 60,
                    "every drone of both sites served before the cut")
         t_cut = time.time()
         lab.cut()
@@ -84,22 +84,22 @@ def test_two_sites_through_routers(tmp_path, fleet, sitelab):
                 all(s == ("alive" if (w in site_a) == (u in site_a) else "lost")
                     for w, s in v[u].items()) for u in cfg.roster) and v
 
-        wait_until(split, 20, "each site sees its own three alive and the other three lost")
+        wait_for(split, 20, "each site sees its own three alive and the other three lost")
         t_split = time.time()
         # a fresh ground station on site a's side of the cut: site a alive, site b lost (its
         # router may still be closing the dead link: asked again until a deadline)
         want = {u: "alive" if u in site_a else "lost" for u in cfg.roster}
         seen_gcs: list[dict[int, str]] = []
         try:
-            wait_until(lambda: seen_gcs.append(gcs_snapshot(lab, path)) or seen_gcs[-1] == want,
+            wait_for(lambda: seen_gcs.append(gcs_snapshot(lab, path)) or seen_gcs[-1] == want,
                        20, "the ground station's view of the cut", every_s=0.5)
         except AssertionError as exc:
             raise AssertionError(f"{exc}: saw {seen_gcs}") from None
-        wait_until(lambda: time.time() > max(t_split, t_cut + 4 * L), 15, "4 leases of cut")
+        wait_for(lambda: time.time() > max(t_split, t_cut + 4 * L), 15, "4 leases of cut")
         drops = (lab.dropped("a"), lab.dropped("b"))
         t_heal = time.time()
         lab.heal()
-        wait_until(lambda: all(loop.enters(t_heal) for loop in loops.values()), 60,
+        wait_for(lambda: all(loop.enters(t_heal) for loop in loops.values()), 60,
                    "every drone served again after healing")
     finally:
         for loop in loops.values():

@@ -17,7 +17,7 @@ import pytest
 
 from tests import lease_check as lc
 from tests.faults import fleets
-from tests.procs import wait_until
+from tests.wait import wait_for
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
 L = 1.5
@@ -31,18 +31,18 @@ def test_partition_one_two(tmp_path, fleet, netlab):
     lab, cfg, path = lab_daemons(tmp_path, fleet, netlab)
     loops = {u: lc.HoldLoop(fleet, path, u, 0.1) for u in cfg.roster}
     try:
-        wait_until(lambda: all(loop.enters() for loop in loops.values()), 20,
+        wait_for(lambda: all(loop.enters() for loop in loops.values()), 20,
                    "every drone served before the partition")
         t_cut = time.time()
         lab.partition([1], [2, 3])
         # the pair keeps working: several entries by 2 and 3 once 1's old votes are void
-        wait_until(lambda: len(loops[2].enters(t_cut + L)) + len(loops[3].enters(t_cut + L))
+        wait_for(lambda: len(loops[2].enters(t_cut + L)) + len(loops[3].enters(t_cut + L))
                    >= 4, 25, "the pair served during the partition")
-        wait_until(lambda: time.time() > t_cut + 4 * L, 10, "the partition lasts 4 leases")
+        wait_for(lambda: time.time() > t_cut + 4 * L, 10, "the partition lasts 4 leases")
         drops = [lab.dropped(u) for u in cfg.roster]
         t_heal = time.time()
         lab.heal()
-        wait_until(lambda: all(loop.enters(t_heal) for loop in loops.values()), 30,
+        wait_for(lambda: all(loop.enters(t_heal) for loop in loops.values()), 30,
                    "every drone served again after healing")
     finally:
         for loop in loops.values():
@@ -65,7 +65,7 @@ def test_random_loss(tmp_path, fleet, netlab, percent):
     lab.loss(percent)
     loops = {u: lc.HoldLoop(fleet, path, u, 0.05) for u in cfg.roster}
     try:
-        wait_until(lambda: all(len(loop.enters()) >= 8 for loop in loops.values()), 45,
+        wait_for(lambda: all(len(loop.enters()) >= 8 for loop in loops.values()), 45,
                    f"every drone served 8 times under {percent} % loss")
     finally:
         for loop in loops.values():

@@ -55,12 +55,9 @@ def zoned(tmp_path):
 
 
 def _wait_update(c: LocalClient, zone: str, pred, timeout_s: float, what: str):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for _t, upd in c.wait_lease_updates(zone, 0.2):
-            if pred(upd):
-                return upd
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+    """The first lease update for which ``pred`` holds (each poll blocks up to 0.2 s for more)."""
+    return wait_for(lambda: next((u for _t, u in c.wait_lease_updates(zone, 0.2) if pred(u)),
+                                 None), timeout_s, what, every_s=0.0)
 
 
 def test_a_worker_acquires_and_releases_through_its_daemon(zoned):

@@ -19,7 +19,8 @@ from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
 from fleet.peer.local import LocalClient
 from tests.fleetfile import make
-from tests.procs import snapshot, statuses, wait_until
+from tests.procs import snapshot, statuses
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -82,7 +83,7 @@ def test_flood_of_malformed_payloads(tmp_path, fleet):
     keys = Keys(cfg.fleet)
     for u in cfg.roster:
         fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
-    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 10, "fleet alive")
+    wait_for(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 10, "fleet alive")
     captured: list[bytes] = []
     z = zenoh.open(zconf.fleet_config(cfg.zenoh, [], [u.listen[0] for u in cfg.uav]))
     sub = z.declare_subscriber(keys.uav(1, "state"), lambda s: captured.append(s.payload.to_bytes()))
@@ -95,7 +96,7 @@ def test_flood_of_malformed_payloads(tmp_path, fleet):
             d = snapshot(path, 1.0)["drones"][0]
             return d["state"] == "search" and captured
 
-        wait_until(searching, 10, "drone 1 searching")
+        wait_for(searching, 10, "drone 1 searching")
         good = captured[-1]
         sent = payloads(random.Random(SEED), keys, good, cfg.signing_key())
         assert len(sent) >= 10_000
@@ -128,7 +129,7 @@ def test_flood_of_malformed_payloads(tmp_path, fleet):
                                         for v in vs.values()) and vs
 
         try:
-            final = wait_until(counted, 60, "every daemon to count every bad payload", 0.5)
+            final = wait_for(counted, 60, "every daemon to count every bad payload", 0.5)
         except AssertionError:
             raise AssertionError(f"expected {expected_family}, got "
                                  f"{ {u: dict(v.bad_input) for u, v in views().items()} }")

@@ -24,7 +24,7 @@ from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.mission import sharing_messages as sm
 from fleet.peer import zconf
 from tests.fleetfile import make
-from tests.procs import wait_until
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 SEED = 20261217
@@ -159,10 +159,10 @@ def test_fuzz_every_family_and_the_local_socket(tmp_path, fleet):
         return sent
 
     try:
-        wait_until(lambda: daemon.p.poll() is None and (v := view()) is not None and v, 15,
+        wait_for(lambda: daemon.p.poll() is None and (v := view()) is not None and v, 15,
                    "daemon 1 answering on its local socket")
         # the daemon's subscribers must be known to both sessions before anything is sent
-        wait_until(lambda: z.declare_publisher(k.uav(2, "event")).matching_status.matching and
+        wait_for(lambda: z.declare_publisher(k.uav(2, "event")).matching_status.matching and
                    loc.declare_publisher(LocalKeys.REPORT).matching_status.matching, 10,
                    "the daemon's subscriptions reached the fuzzer")
         base = accounted(view())
@@ -172,7 +172,7 @@ def test_fuzz_every_family_and_the_local_socket(tmp_path, fleet):
                 v = view()
                 return v if v is not None and accounted(v) >= expected else None
             try:
-                return wait_until(done, 60, what, every_s=0.2)
+                return wait_for(done, 60, what, every_s=0.2)
             except AssertionError:
                 v = view()
                 raise AssertionError(f"seed {SEED}: {what}: {accounted(v) if v else None} of "
@@ -200,7 +200,7 @@ def test_fuzz_every_family_and_the_local_socket(tmp_path, fleet):
         v = settle(total, "every payload of the flood accounted for")
         flood_s = time.monotonic() - t0
         rss_after = rss_kb(daemon.pid)
-        wait_until(lambda: answers.count(2) == views_asked, 10, "every view query answered")
+        wait_for(lambda: answers.count(2) == views_asked, 10, "every view query answered")
         assert daemon.p.poll() is None, f"seed {SEED}: the daemon died"
         assert accounted(v) == total, f"seed {SEED}: {accounted(v)} accounted, {total} sent"
         n_sent = sum(sent.values())

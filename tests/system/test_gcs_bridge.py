@@ -14,7 +14,8 @@ import pytest
 from fleet import messages as m
 from fleet.peer.local import LocalClient
 from tests.fleetfile import make
-from tests.procs import FLEET, snapshot, statuses, wait_until
+from tests.procs import FLEET, snapshot, statuses
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
@@ -38,7 +39,7 @@ def test_a_foxglove_client_receives_a_drones_positions(tmp_path, fleet):
     cfg, path = make(tmp_path, 2)
     for u in cfg.roster:
         fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
-    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 20, "fleet alive")
+    wait_for(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 20, "fleet alive")
     bridge = subprocess.Popen(FLEET + ["gcs", "bridge", "--config", str(path), "--port", "0"],
                               stdout=subprocess.PIPE, text=True, start_new_session=True)
     try:

@@ -12,7 +12,8 @@ import time
 import pytest
 
 from tests.fleetfile import make
-from tests.procs import run_fleet, snapshot, statuses, wait_until
+from tests.procs import run_fleet, snapshot, statuses
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -21,7 +22,7 @@ def test_snapshot_within_3_s_with_a_hung_daemon(tmp_path, fleet):
     cfg, path = make(tmp_path, 3)
     procs = {u: fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
              for u in cfg.roster}
-    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 30, "fleet alive")
+    wait_for(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 30, "fleet alive")
     t0 = time.monotonic()
     snapshot(path)  # the same command with every drone well: this machine's own cost of it
     healthy_s = time.monotonic() - t0

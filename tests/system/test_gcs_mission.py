@@ -26,8 +26,9 @@ from types import SimpleNamespace
 import pytest
 
 from fleet.sim.process import free_udp_block
-from tests.procs import FLEET, Fleet, run_fleet, snapshot, wait_until
+from tests.procs import FLEET, Fleet, run_fleet, snapshot
 from tests.system.mission_files import files
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 FLYING = {"search", "picking", "go_to_drop", "waiting_to_drop", "drop"}
@@ -50,7 +51,7 @@ def ctx(tmp_path_factory, request):
                               "--base-port-in", str(free_udp_block(2)), "--gripper-pty-dir",
                               str(pty), "--gust-m-s2", "0"])
     try:
-        wait_until(lambda: "ready" in sim.log(), 30, "the simulator ready")
+        wait_for(lambda: "ready" in sim.log(), 30, "the simulator ready")
         for u in (1, 2):
             fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
         for u in (1, 2):  # each drone's camera, rendered by the simulator's side
@@ -86,7 +87,7 @@ def states(path) -> dict[int, str]:
 @pytest.mark.timeout(240)
 def test_commands_are_answered_applied_once_and_acted_on(ctx):
     path = ctx.path
-    wait_until(lambda: states(path) == {1: "idle", 2: "idle"}, 90, "both workers waiting")
+    wait_for(lambda: states(path) == {1: "idle", 2: "idle"}, 90, "both workers waiting")
 
     # waiting for start: other commands are not applicable, and nobody takes off
     rc, out, err = command(path, "hold", "--uav", "1")
@@ -101,17 +102,17 @@ def test_commands_are_answered_applied_once_and_acted_on(ctx):
     assert rc == 0, (out, err)
     assert {u: a["result"] for u, a in out["answers"].items()} == {"1": "accepted",
                                                                    "2": "accepted"}, out
-    wait_until(lambda: set(states(path).values()) <= FLYING, 60, "both drones flying")
+    wait_for(lambda: set(states(path).values()) <= FLYING, 60, "both drones flying")
     rc, out, _ = command(path, "start", "--uav", "2")
     assert rc == 0 and out["answers"]["2"]["result"] == "not_applicable", out
 
     rc, held, err = command(path, "hold", "--uav", "1")
     assert rc == 0 and held["answers"]["1"]["result"] == "accepted", (held, err)
-    wait_until(lambda: states(path)[1] == "hold", 5, "drone 1 holding")
+    wait_for(lambda: states(path)[1] == "hold", 5, "drone 1 holding")
     assert states(path)[2] in FLYING  # only the addressed drone holds
     rc, out, _ = command(path, "resume", "--uav", "1")
     assert rc == 0 and out["answers"]["1"]["result"] == "accepted", out
-    wait_until(lambda: states(path)[1] in FLYING, 5, "drone 1 resumed")
+    wait_for(lambda: states(path)[1] in FLYING, 5, "drone 1 resumed")
 
     # the same hold arriving again (same id) is answered, not applied again
     rc, again, _ = command(path, "hold", "--uav", "1", "--cmd-id", held["cmd_id"],
@@ -196,7 +197,7 @@ def test_a_recording_killed_with_sigkill_opens_and_keeps_all_but_the_last_second
     out = ctx.tmp / "killed.mcap"
     rec = ctx.fleet.start("recorder-killed", ["gcs", "record", "--config", str(ctx.path),
                                               "--out", str(out)])
-    wait_until(lambda: out.exists() and out.stat().st_size > 2000, 15, "a first chunk")
+    wait_for(lambda: out.exists() and out.stat().st_size > 2000, 15, "a first chunk")
     time.sleep(2.0)  # a few chunks
     t_kill = time.time()
     rec.signal(signal.SIGKILL)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 from tests.fleetfile import make
-from tests.procs import run_fleet, snapshot, statuses, wait_until
+from tests.procs import run_fleet, snapshot, statuses
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -14,7 +15,7 @@ def test_watch_shows_the_fleet_and_disturbs_nothing(tmp_path, fleet):
     cfg, path = make(tmp_path, 3)
     for u in cfg.roster[:2]:  # drone 3 never starts: it must show as unknown
         fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
-    wait_until(lambda: statuses(snapshot(path)) == {1: "alive", 2: "alive", 3: "unknown"}, 10,
+    wait_for(lambda: statuses(snapshot(path)) == {1: "alive", 2: "alive", 3: "unknown"}, 10,
                "two drones alive")
     r = run_fleet(["gcs", "watch", "--config", str(path), "--seconds", "2"], timeout_s=30)
     assert r.returncode == 0, r.stderr

@@ -24,20 +24,20 @@ import pytest
 
 from tests.procs import run_fleet
 from tests.system.mission_files import files, kill_group, launch, logs_of, read_json, run_dir
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
 
 def _wait(cond, timeout_s: float, what: str, proc):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        v = cond()
-        if v:
-            return v
+    """:func:`tests.wait.wait_for`, failing at once when the launcher has ended."""
+
+    def check():
         if proc.poll() is not None:
             raise AssertionError(f"the launcher ended while waiting for {what}")
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+        return cond()
+
+    return wait_for(check, timeout_s, what, every_s=0.1)
 
 
 @pytest.mark.timeout(450)

@@ -20,7 +20,7 @@ import pytest
 
 from fleet import config
 from tests import fleetfile
-from tests.procs import wait_until
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -116,7 +116,7 @@ def test_daemon_exit_codes_as_its_unit_runs_it(tmp_path):
             p = subprocess.Popen(cmd, env=env, stdout=out, stderr=subprocess.STDOUT,
                                  start_new_session=True)
         try:
-            wait_until(lambda: "peer daemon up" in log.read_text() or p.poll() is not None, 20,
+            wait_for(lambda: "peer daemon up" in log.read_text() or p.poll() is not None, 20,
                        "the daemon up")
             assert p.poll() is None, log.read_text()
             p.send_signal(sig)

@@ -27,7 +27,7 @@ from fleet.trust.files import signing_key_path, signing_keys
 from fleet.trust.zsec import Role
 from tests import trust_sessions as ts
 from tests.fleetfile import OPERATOR, make
-from tests.procs import wait_until
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -66,10 +66,10 @@ def test_only_the_roster_gets_through(tmp_path, fleet):
         gcs_sub = gcs.declare_subscriber(f"{k.base}/**", lambda s: heard.append(
             (str(s.key_expr), s.payload.to_bytes())))
         # the secured fleet hears itself: all alive, states flowing, views answered
-        wait_until(lambda: len(vs := views(gcs, k, 3, strict=False, wait_s=1.0)) == 3 and all(
+        wait_for(lambda: len(vs := views(gcs, k, 3, strict=False, wait_s=1.0)) == 3 and all(
             mv.status == "alive" for v in vs.values() for mv in v.members), 40,
             "every daemon sees every drone alive")
-        wait_until(lambda: any(key.endswith("/uav/2/state") for key, _ in heard), 3,
+        wait_for(lambda: any(key.endswith("/uav/2/state") for key, _ in heard), 3,
                    "the ground station hears the states")
         before = {u: summary(v) for u, v in views(gcs, k, 3).items()}
         assert all(not s["bad_input"] for s in before.values()), before
@@ -92,8 +92,8 @@ def test_only_the_roster_gets_through(tmp_path, fleet):
             s.declare_subscriber(f"{k.base}/**", lambda smp: None if smp.payload.to_bytes(
             ).startswith(b"FORGED") or smp.payload.to_bytes() in forged.values() else
                 stranger_heard.append(str(smp.key_expr)))
-        wait_until(lambda: list(rogue.info.peers_zid()), 10, "the rogue (drone 2's cert) joins")
-        wait_until(lambda: list(offroster.info.peers_zid()), 10, "the same-CA stranger joins")
+        wait_for(lambda: list(rogue.info.peers_zid()), 10, "the rogue (drone 2's cert) joins")
+        wait_for(lambda: list(offroster.info.peers_zid()), 10, "the same-CA stranger joins")
         assert not list(nocert.info.peers_zid()) and not list(foreign.info.peers_zid())
 
         asked: list[str] = []
@@ -143,7 +143,7 @@ def test_only_the_roster_gets_through(tmp_path, fleet):
         # controls: junk from drone 2's certificate on its own key, and from the operator
         rogue.put(k.uav(2, "telemetry"), b"control: junk on drone 2's own key")
         gcs.put(k.command("resume"), b"control: junk command from the operator")
-        wait_until(lambda: all(v.bad_input.get("telemetry/spoofed" if u == 2 else
+        wait_for(lambda: all(v.bad_input.get("telemetry/spoofed" if u == 2 else
                                                "telemetry/wrong_schema") and
                                v.bad_input.get("command/wrong_schema")
                                for u, v in views(gcs, k, 3).items()), 5,
@@ -173,7 +173,7 @@ def test_only_the_roster_gets_through(tmp_path, fleet):
         # voter heard it) must not free the voters' promises while it is inside
         hold = fleet.start("hold1", ["zone", "hold", "--config", str(path), "--uav", "1",
                                      "--seconds", "2.5", "--json"])
-        wait_until(lambda: all(z.holder == 1 for v in views(gcs, k, 3).values()
+        wait_for(lambda: all(z.holder == 1 for v in views(gcs, k, 3).values()
                                for z in v.zones), 10, "drone 1 holds the zone")
         a1 = [a for a in asks if a.uav == 1][-1]
         rogue.put(f"{k.base}/zone/drop/lease/1", zencode(Released(

@@ -13,7 +13,8 @@ from fleet import messages as m
 from fleet.config import Zone
 from fleet.peer.local import LocalClient
 from tests.fleetfile import make
-from tests.procs import run_fleet, snapshot, statuses, wait_until
+from tests.procs import run_fleet, snapshot, statuses
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -33,7 +34,7 @@ def test_lost_drone_inside_blocks_the_zone_until_cleared(tmp_path, fleet):
     cfg, path = make(tmp_path, 3, zone=[ZONE])
     procs = {u: fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
              for u in cfg.roster}
-    wait_until(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 10, "fleet alive")
+    wait_for(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 10, "fleet alive")
     time.sleep(cfg.lease.duration_s)  # voters answer "recovering" for one lease after start
 
     with LocalClient(cfg.local_endpoint(1)) as worker:
@@ -45,9 +46,9 @@ def test_lost_drone_inside_blocks_the_zone_until_cleared(tmp_path, fleet):
             z = json.loads(run_fleet(["zone", "status", "--config", str(path), "--json"]).stdout)
             return 1 in z["zones"]["drop"].get("occupied", [])
 
-        wait_until(occupied, 15, "the voters to see drone 1 inside the zone")
+        wait_for(occupied, 15, "the voters to see drone 1 inside the zone")
         procs[1].signal(signal.SIGKILL)  # lost with its last known position inside
-    wait_until(lambda: statuses(snapshot(path))[1] == "lost", 5, "drone 1 lost")
+    wait_for(lambda: statuses(snapshot(path))[1] == "lost", 5, "drone 1 lost")
 
     blocked = hold(path, 2, timeout_s=2 * cfg.lease.duration_s)
     assert blocked.returncode == 3 and events(blocked) == ["request", "timeout"], blocked.stdout

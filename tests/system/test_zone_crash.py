@@ -22,7 +22,7 @@ import pytest
 from fleet.consensus.messages import Held, Released, decode
 from tests import lease_check as lc
 from tests.fleetfile import make
-from tests.procs import wait_until
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 L = 1.5
@@ -47,7 +47,7 @@ def test_holder_daemon_killed_inside(tmp_path, fleet):
     lc.wait_event(h1, "enter", 15)
     waiters = {u: fleet.start(f"hold{u}", lc.hold_args(path, u, 0.2, timeout_s=20))
                for u in (2, 3)}
-    wait_until(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
+    wait_for(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
     t_kill = time.time()
     daemons[1].signal(signal.SIGKILL)
     abort = lc.wait_event(h1, "abort", 3)
@@ -73,7 +73,7 @@ def test_requester_killed_mid_request(tmp_path, fleet):
     lc.wait_event(h1, "enter", 15)
     h2 = fleet.start("hold2", lc.hold_args(path, 2, 0.2, timeout_s=20))
     h3 = fleet.start("hold3", lc.hold_args(path, 3, 0.2, timeout_s=20))
-    wait_until(lambda: queued(cfg, [1, 3], [2, 3]), 5, "2 and 3 queued")
+    wait_for(lambda: queued(cfg, [1, 3], [2, 3]), 5, "2 and 3 queued")
     assert lc.events_of(h1)[-1]["event"] == "enter", "drone 1 must still hold at the kills"
     daemons[2].signal(signal.SIGKILL)  # a requester's daemon dies while it waits
     h3.signal(signal.SIGKILL)  # another requester's worker dies while it waits
@@ -131,12 +131,12 @@ def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet, request):
     request.addfinalizer(spy.close)
     h0 = fleet.start("hold1a", lc.hold_args(path, 1, 0.05))  # one short lease first: its notes
     assert h0.p.wait(20) == 0, lc.events_of(h0)
-    old_release = wait_until(lambda: spy.last(Released), 5, "drone 1's first Released")
+    old_release = wait_for(lambda: spy.last(Released), 5, "drone 1's first Released")
     h1 = fleet.start("hold1", lc.hold_args(path, 1, 30))
     ent = lc.wait_event(h1, "enter", 15)
     waiters = {u: fleet.start(f"hold{u}", lc.hold_args(path, u, 0.1, cycles=4, timeout_s=20))
                for u in (2, 3)}
-    wait_until(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
+    wait_for(lambda: queued(cfg, [2, 3], [2, 3]), 5, "2 and 3 queued")
     t_stop = time.time()
     daemons[1].signal(signal.SIGSTOP)
     try:
@@ -163,7 +163,7 @@ def test_holder_daemon_stopped_longer_than_lease(tmp_path, fleet, request):
         # the voter's own epoch check would see it
         return all(now.get(u, {}).get(key, 0) > before[u].get(key, 0) for u in cfg.roster) and now
 
-    after = wait_until(counted, 5, "every drone counting the replayed Released as a replay")
+    after = wait_for(counted, 5, "every drone counting the replayed Released as a replay")
     v = lc.views(cfg)
     assert v is not None
     h_after = fleet.start("hold2b", lc.hold_args(path, 2, 0.05, cycles=2, timeout_s=20))
