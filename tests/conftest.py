@@ -65,3 +65,15 @@ def pytest_sessionfinish(session, exitstatus):
         return
     if exitstatus == pytest.ExitCode.OK and _skipped(session.config):
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
+
+
+@pytest.fixture(autouse=True)
+def _fleet_logging_restored():
+    """A test that runs a `fleet` command in-process (``cli.main``) points the ``fleet`` logger at
+    that test's captured stderr; put the logger back so later tests never write to it closed."""
+    import logging
+
+    root = logging.getLogger("fleet")
+    saved = (list(root.handlers), root.level, root.propagate)
+    yield
+    root.handlers[:], root.level, root.propagate = saved[0], saved[1], saved[2]

@@ -11,12 +11,13 @@ import zenoh
 
 from fleet import config
 from fleet.peer import zconf
+from fleet.sites import Session
 from fleet.trust.zsec import Role, tls_section
 
 
 def member(cfg: config.FleetConfig, role: Role) -> zenoh.Session:
     connect = [ep for u in cfg.uav for ep in u.listen]
-    return zenoh.open(zconf.session_config(cfg, role, [], connect))
+    return zenoh.open(zconf.session_config(cfg, role, Session("peer", [], connect)))
 
 
 def stranger(cfg: config.FleetConfig, ca: Path, cert: Path | None = None,

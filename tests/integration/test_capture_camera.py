@@ -21,10 +21,12 @@ import numpy as np
 import pytest
 
 from fleet.sim.camera import Camera
+from fleet.sim.camera_field import CLEAN
 from fleet.sim.scenes import random_scene
 from fleet.sim.texture_light import Light
 from fleet.vision import thresholds
 from fleet.vision.fast import FastDetector
+from fleet.vision.prior import DiscPrior
 from fleet.worker import capture, perception
 from fleet.worker.camera import Frame, dumps_calibration, open_camera, scaled_model
 
@@ -43,7 +45,9 @@ def video(tmp_path_factory):
     scenes = []
     for _ in range(N):
         scene = random_scene(rng, cam, (2.0, 3.5), light=Light(), zone_chance=0.0)
-        out.write(cam.render(scene.pose, scene.world, scene.light, rng).image)
+        # clean frames (no JPEG, blur, shadows, clutter): this tests the capture path, not the
+        # detector under field effects (bench/vision_accuracy.py does that)
+        out.write(cam.render(scene.pose, scene.world, scene.light, rng, effects=CLEAN).image)
         scenes.append(scene)
     out.release()
     lens_file = tmp / "lens.toml"
@@ -90,9 +94,10 @@ def test_video_of_simulated_frames_through_the_worker_camera_path(video):
         scene = scenes[f.seq]
         truth = {d.color: d for d in scene.world.discs}
         total += len(truth)
-        result = detector.detect(f.image)
+        p = scene.pose  # as the worker's vision thread does: the disc prior at this height
+        result = detector.detect(f.image, DiscPrior(camera.lens.model,
+                                                    p.u_m - scene.object_height_m))
         found += len({d.color for d in result.detections} & set(truth))
-        p = scene.pose
         sight = perception.observe(result, (p.e_m, p.n_m, p.u_m), p.yaw_rad, camera.lens, None,
                                    scene.object_height_m)
         if sight.seen:
@@ -123,7 +128,7 @@ def test_looping_video_and_bad_specs(video, tmp_path):
     wrong.write_text(dumps_calibration(perception.Lens(scaled_model(640), 640, 480)))
     with pytest.raises(ConfigError, match="calibrated for 640x480 but"):
         open_camera(f"file:{path}", str(wrong))
-    with pytest.raises(ConfigError, match="unknown camera backend 'usb:0'"):
+    with pytest.raises(ConfigError, match="unknown camera backend 'usb' in 'usb:0'"):
         open_camera("usb:0")
 
 

@@ -25,7 +25,8 @@ def _get(url: str, headers: dict | None = None) -> tuple[int, bytes]:
         with urllib.request.urlopen(req, timeout=5) as r:
             return r.status, r.read()
     except urllib.error.HTTPError as exc:
-        return exc.code, exc.read()
+        with exc:  # its response holds a socket
+            return exc.code, exc.read()
 
 
 def test_the_page_its_assets_and_the_layout_come_from_the_server_itself():
@@ -87,6 +88,7 @@ def test_a_command_goes_to_the_commander_and_its_answers_come_back():
         with pytest.raises(urllib.error.HTTPError) as bad:
             urllib.request.urlopen(req, timeout=5)
         assert bad.value.code == 400
+        bad.value.close()
         assert sent == [("hold", [2])]
     finally:
         srv.close()

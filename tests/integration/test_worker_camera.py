@@ -162,12 +162,12 @@ class SlowDetector:
         self.inner = None if fail else FastDetector(DEFAULT)
         self.stall_s, self.fail, self.calls = stall_s, fail, 0
 
-    def detect(self, image):
+    def detect(self, image, prior=None):
         self.calls += 1
         if self.fail:
             raise ValueError("detector broke")
         time.sleep(self.stall_s)
-        return self.inner.detect(image)
+        return self.inner.detect(image, prior)
 
 
 def _worker(tmp_path, detector):

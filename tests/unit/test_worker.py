@@ -156,6 +156,9 @@ class FakeClient:
         out, self.updates = self.updates, []
         return out
 
+    def latest_view(self):
+        return None  # no fleet view yet: no other drone is picking, nothing delivered
+
 
 def test_executor_turns_commands_into_setpoints_gripper_lease_and_events():
     link, grip, client = FakeLink(), FakeGripper(fail=True), FakeClient()
