@@ -115,7 +115,7 @@ def _stamp(t_s: float) -> dict[str, int]:
 class Classifier:
     """Key and payload in, records out (one decoder for the compact states, built once)."""
 
-    def __init__(self, fleet: str, key: bytes) -> None:
+    def __init__(self, fleet: str, key) -> None:  # one key, or each drone's by uav id
         self.keys = Keys(fleet)
         self._state = StateDecoder(key)
 

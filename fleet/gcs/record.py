@@ -31,7 +31,7 @@ from fleet.gcs.channels import Classifier, Record, schema_of
 from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.peer import zconf
-from fleet.trust.files import default_operator
+from fleet.trust.files import default_operator, signing_keys
 from fleet.peer.inbox import Inbox
 
 _log = log.get("fleet.gcs.record")
@@ -88,7 +88,7 @@ class Recorder:
         self.cfg, self.flush_s = cfg, flush_s
         self.keys = Keys(cfg.fleet)
         self.inbox = Inbox(inbox_size)
-        self.classifier = Classifier(cfg.fleet, cfg.signing_key())
+        self.classifier = Classifier(cfg.fleet, signing_keys(cfg))
         meta = {"fleet": cfg.fleet, "roster": json.dumps(cfg.roster),
                 "started_s": f"{time.time():.3f}"}
         self.sink = McapSink(out, meta) if isinstance(out, str) else out

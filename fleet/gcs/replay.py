@@ -35,26 +35,27 @@ from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
-from fleet.trust.files import default_operator
+from fleet.trust.files import default_operator, signing_keys
 
 _log = log.get("fleet.gcs.replay")
 REPLAYED = {"state", "telemetry", "event", "ack", "work"}
 NEVER = {"command", "zone_clear", "lease"}  # operator commands and lease traffic
 
 
-def _payload(msg: mcapio.Msg, encoders: dict[int, StateEncoder], key: bytes) -> bytes:
+def _payload(msg: mcapio.Msg, encoders: dict[int, StateEncoder], key) -> bytes:
     if msg.kind == "state":
         s = msgspec.json.decode(msg.data, type=channels.StateRecord)
         enc = encoders.get(s.uav)
         if enc is None:
-            enc = encoders[s.uav] = StateEncoder(s.uav, key, time.time())
+            enc = encoders[s.uav] = StateEncoder(
+                s.uav, key[s.uav] if isinstance(key, dict) else key, time.time())
         return enc.encode(CompactState(s.uav, s.state, s.lat_deg, s.lon_deg, s.alt_m), time.time())
     return m.encode(msgspec.json.decode(msg.data, type=channels.type_of(msg.kind)))
 
 
 class Replay:
     def __init__(self, rec: mcapio.Recording, session: zenoh.Session, as_fleet: str,
-                 signing_key: bytes, speed: float = 1.0) -> None:
+                 signing_key, speed: float = 1.0) -> None:  # one key, or each drone's
         self.rec, self.session, self.speed = rec, session, speed
         self.keys = Keys(as_fleet)
         self.key = signing_key
@@ -151,7 +152,7 @@ def main(args: argparse.Namespace) -> int:
         _wait_subscriber(session, Keys(as_fleet), rec, args.wait_s)
         _log.info("replaying %s (%d messages, fleet %s) as fleet %s at speed %g",
                   args.recording, len(rec.messages), recorded, as_fleet, args.speed)
-        out = Replay(rec, session, as_fleet, cfg.signing_key(), args.speed).run(stop)
+        out = Replay(rec, session, as_fleet, signing_keys(cfg), args.speed).run(stop)
     finally:
         close_bounded(session)
     print(json.dumps({"replayed": args.recording, "complete": rec.complete, **out}), flush=True)

@@ -10,6 +10,7 @@ import threading
 
 from fleet import log
 from fleet.errors import ConfigError
+from fleet.sim.sensors import EstimatorSpec
 from fleet.sim.world import Disc, World
 
 _log = log.get("fleet.sim")
@@ -37,6 +38,12 @@ def register(subparsers) -> None:
     camera_server.register(sub)  # one drone's camera, rendered from the truth, on a socket
 
 
+def _estimator(drift_m: float) -> EstimatorSpec:
+    if drift_m < 0:
+        raise ConfigError("--gps-drift-m", f"must be >= 0, got {drift_m}")
+    return EstimatorSpec(bias_sigma_h_m=drift_m, bias_sigma_v_m=min(0.3, drift_m / 2))
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lat", type=float, default=47.397742, help="home latitude, deg")
     p.add_argument("--lon", type=float, default=8.545594, help="home longitude, deg")
@@ -48,6 +55,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-wind", action="store_true", help="no gusts")
     p.add_argument("--gps-warmup-s", type=float, default=1.0)
+    p.add_argument("--gps-drift-m", type=float, default=EstimatorSpec().bias_sigma_h_m,
+                   help="the position estimate's slowly wandering bias per horizontal axis, m "
+                        "(GPS without RTK: about 0.7; 0: an RTK-grade estimate, noise only)")
     p.add_argument("--grip-success", type=float, default=0.97,
                    help="chance that a centred descent grabs the disc")
     p.add_argument("--disc", action="append", default=[], metavar="E,N[,COLOR[,U]]",
@@ -101,7 +111,7 @@ def main_vehicles(args) -> int:
             cfg = VehicleConfig(inst, lat, lon, args.alt, args.base_port_in,
                                 args.base_port_out, args.seed, args.gps_warmup_s, weather,
                                 magnet.MagnetSpec(success_rate=args.grip_success),
-                                args.gripper_pty_dir)
+                                args.gripper_pty_dir, _estimator(args.gps_drift_m))
             v = SimVehicle(cfg, now, world)
             v.place_in_world(k * args.spacing_m, 0.0)  # --disc is from vehicle 0's home
             vehicles.append(v)

@@ -49,6 +49,7 @@ class VehicleConfig:
     weather: physics.Weather = field(default_factory=physics.Weather)
     magnet: magnet.MagnetSpec = field(default_factory=magnet.MagnetSpec)
     gripper_pty_dir: str | None = None  # serve the gripper Arduino protocol on a pty here
+    estimator: EstimatorSpec = field(default_factory=EstimatorSpec)  # the estimate's error
 
 
 class SimVehicle:
@@ -65,7 +66,7 @@ class SimVehicle:
         self.ap = Autopilot(self.params, now, cfg.gps_warmup_s)
         self.ap.home_amsl_m = cfg.alt_m
         self.s = physics.State()
-        self.gps_spec, self.est_spec, self.lidar_spec = GpsSpec(), EstimatorSpec(), LidarSpec()
+        self.gps_spec, self.est_spec, self.lidar_spec = GpsSpec(), cfg.estimator, LidarSpec()
         es = self.est_spec
         self.est_bias = Error3.stationary(es.bias_sigma_h_m, es.bias_sigma_v_m, self.rng)
         self.est_noise = Error3()

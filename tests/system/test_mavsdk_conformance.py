@@ -101,7 +101,7 @@ def client(port: int) -> int:
 def test_mavsdk_flies_the_simulated_vehicle():
     from fleet.sim.process import SimProcess
 
-    with SimProcess(count=1, extra=["--gps-warmup-s", "0.5"]) as sim:
+    with SimProcess(count=1, extra=["--gps-warmup-s", "0.5", "--gps-drift-m", "0"]) as sim:
         try:
             out = subprocess.run([sys.executable, "-m", "tests.system.test_mavsdk_conformance",
                                   str(sim.port_out)], cwd=ROOT, capture_output=True, text=True,

@@ -14,7 +14,6 @@ from pymavlink.dialects.v20 import common as mav
 
 from fleet.px4 import CommandRejected, Px4Link, modes, packets
 from fleet.sim.process import SimProcess
-from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -36,7 +35,7 @@ class OtherGcs:
 
 @pytest.fixture(scope="module")
 def sim():
-    with SimProcess(count=2, extra=["--gps-warmup-s", "0.5"]) as proc:
+    with SimProcess(count=2, extra=["--gps-warmup-s", "0.5", "--gps-drift-m", "0"]) as proc:
         try:
             yield proc
         finally:
@@ -67,23 +66,23 @@ def _flight_takeoff_square_land(sim):
                                   "(while starting offboard)")
         link.arm()
         link.takeoff(3.0)
-        link.wait_for(lambda t: t.mode == modes.HOLD and _near(t, 0, 0, 3.0, 0.6), 20,
+        link.wait_until(lambda t: t.mode == modes.HOLD and _near(t, 0, 0, 3.0, 0.6), 20,
                         "takeoff to 3 m")
-        link.wait_for(lambda t: abs(math.hypot(*t.velocity_enu_m_s)) < 0.15, 5, "settled")
+        link.wait_until(lambda t: abs(math.hypot(*t.velocity_enu_m_s)) < 0.15, 5, "settled")
         assert abs(link.telemetry().position_enu_m[2] - 3.0) < 0.3
         e0, n0, _ = link.telemetry().position_enu_m
         link.set_position_enu(e0, n0, 3.0)
         link.start_offboard()
-        link.wait_for(lambda t: t.mode == modes.OFFBOARD, 3, "OFFBOARD")
+        link.wait_until(lambda t: t.mode == modes.OFFBOARD, 3, "OFFBOARD")
         for ce, cn in ((4.0, 0.0), (4.0, 4.0), (0.0, 4.0), (0.0, 0.0)):
             link.set_position_enu(ce, cn, 3.0)
-            link.wait_for(lambda t: _near(t, ce, cn, 3.0, 0.5)
+            link.wait_until(lambda t: _near(t, ce, cn, 3.0, 0.5)
                             and math.hypot(*t.velocity_enu_m_s) < 0.3, 15, f"corner {ce},{cn}")
             assert _near(link.telemetry(), ce, cn, 3.0, 0.5)
         link.land()
-        link.wait_for(lambda t: t.landed, 15, "touchdown")
+        link.wait_until(lambda t: t.landed, 15, "touchdown")
         link.disarm()
-        link.wait_for(lambda t: not t.armed, 3, "disarmed")
+        link.wait_until(lambda t: not t.armed, 3, "disarmed")
         events = [e for e in link.events_nowait() if e.kind != "status_text"]
         assert [e for e in events if not e.requested] == []
         assert [(e.old, e.new) for e in events if e.kind == "mode_changed"] == [
@@ -102,18 +101,18 @@ def _flight_foreign_disarm_failsafe_foreign_mode(sim):
     other = OtherGcs(sim.port_in + 1)
     try:
         link.arm()
-        link.wait_for(lambda t: t.armed, 3, "armed")
+        link.wait_until(lambda t: t.armed, 3, "armed")
         other.command(2, mav.MAV_CMD_COMPONENT_ARM_DISARM, packets.arm_params(False))
         ev = link.wait_event("armed_changed", 3, requested=False)
         assert (ev.old, ev.new, ev.detail) == (True, False, "changed by someone else")
 
         link.arm()
         link.takeoff(3.0)
-        link.wait_for(lambda t: t.mode == modes.HOLD and _near(t, 0, 0, 3.0, 0.5), 20,
+        link.wait_until(lambda t: t.mode == modes.HOLD and _near(t, 0, 0, 3.0, 0.5), 20,
                         "takeoff")
         link.set_position_enu(1.0, 1.0, 3.0)
         link.start_offboard()
-        link.wait_for(lambda t: t.mode == modes.OFFBOARD, 3, "OFFBOARD")
+        link.wait_until(lambda t: t.mode == modes.OFFBOARD, 3, "OFFBOARD")
         link.events_nowait()
         stopped = time.monotonic()
         link.stop_stream()  # the worker "dies": no more setpoints

@@ -11,7 +11,6 @@ import pytest
 
 from fleet.px4 import Px4Link, modes
 from fleet.sim.process import SimProcess
-from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -20,14 +19,14 @@ STAND_M = 0.3  # discs on stands, as in the paper's tests
 
 def _goto(link, e, n, u, tol=0.08, timeout_s=12.0):
     link.set_position_enu(e, n, u)
-    link.wait_for(lambda t: math.dist(t.position_enu_m, (e, n, u)) < tol
+    link.wait_until(lambda t: math.dist(t.position_enu_m, (e, n, u)) < tol
                     and math.hypot(*t.velocity_enu_m_s) < 0.15, timeout_s, f"at {e},{n},{u}")
 
 
 def test_descents_grab_only_when_centred_and_button_tells_the_truth(tmp_path):
     from fleet.gripper.serial_backend import SerialGripper
 
-    extra = ["--gps-warmup-s", "0.5", "--no-wind", "--grip-success", "1.0",
+    extra = ["--gps-warmup-s", "0.5", "--gps-drift-m", "0", "--no-wind", "--grip-success", "1.0",
              "--gripper-pty-dir", str(tmp_path),
              "--disc", f"0,2,red,{STAND_M}", "--disc", f"2.12,0,blue,{STAND_M}"]
     with SimProcess(count=1, extra=extra) as sim:
@@ -40,7 +39,7 @@ def test_descents_grab_only_when_centred_and_button_tells_the_truth(tmp_path):
             assert grip.wait_held(False, 2.0)
             link.arm()
             link.takeoff(1.5)
-            link.wait_for(lambda t: t.mode == modes.HOLD, 15, "takeoff done")
+            link.wait_until(lambda t: t.mode == modes.HOLD, 15, "takeoff done")
             link.set_position_enu(0.0, 0.0, 1.5)
             link.start_offboard()
             grip.grab()
@@ -58,7 +57,7 @@ def test_descents_grab_only_when_centred_and_button_tells_the_truth(tmp_path):
             grip.release()
             assert grip.wait_held(False, 2.0)
             link.land()
-            link.wait_for(lambda t: t.landed, 15, "touchdown")
+            link.wait_until(lambda t: t.landed, 15, "touchdown")
         except Exception as exc:
             raise AssertionError(f"{exc!r}\nsim log:\n{sim.log()}") from exc
         finally:

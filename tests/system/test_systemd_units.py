@@ -88,7 +88,8 @@ def test_daemon_exit_codes_as_its_unit_runs_it(tmp_path):
     exe = wrapper(tmp_path)
     assert "2" in unit("fleet-peer@.service")["RestartPreventExitStatus"][0].split()
     bad = tmp_path / "bad.toml"
-    bad.write_text('fleet = "t"\n[[uav]]\nid = 1\nlisten = ["nowhere"]\n')
+    bad.write_text('fleet = "t"\n[security]\nmode = "plain"\nsigning_key_hex = "' + "ab" * 32
+                   + '"\n[[uav]]\nid = 1\nlisten = ["nowhere"]\n')
     run = tmp_path / "run"  # the unit's RuntimeDirectory=, made by systemd before the start
     cmd, env = unit_command("fleet-peer@.service", 1, {"FLEET_CONFIG": str(bad),
                                                       "XDG_RUNTIME_DIR": str(run)}, exe)
@@ -103,10 +104,8 @@ def test_daemon_exit_codes_as_its_unit_runs_it(tmp_path):
     good.write_text(config.dumps(cfg))
     cmd, env = unit_command("fleet-peer@.service", 1, {"FLEET_CONFIG": str(good),
                                                       "XDG_RUNTIME_DIR": str(run)}, exe)
-    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=30)
-    assert r.returncode == 3, r.stderr  # no runtime directory yet: a failed start, restarted
-    assert "cannot open the zenoh sessions of drone 1" in r.stderr
-
+    # (exit 3, a failure while running, is tested in tests/unit/test_cli_exit_codes.py: the
+    # daemon makes its own private socket folder, so a missing runtime folder is no longer one)
     run.mkdir()
     # killed, then started again as Restart= does (a stale socket file must not stop it), then
     # stopped by systemctl's SIGTERM

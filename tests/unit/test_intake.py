@@ -36,7 +36,7 @@ def test_each_bad_kind_is_counted_and_logged_once_per_sender(caplog):
          "telemetry/wrong_schema"),
         (K.uav(3, "telemetry"), tel_of_2, "telemetry/id_mismatch"),
         (K.uav(2, "event"), b"\xde", "event/bad_payload"),
-        (K.uav(2, "nonsense"), b"", "nonsense/bad_key"),
+        (K.uav(2, "nonsense"), b"", "other/bad_key"),  # an unknown family counts as other
         (K.command("hold"), m.encode(m.Command(verb="abort", stamp_s=0)), "command/id_mismatch"),
         ("fleet/t/strange", b"", "other/bad_key"),
         (K.uav(1, "telemetry"), m.encode(m.Telemetry(uav=1, stamp_s=0)), "telemetry/spoofed"),

@@ -11,6 +11,9 @@ from fleet.peer.router import router_config
 
 TWO_SITES = '''
 fleet = "two"
+[security]
+mode = "plain"
+signing_key_hex = "5d0c8e5bd2b4a7c1e6f3a9081b7d4c2e9f6a3b5c8d1e4f7a0b3c6d9e2f5a8b1c"
 [[site]]
 name = "north"
 connect = ["tcp/10.1.0.254:7447"]

@@ -105,7 +105,7 @@ def test_access_control_pins_each_family_to_its_drone():
     puts = [k for r in pol["uav2"]["rules"] if "put" in rules[r]["messages"]
             and "ingress" in rules[r]["flows"] for k in rules[r]["key_exprs"]]
     assert sorted(puts) == sorted([f"fleet/f/uav/2/{t}" for t in
-                                   ("state", "telemetry", "event", "work")] +
+                                   ("state", "telemetry", "event", "work", "ack")] +
                                   ["fleet/f/zone/*/lease/2", "fleet/f/zone/*/held/2"])
     cmd = [r for r in pol["operators"]["rules"] if "fleet/f/gcs/command/**"
            in rules[r]["key_exprs"]]
