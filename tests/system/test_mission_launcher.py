@@ -16,11 +16,12 @@ from tests.system.mission_files import (files, kill_group, launch, processes_men
                                         run_dir)
 
 pytestmark = pytest.mark.system
-NAMES = {"launcher", "sim", "peer1", "peer2", "peer3", "worker1", "worker2", "worker3"}
+NAMES = {"launcher", "sim", "recorder", "peer1", "peer2", "peer3", "camera1", "camera2", "camera3",
+         "worker1", "worker2", "worker3"}
 
 
 def _started(runs, proc, timeout_s: float = 90.0) -> dict:
-    """pids.json with all seven children, once the workers have taken off."""
+    """pids.json with every child, once the workers have taken off."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         assert proc.poll() is None, proc.stdout.read().decode(errors="replace")
