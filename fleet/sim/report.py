@@ -89,6 +89,7 @@ def build(truth: dict | None, events: list, roster: list[int], t0: float,
                 if math.hypot(d["e_m"] - ev.data["e_m"], d["n_m"] - ev.data["n_m"]) <= FOUND_M:
                     found.add(d["id"])
     picked = {g[2] for g in truth.get("grasps", [])}
+    found |= picked  # a disc picked was found, wherever the drone's drifting estimate put it
     delivered = sum(1 for d in truth.get("discs", []) if d["delivered"])
     end_s = (truth.get("stamp_s") or t0) - t0
     drones = {}

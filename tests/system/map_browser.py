@@ -62,9 +62,9 @@ def main(argv: list[str]) -> int:
                 time.sleep(0.5)
             cards = " && ".join(
                 f"document.querySelector('#drone-card-{u}')?.dataset.status === 'alive' && "
-                f"['search','takeoff','picking','go_to_drop','waiting_to_drop','drop']"
+                f"['search','picking','go_to_drop','waiting_to_drop','drop']"
                 f".includes(document.querySelector('#drone-card-{u}').dataset.state)" for u in roster)
-            wait(driver, cards, 60, "every drone shown alive and flying")
+            wait(driver, cards, 90, "every drone shown alive and flying its mission")
             states = driver.execute_script(
                 "return [...document.querySelectorAll('.drone-card')].map(c => [c.dataset.uav, c.dataset.state]);")
             step("all_shown", states=states)

@@ -96,7 +96,8 @@ def test_commands_are_answered_applied_once_and_acted_on(ctx):
     time.sleep(1.0)  # the workers would have armed by now had anything started them
     ground = drones(path)
     assert {u: d["state"] for u, d in ground.items()} == {1: "idle", 2: "idle"}
-    assert all(d["alt_m"] is not None and d["alt_m"] < 10.5 for d in ground.values()), ground
+    # on the ground (a takeoff climbs 3 m; the estimate itself wanders by tenths of a metre)
+    assert all(d["alt_m"] is not None and d["alt_m"] < 11.5 for d in ground.values()), ground
 
     rc, out, err = command(path, "start", "--all")
     assert rc == 0, (out, err)
