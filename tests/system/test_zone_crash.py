@@ -74,7 +74,9 @@ def test_requester_killed_mid_request(tmp_path, fleet):
     h2 = fleet.start("hold2", lc.hold_args(path, 2, 0.2, timeout_s=20))
     h3 = fleet.start("hold3", lc.hold_args(path, 3, 0.2, timeout_s=20))
     wait_for(lambda: queued(cfg, [1, 3], [2, 3]), 5, "2 and 3 queued")
-    assert lc.events_of(h1)[-1]["event"] == "enter", "drone 1 must still hold at the kills"
+    # still inside: nothing after its enter but renewals' new fences
+    assert [e["event"] for e in lc.events_of(h1) if e["event"] != "fence"][-1] == "enter", \
+        "drone 1 must still hold at the kills"
     daemons[2].signal(signal.SIGKILL)  # a requester's daemon dies while it waits
     h3.signal(signal.SIGKILL)  # another requester's worker dies while it waits
     t_kill = time.time()
