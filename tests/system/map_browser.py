@@ -14,6 +14,7 @@ import time
 
 from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
+from selenium.common.exceptions import WebDriverException
 from selenium.webdriver.common.by import By
 
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
@@ -54,9 +55,12 @@ def main(argv: list[str]) -> int:
         try:
             deadline = time.monotonic() + 60  # the launcher starts the map after the simulator
             while True:
-                driver.get(url)
-                if driver.title == "fleet: live map":
-                    break
+                try:
+                    driver.get(url)
+                    if driver.title == "fleet: live map":
+                        break
+                except WebDriverException:  # refused: the map is not up yet
+                    pass
                 if time.monotonic() > deadline:
                     raise AssertionError(f"the map at {url} never answered")
                 time.sleep(0.5)
