@@ -70,7 +70,9 @@ def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
         _wait(lambda: truth().get("poses", {}).get(str(in_zone), [0, 0, 9])[2] < 0.1, 40,
               "the drone without a worker to land (PX4's failsafe)", proc)
         time.sleep(5.0)  # observe the closed zone a while: nobody may enter (checked below)
-        cleared = run_fleet(["zone", "clear", "--config", str(fleet), "--uav", str(in_zone),
+        # the operator's override, on the run's own secured fleet file (fresh keys per run)
+        cleared = run_fleet(["zone", "clear", "--config", str(run / "fleet.toml"), "--uav",
+                             str(in_zone),
                              "--force", "--operator", "test"])
         assert cleared.returncode == 0, cleared.stderr
         killed["clear"] = time.time()
