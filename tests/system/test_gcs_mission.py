@@ -37,7 +37,7 @@ FLYING = {"search", "picking", "go_to_drop", "waiting_to_drop", "drop"}
 @pytest.fixture(scope="module")
 def ctx(tmp_path_factory, request):
     tmp = tmp_path_factory.mktemp("gcs")
-    path, field = files(tmp, n=2, name="gcstest")
+    path, field = files(tmp, n=2)
     fleet = Fleet(tmp)
     c = SimpleNamespace(tmp=tmp, path=path, field=field, fleet=fleet,
                         recording=tmp / "mission.mcap")
