@@ -19,6 +19,7 @@ import json
 import os
 import signal
 import time
+from pathlib import Path
 
 import pytest
 
@@ -40,9 +41,6 @@ def _wait(cond, timeout_s: float, what: str, proc):
     return wait_for(check, timeout_s, what, every_s=0.1)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 11 item 8, open: after a daemon is killed in "
-                   "mid-search the survivors do not yet deliver every disc (1 of 2 in the last "
-                   "run); strict, so the suite fails the day it passes and this mark must go")
 @pytest.mark.timeout(450)
 def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
     fleet, field = files(tmp_path)
@@ -102,7 +100,7 @@ def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
     assert report["delivered"] == report["objects"] - len(stuck) >= 1, why
     assert all(p[2] < 0.1 for p in t["poses"].values()), why
     assert survivor in report["landed"], why
-    log = {n: open(p, errors="replace").read() for n, p in report["logs"].items()}
+    log = {n: Path(p).read_text(errors="replace") for n, p in report["logs"].items()}
     assert f"drone {lost_daemon} " in log[f"worker{survivor}"], why
     assert f"drone {in_zone} " in log[f"worker{survivor}"], why
     assert "going home" in log[f"worker{lost_daemon}"], why
