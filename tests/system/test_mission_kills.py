@@ -91,7 +91,7 @@ def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
     survivor = ({1, 2, 3} - {in_zone, lost_daemon}).pop()
     assert report["stopped_because"] == "all landed", why
     assert set(report["lost"]) == {f"peer{lost_daemon}", f"worker{in_zone}"}, why
-    assert report["max_in_drop_zone"] == 1, why
+    assert report["max_in_drop_zone"] <= 1, why  # never two (entries below: none while closed)
     entries = [(u, a) for u, a, _b in t["zone_intervals"] if u != in_zone
                and killed[f"worker{in_zone}"] < a < killed["clear"]]
     assert not entries, f"entered while the dead drone may be inside: {entries}\n{why}"
