@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import random
-import signal
 import sys
 import threading
 import time
@@ -27,6 +26,7 @@ from typing import Any
 
 from fleet import config as fconfig
 from fleet.errors import ConfigError
+from fleet.stopping import on_stop_signals
 
 FENCE_LEAD_S = 0.25  # stop counting ourselves inside this long before the deadline
 
@@ -95,9 +95,7 @@ def hold_main(args: argparse.Namespace) -> int:
     zone = _zone(cfg, args.zone)
     out = Printer(args.json, args.uav)
     args.rng = random.Random(args.seed)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("zone client")
     with LocalClient(cfg.local_endpoint(args.uav)) as client:
         client.wait_daemon(10.0)
         for cycle in range(1, args.cycles + 1):
@@ -220,7 +218,6 @@ def status_main(args: argparse.Namespace) -> int:
 
 
 def clear_main(args: argparse.Namespace) -> int:
-    import zenoh
 
     from fleet.consensus.messages import Clear, encode
     from fleet.gcs.observer import Observer

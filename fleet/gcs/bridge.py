@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import threading
 import time
 from collections import Counter
 from typing import Any
 
-from fleet import config as fconfig, log
+from fleet import config as fconfig
+from fleet import log
 from fleet.gcs.channels import Record, schema_of
+from fleet.stopping import on_stop_signals
 
 _log = log.get("fleet.gcs.bridge")
 
@@ -66,9 +67,7 @@ def main(args: argparse.Namespace) -> int:
 
     cfg = fconfig.load(args.config)
     zconf.use_runtime_env(len(cfg.roster))
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("bridge")
     sink = FoxgloveSink(args.host, args.port)
     bridge = Recorder(cfg, sink).start()
     print(json.dumps({"bridge": f"ws://{args.host}:{sink.port}", "fleet": cfg.fleet}),

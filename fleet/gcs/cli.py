@@ -7,13 +7,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
-import threading
 import time
 
 from fleet import config as fconfig
 from fleet.gcs import map_cli
+from fleet.stopping import on_stop_signals
 from fleet.worker.operator import VERBS
 
 
@@ -55,7 +54,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def command_main(args: argparse.Namespace) -> int:
     """Exit 0: every addressed drone answered and none refused; 3: one refused; 1: one did not
     answer by the deadline (named on stderr)."""
-    import zenoh
 
     from fleet.gcs.command import close_bounded, command
     from fleet.peer import zconf
@@ -120,14 +118,11 @@ def watch_main(args: argparse.Namespace) -> int:
     from fleet.gcs.feed import pictures
     from fleet.gcs.observer import Observer
     from fleet.gcs.table import alerts_table, fleet_table
-
     from fleet.peer import zconf
 
     cfg = fconfig.load(args.config)
     zconf.use_runtime_env(len(cfg.roster))  # links to every drone (see runtime_env)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("gcs")
     end = None if args.seconds is None else time.monotonic() + args.seconds
     period = 1.0 / max(0.5, args.refresh_hz)
 

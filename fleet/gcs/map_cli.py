@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import threading
 import time
 
 import msgspec
 
-from fleet import config as fconfig, log
+from fleet import config as fconfig
+from fleet import log
 from fleet.errors import ConfigError
 from fleet.mission import sharing_messages as sm
 from fleet.peer.intake import Accepted
+from fleet.stopping import on_stop_signals
 
 _log = log.get("fleet.gcs.serve")
 
@@ -83,9 +84,7 @@ def serve_main(args: argparse.Namespace) -> int:
                 picture.on_work(acc.msg.uav, acc.msg.lanes, acc.msg.flown)
 
     zconf.use_runtime_env(len(cfg.roster))
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("map")
     lay = layout(field, plan) if field is not None else {"name": "", "area": [], "drop_zones": [],
                                                          "uavs": []}
     lay["fleet"] = cfg.fleet

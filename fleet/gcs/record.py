@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import threading
 import time
 from collections import Counter
@@ -24,15 +23,17 @@ from typing import Any
 import zenoh
 from mcap.writer import CompressionType, Writer
 
-from fleet import config as fconfig, log
+from fleet import config as fconfig
+from fleet import log
 from fleet.config import FleetConfig
 from fleet.errors import FleetError
 from fleet.gcs.channels import Classifier, Record, schema_of
 from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.peer import zconf
-from fleet.trust.files import default_operator, signing_keys
 from fleet.peer.inbox import Inbox
+from fleet.stopping import on_stop_signals
+from fleet.trust.files import default_operator, signing_keys
 
 _log = log.get("fleet.gcs.record")
 PROFILE = "fleet"
@@ -178,9 +179,7 @@ class Recorder:
 def main(args: argparse.Namespace) -> int:
     cfg = fconfig.load(args.config)
     zconf.use_runtime_env(len(cfg.roster))
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("recorder", grace_s=10.0)
     field_text = None
     if args.field:
         from fleet.mission import field as mfield

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import threading
 import time
 from collections import Counter
@@ -28,13 +27,16 @@ from typing import Any
 import msgspec
 import zenoh
 
-from fleet import config as fconfig, log, messages as m
+from fleet import config as fconfig
+from fleet import log
+from fleet import messages as m
 from fleet.errors import ConfigError
 from fleet.gcs import channels, mcapio
 from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
+from fleet.stopping import on_stop_signals
 from fleet.trust.files import default_operator, signing_keys
 
 _log = log.get("fleet.gcs.replay")
@@ -141,9 +143,7 @@ def main(args: argparse.Namespace) -> int:
     as_fleet = args.as_fleet or f"{recorded}-replay"
     if args.speed <= 0:
         raise ConfigError("--speed", f"must be > 0, got {args.speed}")
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("replay")
     joined = cfg.gcs_session()
     session = zconf.open_session(cfg, default_operator(cfg), msgspec.structs.replace(
         joined, listen=[*joined.listen, *args.listen]), "fleet gcs replay")

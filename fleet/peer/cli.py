@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import signal
 
 import msgspec
 
 from fleet import config as fconfig
+from fleet.stopping import on_stop_signals
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,9 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from fleet.clock import SteppedClock, SystemClock
-    from fleet.peer.zone import zone_services
     from fleet.peer.daemon import Daemon
     from fleet.peer.work import WorkRelay
+    from fleet.peer.zone import zone_services
 
     cfg = fconfig.load(args.config)
     member = cfg.member(args.uav)
@@ -47,8 +47,7 @@ def main(args: argparse.Namespace) -> int:
              else SystemClock(args.wall_offset_s))
     daemon = Daemon(cfg, args.uav, clock=clock,
                     services=zone_services(cfg, args.uav) + [WorkRelay(args.uav, cfg.fleet)])
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: daemon.stop())
+    on_stop_signals(f"peer {args.uav}", action=daemon.stop)
     daemon.open()
     try:
         return daemon.run()

@@ -10,11 +10,11 @@ and runs until SIGINT/SIGTERM (exit 0), 2 on a bad fleet file, 3 when zenoh cann
 from __future__ import annotations
 
 import argparse
-import signal
-import threading
 
-from fleet import config as fconfig, log, sites
+from fleet import config as fconfig
+from fleet import log, sites
 from fleet.errors import ConfigError, LinkError
+from fleet.stopping import on_stop_signals
 
 _log = log.get("fleet.router")
 LINK_LOG_PERIOD_S = 2.0
@@ -70,9 +70,7 @@ def main(args: argparse.Namespace) -> int:
     cfg = fconfig.load(args.config)
     zcfg = router_config(cfg, args.name, args.listen, args.connect)
     zconf.use_runtime_env(len(cfg.roster) + len(cfg.router))  # a link per drone and router
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("router")
     try:
         session = zenoh.open(zcfg)
     except zenoh.ZError as exc:

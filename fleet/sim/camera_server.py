@@ -22,9 +22,7 @@ import heapq
 import math
 import random
 import select
-import signal
 import socket
-import threading
 import time
 from dataclasses import dataclass
 
@@ -32,6 +30,7 @@ import numpy as np
 
 from fleet import log
 from fleet.errors import ConfigError
+from fleet.stopping import on_stop_signals
 from fleet.vision.model import body_to_enu
 
 _log = log.get("fleet.sim.camera")
@@ -94,11 +93,11 @@ def register(sub) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from fleet import camera_wire
     from fleet.sim.camera import Camera
+    from fleet.sim.lens import field_lens
     from fleet.sim.texture_light import Light
     from fleet.sim.world_link import WorldClient
-    from fleet import camera_wire
-    from fleet.sim.lens import field_lens
 
     try:
         w, h = (int(v) for v in args.size.lower().split("x"))
@@ -118,9 +117,7 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError("--socket", f"cannot listen on {args.socket}: {exc}") from None
     world = WorldClient(args.world_port)
     server.setblocking(False)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = on_stop_signals("sim camera")
     extra = {"uav": args.uav}
     _log.info("uav %d: camera %dx%d at %g fps on %s; ready", args.uav, w, h, args.fps,
               args.socket, extra=extra)

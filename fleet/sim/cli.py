@@ -5,13 +5,12 @@ to 127.0.0.1:14540+i).  Every vehicle of a process is stepped by one thread."""
 from __future__ import annotations
 
 import argparse
-import signal
-import threading
 
 from fleet import log
 from fleet.errors import ConfigError
 from fleet.sim.sensors import EstimatorSpec
 from fleet.sim.world import Disc, World
+from fleet.stopping import on_stop_signals
 
 _log = log.get("fleet.sim")
 
@@ -123,9 +122,7 @@ def main_vehicles(args) -> int:
         for v in vehicles:
             v.close()
         raise ConfigError("--base-port-in", f"cannot bind: {exc}") from None
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = on_stop_signals("sim vehicles")
     runner = Runner(vehicles)
     for v in vehicles:
         _log.info("vehicle instance %d: sysid %d, listening on 127.0.0.1:%d, sending to %s:%d",

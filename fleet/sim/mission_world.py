@@ -16,13 +16,13 @@ from __future__ import annotations
 import argparse
 import math
 import random
-import signal
-import threading
 import time
 
-from fleet import config as fconfig, log
+from fleet import config as fconfig
+from fleet import log
 from fleet.errors import ConfigError
 from fleet.sim.world import COLORS, Disc, DropZone, World
+from fleet.stopping import on_stop_signals
 
 _log = log.get("fleet.sim")
 DISC_TOP_M = 0.3  # the paper's discs sit on 0.3 m stands
@@ -117,7 +117,8 @@ def register(sub) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from fleet.mission import field as mfield, plan as mplan
+    from fleet.mission import field as mfield
+    from fleet.mission import plan as mplan
     from fleet.sim import magnet, physics
     from fleet.sim.runner import Runner
     from fleet.sim.vehicle import SimVehicle, VehicleConfig
@@ -157,9 +158,7 @@ def main(args: argparse.Namespace) -> int:
         _log.info("disc %d: %s at %.2f E %.2f N", d.id, d.color, d.e_m, d.n_m)
     _log.info("world on 127.0.0.1:%d: %d discs, drop zone at %.1f E %.1f N; ready", server.port,
               len(world.discs), world.zones[0].e_m, world.zones[0].n_m)
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = on_stop_signals("sim world")
     stepped = [*vehicles, server]  # the world server is stepped like a vehicle
     if args.truth_file:
         from fleet.sim.truth import TruthRecorder

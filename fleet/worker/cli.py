@@ -16,12 +16,13 @@ thread or the link fails.
 from __future__ import annotations
 
 import argparse
-import signal
 import threading
 import time
 
-from fleet import config as fconfig, log
+from fleet import config as fconfig
+from fleet import log
 from fleet.errors import ConfigError
+from fleet.stopping import on_stop_signals
 
 _log = log.get("fleet.worker")
 
@@ -87,7 +88,9 @@ def _partition_test(polygon, margin_m: float):
 
 def main(args: argparse.Namespace) -> int:
     from fleet.gripper.serial_backend import SerialGripper
-    from fleet.mission import field as mfield, fsm, plan as mplan
+    from fleet.mission import field as mfield
+    from fleet.mission import fsm
+    from fleet.mission import plan as mplan
     from fleet.peer.local import LocalClient
     from fleet.vision import thresholds as vth
     from fleet.vision.fast import FastDetector
@@ -113,9 +116,7 @@ def main(args: argparse.Namespace) -> int:
     if args.thresholds:
         with open(args.thresholds, encoding="utf-8") as f:
             th = vth.loads(f.read(), args.thresholds)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = on_stop_signals("worker")
     uav = args.uav
     extra = {"uav": uav}
     detector = FastDetector(th)
