@@ -38,7 +38,7 @@ from fleet.mission.errors import MissionError
 from fleet.fastsim.lease_net import CoreLease, zone_inside
 from fleet.mission.plan import Plan, mission_config
 from fleet.mission.shared_work import spot_lane
-from fleet.mission.sharing import Send, SharingCore
+from fleet.mission.claims import Send, SharingCore
 from fleet.fastsim.simworker import Fleet, LinkTiming, SimLink
 from fleet.worker.sharing import WorkSharing
 

@@ -4,8 +4,9 @@
   waiting spots, drop spot, homes; ``plan.mission_config(plan, uav)`` for the FSM.
 - ``fsm.step(state, inputs, now, cfg)``: the mission state machine; ``picking``: the descending cone;
   ``commands``: its inputs and commands.
-- ``sharing``: the work-sharing protocol core; ``sharing_messages``: what its transport carries;
-  ``shared_work``: the core in the plan's terms (shared by the simulator and the worker).
+- ``claims``: the work-sharing protocol core (each drone's lanes, claims among live drones);
+  ``gone``: its records of gone drones and how their lanes are split; ``sharing_messages``: what
+  its transport carries; ``shared_work``: the core in the plan's terms (simulator and worker).
 - ``discs``: who picks a found disc (the hand-on rule); ``oracle``: the lower bound's assignment;
   ``plot.draw``: a plan as a PNG; ``cli``: ``fleet mission plan|sim``.  The fast strategy
   simulator that flies these is :mod:`fleet.fastsim`.

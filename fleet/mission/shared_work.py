@@ -1,4 +1,4 @@
-"""One drone's :class:`~fleet.mission.sharing.SharingCore` in the plan's terms; pure.
+"""One drone's :class:`~fleet.mission.claims.SharingCore` in the plan's terms; pure.
 
 The glue that the fast simulator (:mod:`fleet.fastsim.strategy`) and the worker
 (:mod:`fleet.worker.sharing`) share, so that both drive the core the same way:
@@ -20,10 +20,10 @@ import math
 from typing import Sequence
 
 from fleet.mission import fsm
+from fleet.mission.claims import SPOT_BASE, Effect, SharingCore, Work
 from fleet.mission.commands import HandOver, LaneDone, WorkUpdate
 from fleet.mission.coverage import Lane
 from fleet.mission.plan import Plan
-from fleet.mission.sharing import SPOT_BASE, Effect, SharingCore, Work
 
 Xy = tuple[float, float]
 RETIRED = ("go_home", "land", "done", "aborted")

@@ -1,4 +1,4 @@
-"""The messages of the work-sharing protocol (:mod:`fleet.mission.sharing`), for its transport.
+"""The messages of the work-sharing protocol (:class:`~fleet.mission.claims.SharingCore`).
 
 One tagged union, ``Message``, with the encoder and decoder built once.  The transport (through
 the peer daemon) must publish every message a core ``Send``s to all peers on the fleet's sharing

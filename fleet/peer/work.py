@@ -1,4 +1,4 @@
-"""The transport of the work-sharing protocol (:mod:`fleet.mission.sharing`) through the daemon.
+"""The transport of the work-sharing protocol (:mod:`fleet.mission.claims`) through the daemon.
 
 Keys, checks and congestion control: ``docs/mission.md``, "The work-sharing transport".
 """

@@ -1,6 +1,6 @@
 """The worker's side of work sharing (``fleet worker --strategy shared``).
 
-Runs this drone's :class:`~fleet.mission.sharing.SharingCore` through the plan glue of
+Runs this drone's :class:`~fleet.mission.claims.SharingCore` through the plan glue of
 :class:`~fleet.mission.shared_work.SharedWork` (the same the fast simulator uses) and does what
 the core asks of its shell, on the worker's one thread, once per tick.
 
@@ -17,10 +17,10 @@ from typing import Sequence
 from fleet import log
 from fleet.errors import LinkError
 from fleet.mission import discs, fsm
+from fleet.mission.claims import SPOT_BASE, Claim, ClaimReply, Send, SharingCore, Work
 from fleet.mission.commands import WorkUpdate
 from fleet.mission.plan import Plan
 from fleet.mission.shared_work import RETIRED, SharedWork, busy_s, sharing_inputs
-from fleet.mission.sharing import SPOT_BASE, Claim, ClaimReply, Send, SharingCore, Work
 from fleet.mission.sharing_messages import Progress
 
 _log = log.get("fleet.worker")

@@ -16,7 +16,7 @@ from fleet.keys import Keys
 from fleet.mission import fsm, sharing_messages as sm
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
-from fleet.mission.sharing import Send, SharingCore, Work
+from fleet.mission.claims import Send, SharingCore, Work
 from fleet.peer import zconf
 from fleet.peer.daemon import Daemon
 from fleet.peer.local import LocalClient

@@ -27,8 +27,7 @@ LAYERS: dict[str, int] = {
 MAX_LINES, MAX_DOC_LINES = 400, 30
 # modules known to be over the line limit, each with the work that will bring it back (an open
 # issue); the test fails when one of them grows, or is fixed and still listed here
-KNOWN_LONG = {"fleet/mission/sharing.py": (470, "issue 17: split claiming among live drones "
-                                                 "from the records of gone drones")}
+KNOWN_LONG: dict[str, tuple[int, str]] = {}
 
 
 def _modules() -> list[Path]:

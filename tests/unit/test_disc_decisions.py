@@ -12,7 +12,7 @@ import pytest
 from fleet.mission import discs, oracle
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan
-from fleet.mission.sharing import SPOT_BASE, Send, SharingCore
+from fleet.mission.claims import SPOT_BASE, Send, SharingCore
 from fleet.fastsim.strategy import Sim
 
 LANES = {1: tuple(range(0, 10)), 2: tuple(range(10, 20)), 3: tuple(range(20, 30))}

@@ -9,8 +9,9 @@ import pytest
 
 from fleet.mission.field import load
 from fleet.mission.plan import build_plan
-from fleet.mission.sharing import (SPOT_BASE, Adopt, Claim, ClaimReply, Progress, Send, SharingCore,
-                                   Work, split_by_length)
+from fleet.mission.claims import (SPOT_BASE, Adopt, Claim, ClaimReply, Progress, Send, SharingCore,
+                                  Work)
+from fleet.mission.gone import split_by_length
 from fleet.fastsim.strategy import Sim
 from tests.conftest import ROOT
 
@@ -264,7 +265,7 @@ def test_a_retired_drone_hands_its_lanes_back_and_gets_none_of_a_later_loss():
     flood(cs, [(2, cs[2].report((12.0, 0.0), False, 1.0))], 1.0)
     flood(cs, [(3, cs[3].retire(2.0))], 2.0)  # battery low with 28, 29 left
     assert cs[3].retired and cs[3].retire(2.1) == []
-    assert all(cs[u].retired_of == {3: 0} for u in (1, 2, 4))
+    assert all(cs[u].records.retired_of == {3: 0} for u in (1, 2, 4))
     assert [u for ln in (28, 29) for u in (1, 2, 4) if ln in cs[u].own] != [], "handed back"
     frozen = list(cs[3].own)
     flood(cs, [(u, cs[u].peer_lost(2, 5.0)) for u in (1, 3, 4)], 5.0, up=(1, 3, 4))
@@ -280,12 +281,12 @@ def test_survivors_that_disagree_about_who_retired_converge_through_adopt():
     for ln in LANES[3]:
         cs[3].lane_done(ln, 1.0)
     flood(cs, [(3, cs[3].retire(2.0))], 2.0, drop=lambda src, dst, msg: dst == 2)  # 2 never hears it
-    assert 3 in cs[1].retired_of and 3 not in cs[2].retired_of
+    assert 3 in cs[1].records.retired_of and 3 not in cs[2].records.retired_of
     e1, e2 = cs[1].peer_lost(4, 5.0), cs[2].peer_lost(4, 5.0)  # the same moment
     before = owners(cs, LANES[4], (1, 2))
     assert any(len(us) != 1 for us in before.values()), "2 left a chunk to the retired drone"
     flood(cs, [(1, e1), (2, e2)], 5.1, up=(1, 2, 3), drop=lambda src, dst, msg: src == 3 and dst == 2)
-    assert 3 in cs[2].retired_of, "learnt from uav 1's Adopt, not from uav 3"
+    assert 3 in cs[2].records.retired_of, "learnt from uav 1's Adopt, not from uav 3"
     assert not cs[3].own, "the retired drone adopted nothing"
     got = owners(cs, LANES[4], (1, 2))
     assert all(len(us) == 1 for us in got.values()), got
@@ -371,7 +372,7 @@ def test_a_drone_lost_again_after_rejoining_leaves_no_lane_with_nobody():
                                                       if len(us) != 1}
     assert all(got[ln] for ln in claimed)
     assert cs[1].shares() == cs[2].shares()
-    assert (3, 0) in cs[1].past and cs[1].gone[3]["epoch"] == 1
+    assert (3, 0) in cs[1].records.past and cs[1].records.gone[3].epoch == 1
 
 
 def test_adopt_names_the_epoch_of_its_record():

@@ -1,12 +1,15 @@
-"""Sharing the work (beyond the paper): a pure, deterministic protocol core.
+"""The work-sharing core, :class:`SharingCore`: one drone's lanes and its claims on live peers.
 
 Work is counted in lanes of the common plan (``build_plan`` gives every drone the same lane ids)
 plus *spot lanes* (ids from ``uav * SPOT_BASE``): a disc seen and left for later, or handed to an
 idle peer.  Each drone owns an ordered list of remaining lanes; only the owner hands a lane to
-someone else, so a lane has one owner at a time and no lane is flown twice on purpose:
+someone else, so a lane has one owner at a time and no lane is flown twice on purpose.  This
+module is the live drones' side: each drone's ``Progress``, a finished drone's ``Claim`` on the
+tail of the busiest peer's list, the victim's ``ClaimReply``, hand-overs and retirement.  The
+records of gone drones and how their lanes are split: :mod:`fleet.mission.gone`; the core keeps
+one and takes its share.  Pure: data and ``now`` in, effects (``Send``, ``Work``) out.
 
-The protocol (claims, records of gone drones and how their lanes are split, retirement,
-rejoins) and what it asks of its transport: ``docs/mission.md``, "The work-sharing protocol
+The protocol and what it asks of its transport: ``docs/mission.md``, "The work-sharing protocol
 core".
 """
 
@@ -14,11 +17,12 @@ from __future__ import annotations
 
 import math
 
+from fleet.mission.gone import Grant, RecordKey, Records
 from fleet.mission.sharing_messages import (SPOT_BASE, Adopt, Claim, ClaimReply, Effect, Message,
                                             Progress, Send, Work)
 
 __all__ = ["SPOT_BASE", "Adopt", "Claim", "ClaimReply", "Effect", "Message", "Progress", "Send",
-           "SharingCore", "Work", "route", "split_by_length"]
+           "SharingCore", "Work"]
 
 Xy = tuple[float, float]
 
@@ -41,16 +45,12 @@ class SharingCore:
         self.seq = 0
         self.views = {u: Progress(u, 0, 0, 0, tuple(ls)) for u, ls in lanes_of.items()}
         self.live = set(lanes_of)
-        self.gone: dict[int, dict] = {}  # lost or retired uav -> what it left (see the docstring)
-        self.past: dict[tuple[int, int], dict] = {}  # (uav, epoch) -> a record before the latest
-        self.retired_of: dict[int, int] = {}  # peers known retired -> the epoch they retired in
-        # gone, then back with a new epoch: given no record lanes (me too, when I am a restart)
-        self.rejoined: set[int] = {me} if rejoin else set()
+        self.records = Records(me, rejoin)  # the gone drones: lost or retired, and who came back
         self.planned = frozenset() if rejoin else frozenset(lanes_of[me])
         # my share of the records' lanes, as last computed: (lane, (uav, epoch) of its record)
-        self.adopted: tuple[tuple[int, tuple[int, int]], ...] = ()
+        self.adopted: tuple[tuple[int, RecordKey], ...] = ()
         self.adopted_spots: tuple[Xy, ...] = ()
-        self.grants: dict[int, set[tuple[int, tuple[int, ...]]]] = {u: set() for u in lanes_of}
+        self.grants: dict[int, set[Grant]] = {u: set() for u in lanes_of}
         self.done: set[int] = set()
         self.given_to: dict[int, int] = {}  # lane -> the drone I last granted it to
         self.pending: tuple[Claim, float] | None = None
@@ -70,8 +70,7 @@ class SharingCore:
     def _progress(self) -> Send:
         self.seq += 1
         spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own if ln >= SPOT_BASE)
-        lost = tuple(sorted((u, k["epoch"]) for u, k in self.gone.items()
-                            if u not in self.live and not k["retired"]))
+        lost = self.records.lost(self.live)
         p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
                      self.pos[1], self.carrying, self.busy_s, spots, self.retired,
                      tuple(sorted(self.done - self.planned)), self.rejoin, lost)
@@ -103,16 +102,18 @@ class SharingCore:
         return [self._progress()]
 
     def survivors(self) -> list[int]:
-        """The drones the records' lanes go to: live, not retired, not back from the dead; when
-        every live one is back from the dead (all rejoined, e.g. after a partition that cut off
-        each drone), those: nobody else can be flying the records' lanes."""
-        active = self.active()
-        return sorted(active - self.rejoined or active)
+        """The drones the records' lanes go to (:meth:`Records.survivors` of the active ones)."""
+        return self.records.survivors(self.active())
 
     def active(self) -> set[int]:
         """Live drones that may still fly lanes (me included unless I retired)."""
-        out = self.live - set(self.retired_of)
+        out = self.live - set(self.records.retired_of)
         return out - {self.me} if self.retired else out
+
+    @property
+    def rejoined(self) -> set[int]:
+        """The drones back from the dead (a new epoch after a loss; me, when I am a restart)."""
+        return self.records.rejoined
 
     def spot_done(self, spot: Xy) -> None:
         if spot in self.spots:
@@ -224,27 +225,24 @@ class SharingCore:
             self.stats["stale"] += 1
             return []
         out: list[Effect] = []
-        k = self.gone.get(p.uav)
-        if p.rejoined and p.epoch > old.epoch and (k is None or k["epoch"] < old.epoch):
+        recs = self.records
+        k = recs.gone.get(p.uav)
+        if p.rejoined and p.epoch > old.epoch and (k is None or k.epoch < old.epoch):
             out = self.peer_lost(p.uav, now)  # its previous epoch is gone: a record, as if lost
-        k = self.gone.get(p.uav)
+        k = recs.gone.get(p.uav)
         news: set[int] = set()
-        if k is not None and p.epoch > k["epoch"]:
+        if k is not None and p.epoch > k.epoch:
             self.live.add(p.uav)  # restarted (a new epoch): live again, its old work stays adopted
-            self.rejoined.add(p.uav)
-            self.retired_of.pop(p.uav, None)
+            recs.back(p.uav)
         elif k is not None and p.uav not in self.live:
             return []  # lost: what it says now is not heard by all, its record stands
         self.views[p.uav] = p
         for sid, x, y in p.spots:
             self.lane_ends[sid] = ((x, y), (x, y))
-        if p.retired and p.uav not in self.rejoined:
-            if self._mark_retired(p.uav, p.epoch):
+        if p.retired and p.uav not in recs.rejoined:
+            if recs.mark_retired(p.uav, p.epoch, self.views, self.live, self.grants):
                 news.add(p.uav)
-            k = self.gone.get(p.uav)
-            if k is not None and k["retired"] and p.epoch == k["epoch"] \
-                    and p.version > k["base_version"]:
-                k["base_version"], k["base"] = p.version, p.lanes  # a late grant, handed back
+            if recs.late_grant(p):  # a grant that reached it after it retired, handed back
                 news.add(p.uav)
         if news:
             return out + self._reassign(news) + self.tick(now)
@@ -305,71 +303,27 @@ class SharingCore:
         self.version += 1
         return [self._progress(), Work(tuple(self.own), tuple(self.spots))]
 
-    # ---- gone drones: lost or retired ------------------------------------------------------
-    def _record(self, uav: int, spot: Xy | None, retired: bool) -> dict:
-        v = self.views[uav]
-        return {"epoch": v.epoch, "base_version": v.version, "base": v.lanes,
-                "grants": set(self.grants[uav]), "spot": spot, "retired": retired}
-
-    def _mark_retired(self, uav: int, epoch: int) -> bool:
-        """``uav`` said it retired in ``epoch`` (itself or through a peer's Adopt)."""
-        if uav == self.me or uav not in self.live or uav in self.rejoined \
-                or self.retired_of.get(uav, -1) >= epoch or epoch < self.views[uav].epoch:
-            return False
-        self.retired_of[uav] = epoch
-        if uav not in self.gone:
-            self.gone[uav] = self._record(uav, None, retired=True)
-        return True
-
+    # ---- gone drones: lost or retired (their records: fleet.mission.gone) -------------------
     def peer_lost(self, uav: int, now: float) -> list[Effect]:
         if uav == self.me or uav not in self.live:
             return []
         self.live.discard(uav)
         if self.pending is not None and self.pending[0].victim == uav:
             self.pending = None
-        v = self.views[uav]
-        if uav in self.gone:
-            k = self.gone[uav]
-            if v.epoch <= k["epoch"]:
-                return self.tick(now)  # retired before: its record stands, the same survivors
-            self.past[(uav, k["epoch"])] = k  # lost again after a rejoin: a record per epoch
-        self.gone[uav] = self._record(uav, (v.x_m, v.y_m) if v.carrying else None, retired=False)
+        if not self.records.lose(self.views[uav], self.grants[uav]):
+            return self.tick(now)  # retired before: its record stands, the same survivors
         return self._reassign({uav}) + self.tick(now)
 
     def _on_adopt(self, a: Adopt, now: float) -> list[Effect]:
         if a.lost in self.grants:
             self.grants[a.lost] |= set(a.grants)
-        news = {u for u, epoch in a.retired if self._mark_retired(u, epoch)}
-        k = self.gone.get(a.lost)
-        current = k is not None and a.lost_epoch in (-1, k["epoch"])
-        if k is not None and not current:
-            k = self.past.get((a.lost, a.lost_epoch))  # an earlier record (or one I lack)
-        if k is not None:
-            if a.base_version > k["base_version"]:
-                k["base_version"], k["base"] = a.base_version, a.base
-                if not k["retired"]:
-                    k["spot"] = a.spot
-                news.add(a.lost)
-            new_grants = set(a.grants) - k["grants"]
-            if new_grants:
-                k["grants"] |= new_grants
-                news.add(a.lost)
+        news, answer = self.records.hear(a, self.views, self.live, self.grants)
         if news:
             return self._reassign(news)
-        behind = k is not None and (a.base_version < k["base_version"]
-                                    or not k["grants"] <= set(a.grants))
-        if behind or not set(self.retired_of.items()) <= set(a.retired):
-            if current:
-                return [Send(self._adopt(a.lost))]  # the sender knows less: tell it what I know
-        return []
+        return [Send(self._adopt(a.lost))] if answer else []  # the sender knows less: tell it
 
     def _adopt(self, uav: int) -> Adopt:
-        k = self.gone[uav]
-        retired = dict(self.retired_of)
-        if self.retired:
-            retired[self.me] = self.epoch
-        return Adopt(self.me, uav, k["base_version"], tuple(k["base"]), tuple(sorted(k["grants"])),
-                     k["spot"], tuple(sorted(retired.items())), k["epoch"])
+        return self.records.adopt(uav, self.epoch if self.retired else None)
 
     def shares(self) -> tuple[dict[int, tuple[int, ...]], list[tuple[int, Xy]]]:
         """Who owns the lanes of the records (survivor -> lanes) and their spots (survivor, spot),
@@ -377,33 +331,9 @@ class SharingCore:
         owners, spots = self._shares()
         return {u: tuple(ln for ln, _ in ls) for u, ls in owners.items()}, spots
 
-    def _records(self) -> list[tuple[tuple[int, int], dict]]:
-        """Every record, by uav, and of one uav the newest epoch first (its lanes win)."""
-        out = []
-        for g in sorted(self.gone):
-            k = self.gone[g]
-            out.append(((g, k["epoch"]), k))
-            out += sorted(((key, r) for key, r in self.past.items() if key[0] == g),
-                          key=lambda kr: -kr[0][1])
-        return out
-
     def _shares(self):
-        survivors = self.survivors()
-        roster = sorted(self.views)
-        owners: dict[int, tuple[tuple[int, tuple[int, int]], ...]] = {}
-        spots: list[tuple[int, Xy]] = []
-        taken: set[int] = set(self.done).union(*(v.flown for v in self.views.values()))
-        for key, k in self._records():
-            g = key[0]
-            granted = {ln for ver, lanes in k["grants"] if ver > k["base_version"] for ln in lanes}
-            todo = [ln for ln in k["base"] if ln not in granted]
-            cands = [u for u in roster if u != g]
-            for u, lanes in route(todo, cands, survivors, self.length_m).items():
-                owners[u] = owners.get(u, ()) + tuple((ln, key) for ln in lanes if ln not in taken)
-            taken |= set(todo)
-            if k["spot"] is not None and survivors:
-                spots.append((survivors[0], k["spot"]))
-        return owners, spots
+        taken = set(self.done).union(*(v.flown for v in self.views.values()))
+        return self.records.shares(self.survivors(), sorted(self.views), taken, self.length_m)
 
     def _reassign(self, news: set[int]) -> list[Effect]:
         """Announce the records in ``news`` and take my share of all records' lanes (a retired
@@ -430,35 +360,3 @@ class SharingCore:
         self.adopted, self.adopted_spots = tuple(share), spots
         self.version += 1
         return out + [self._progress(), Work(tuple(self.own), tuple(self.spots))]
-
-
-def route(lanes: list[int], cands: list[int], survivors, length_m) -> dict[int, tuple[int, ...]]:
-    """Split ``lanes`` over ``cands`` (sorted) with :func:`split_by_length`; the chunk of a
-    candidate that is not in ``survivors`` is routed the same way over the other candidates."""
-    if not any(c in survivors for c in cands):
-        return {}
-    out: dict[int, tuple[int, ...]] = {}
-    for c, chunk in split_by_length(lanes, cands, length_m).items():
-        if not chunk:
-            continue
-        sub = {c: chunk} if c in survivors else route(list(chunk), [x for x in cands if x != c],
-                                                       survivors, length_m)
-        for u, ls in sub.items():
-            out[u] = out.get(u, ()) + ls
-    return out
-
-
-def split_by_length(lanes: list[int], owners: list[int], length_m) -> dict[int, tuple[int, ...]]:
-    """Cut ``lanes`` (in order) into contiguous chunks of about equal length, one per owner."""
-    if not owners:
-        return {}
-    total = length_m(lanes)
-    out: dict[int, list[int]] = {u: [] for u in owners}
-    acc, i = 0.0, 0
-    for ln in lanes:
-        mid = acc + length_m([ln]) / 2
-        while i < len(owners) - 1 and mid > total * (i + 1) / len(owners):
-            i += 1
-        out[owners[i]].append(ln)
-        acc += length_m([ln])
-    return {u: tuple(v) for u, v in out.items()}
