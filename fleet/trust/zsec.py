@@ -10,11 +10,14 @@ remote subjects are identified by their certificates' common names (``uav-<N>``,
 ``uav/N/{state,telemetry,event,work}`` and ``zone/*/{lease,held}/N``, its liveliness tokens
 ``alive/N[/worker]``, queryables and replies on ``zone/*/vote/N`` and ``uav/N/view``, asks on
 ``zone/*/vote/*``.  Ingress from an operator: puts on ``gcs/command/**`` (commands and ``zone
-clear``) and view queries.  Everyone on the roster may declare subscribers and liveliness
-subscribers on the fleet's keys, and a session sends everything under ``fleet/<fleet>/**`` to
-them (egress: zenoh needs egress rules for the remote subjects, our own subscriber declarations
-included, or nothing flows).  A router forwards others' messages: it is trusted like the fleet
-itself and enforces the same rules on what it receives.  Details: docs/security.md.
+clear``) and view queries; and, in the replay namespace ``fleet/<fleet>-replay/**``
+(:func:`replay_fleet`, where ``fleet gcs replay`` republishes a recording and no daemon
+listens), puts, deletes and liveliness tokens.  Everyone on the roster may declare subscribers
+and liveliness subscribers on the fleet's keys and the replay's, and a session sends everything
+under both to them (egress: zenoh needs egress rules for the remote subjects, our own
+subscriber declarations included, or nothing flows).  A router forwards others' messages: it is
+trusted like the fleet itself and enforces the same rules on what it receives.  Details:
+docs/security.md.
 """
 
 from __future__ import annotations
@@ -61,17 +64,28 @@ def _rule(rid: str, messages: list[str], flows: list[str], keys: list[str]) -> d
             "key_exprs": keys}
 
 
+def replay_fleet(fleet: str) -> str:
+    """The fleet id under which a secured ``fleet``'s recordings are replayed: the one
+    namespace besides the fleet's own that its access control opens, and only that one (a
+    chunk of its own, so ``fleet/<fleet>-replay/**`` never meets ``fleet/<fleet>/**``)."""
+    return f"{fleet}-replay"
+
+
 def access_control(fleet: str, roster: Iterable[int], operators: Iterable[str] = (),
                    routers: Iterable[str] = ()) -> dict[str, Any]:
     """The ``access_control`` section shared by every session of ``fleet`` (pure)."""
     b = f"fleet/{fleet}"
+    r = f"fleet/{replay_fleet(fleet)}"
     rules = [
-        _rule("listen", LISTEN, ["ingress", "egress"], [f"{b}/**"]),
-        _rule("send", ALL_MESSAGES, ["egress"], [f"{b}/**"]),
+        _rule("listen", LISTEN, ["ingress", "egress"], [f"{b}/**", f"{r}/**"]),
+        _rule("send", ALL_MESSAGES, ["egress"], [f"{b}/**", f"{r}/**"]),
         _rule("ask", ["query"], ["ingress"], [f"{b}/zone/*/vote/*"]),
         _rule("view_query", ["query"], ["ingress"], [f"{b}/uav/*/view"]),
         _rule("command", ["put"], ["ingress"], [f"{b}/gcs/command/**"]),
-        _rule("router_all", ALL_MESSAGES, ["ingress"], [f"{b}/**"]),
+        # an operator's replay: what `fleet gcs replay` says (states, telemetry, events,
+        # answers, work, the drones' tokens), in a namespace no daemon listens to
+        _rule("replay", ["put", "delete", "liveliness_token"], ["ingress"], [f"{r}/**"]),
+        _rule("router_all", ALL_MESSAGES, ["ingress"], [f"{b}/**", f"{r}/**"]),
     ]
     subjects, policies = [], []
     for n in roster:
@@ -91,7 +105,7 @@ def access_control(fleet: str, roster: Iterable[int], operators: Iterable[str] =
     if ops:
         subjects.append({"id": "operators", "cert_common_names": ops})
         policies.append({"id": "operators", "subjects": ["operators"],
-                         "rules": ["listen", "send", "view_query", "command"]})
+                         "rules": ["listen", "send", "view_query", "command", "replay"]})
     rts = [Role.router(r).cn for r in routers]
     if rts:
         subjects.append({"id": "routers", "cert_common_names": rts})
