@@ -12,6 +12,7 @@ import time
 
 from fleet import config as fconfig
 from fleet.gcs import map_cli
+from fleet.gcs.watching import watch_options
 from fleet.stopping import on_stop_signals
 from fleet.worker.operator import VERBS
 
@@ -25,11 +26,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--seconds", type=float, default=None, help="stop after this long")
     w.add_argument("--refresh-hz", type=float, default=4.0)
     w.add_argument("--alerts", type=int, default=8, help="how many of the latest alerts to show")
+    watch_options(w)
     w.set_defaults(func=watch_main)
     s = gsub.add_parser("snapshot", help="print the fleet once and exit")
     s.add_argument("-c", "--config", required=True)
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--wait", type=float, default=3.0, help="longest wait for the fleet, s")
+    watch_options(s)
     s.set_defaults(func=snapshot_main)
     c = gsub.add_parser("command", help="send an operator command; print who answered")
     c.add_argument("verb", choices=[v.replace("_", "-") for v in VERBS])
@@ -85,9 +88,10 @@ def snapshot_main(args: argparse.Namespace) -> int:
     """Prints within ``--wait`` (plus the session's start) whatever a drone does: a hung one is
     shown stale or lost, and the session's close is not waited for past 0.5 s."""
     from fleet.gcs.observer import Observer
+    from fleet.gcs.watching import watching
 
-    cfg = fconfig.load(args.config)
-    obs = Observer(cfg).start()
+    cfg, fleet = watching(fconfig.load(args.config), args.fleet, args.connect)
+    obs = Observer(cfg, fleet=fleet).start()
     try:
         deadline = time.monotonic() + args.wait
         while time.monotonic() < deadline and not obs.settled():
@@ -118,9 +122,10 @@ def watch_main(args: argparse.Namespace) -> int:
     from fleet.gcs.feed import pictures
     from fleet.gcs.observer import Observer
     from fleet.gcs.table import alerts_table, fleet_table
+    from fleet.gcs.watching import watching
     from fleet.peer import zconf
 
-    cfg = fconfig.load(args.config)
+    cfg, fleet = watching(fconfig.load(args.config), args.fleet, args.connect)
     zconf.use_runtime_env(len(cfg.roster))  # links to every drone (see runtime_env)
     stop = on_stop_signals("gcs")
     end = None if args.seconds is None else time.monotonic() + args.seconds
@@ -129,7 +134,7 @@ def watch_main(args: argparse.Namespace) -> int:
     def view(snap):
         return Group(fleet_table(snap), alerts_table(snap, args.alerts))
 
-    obs = Observer(cfg).start()
+    obs = Observer(cfg, fleet=fleet).start()
     try:
         with Live(view(obs.snapshot()), refresh_per_second=8, screen=False, transient=False,
                   redirect_stderr=False) as live:
@@ -163,13 +168,15 @@ def _register_recording(gsub) -> None:
     r.add_argument("--flush-s", type=float, default=1.0, help="finish a chunk this often")
     r.add_argument("--field", default=None,
                    help="field file to keep in the recording (for `fleet gcs plot`)")
+    watch_options(r)
     r.set_defaults(func=_lazy("fleet.gcs.record"))
     r = gsub.add_parser("replay", help="republish a recording with its timing under its own id")
     r.add_argument("recording", metavar="FILE.mcap")
     r.add_argument("-c", "--config", required=True,
                    help="fleet file: zenoh endpoints to reach watchers and the signing key")
-    r.add_argument("--as-fleet", default=None, help="fleet id to replay under "
-                                                   "(default: <recorded fleet>-replay)")
+    r.add_argument("--as-fleet", default=None, help="fleet id to replay under (default: "
+                                                   "<recorded fleet>-replay; a secured fleet: "
+                                                   "<fleet>-replay, the only one it opens)")
     r.add_argument("--speed", type=float, default=1.0)
     r.add_argument("-l", "--listen", action="append", default=[],
                    help="zenoh endpoint to listen on (for watchers to connect to)")

@@ -7,11 +7,10 @@ import os
 import threading
 import time
 
-import msgspec
-
 from fleet import config as fconfig
 from fleet import log
 from fleet.errors import ConfigError
+from fleet.gcs.watching import watch_options, watching
 from fleet.mission import sharing_messages as sm
 from fleet.peer.intake import Accepted
 from fleet.stopping import on_stop_signals
@@ -28,8 +27,7 @@ def register(gsub: argparse._SubParsersAction) -> None:
     s.add_argument("--port", type=int, default=8765)
     s.add_argument("--token", default=os.environ.get("FLEET_GCS_TOKEN"),
                    help="operator token every request must carry (default $FLEET_GCS_TOKEN)")
-    s.add_argument("--fleet", default=None,
-                   help="watch this fleet id instead of the file's (a replay: `<fleet>-replay`)")
+    watch_options(s)  # --fleet (a replay: its buttons are off), -e/--connect
     s.add_argument("--seconds", type=float, default=None, help="stop after this long")
     s.set_defaults(func=serve_main)
 
@@ -67,9 +65,8 @@ def serve_main(args: argparse.Namespace) -> int:
     from fleet.mission.plan import build_plan
     from fleet.peer import zconf
 
-    cfg = fconfig.load(args.config)
-    if args.fleet:
-        cfg = msgspec.structs.replace(cfg, fleet=args.fleet)
+    cfg, fleet = watching(fconfig.load(args.config), args.fleet, args.connect)
+    replay = fleet != cfg.fleet  # watching a replay: the buttons must not reach the live fleet
     field = ffield.load(args.field) if args.field else None
     plan = build_plan(field, len(cfg.roster)) if field is not None else None
     picture = Picture(field, plan)
@@ -87,17 +84,18 @@ def serve_main(args: argparse.Namespace) -> int:
     stop = on_stop_signals("map")
     lay = layout(field, plan) if field is not None else {"name": "", "area": [], "drop_zones": [],
                                                          "uavs": []}
-    lay["fleet"] = cfg.fleet
+    lay["fleet"] = fleet
     lay["roster"] = list(cfg.roster)
-    with Observer(cfg, view_query_period_s=1.0, on_message=on_message) as obs:
+    with Observer(cfg, view_query_period_s=1.0, on_message=on_message, fleet=fleet) as obs:
         try:
             server = MapServer(args.host, args.port, Feed(obs.snapshot, picture, lock), lay,
-                               commander(obs, cfg), args.token).start()
+                               None if replay else commander(obs, cfg), args.token).start()
         except ValueError as exc:
             raise ConfigError("--host", str(exc)) from None
         except OSError as exc:
             raise ConfigError("--port", f"cannot serve on {args.host}:{args.port}: {exc.strerror}") from None
-        _log.info("live map of fleet %s at %s", cfg.fleet, server.url)
+        _log.info("live map of fleet %s at %s%s", fleet, server.url,
+                  " (another fleet id than the file's: no commands)" if replay else "")
         print(f"live map: {server.url}", flush=True)
         end = None if args.seconds is None else time.monotonic() + args.seconds
         try:

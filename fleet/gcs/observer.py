@@ -46,10 +46,13 @@ class ObserverDied(FleetError):
 class Observer:
     def __init__(self, cfg: FleetConfig, view_query_period_s: float = 2.0,
                  keep_events: int = EVENTS_KEPT, role: Role | None = None,
-                 on_message: Callable[[Accepted], None] | None = None) -> None:
+                 on_message: Callable[[Accepted], None] | None = None,
+                 fleet: str | None = None) -> None:
+        """``fleet``: the fleet id to listen to if not the file's (a replay's; the session,
+        its certificate and access control stay the fleet file's)."""
         self.cfg = cfg
         self.on_message = on_message  # called on the owner thread with every accepted message
-        self.keys = Keys(cfg.fleet)
+        self.keys = Keys(fleet or cfg.fleet)
         self.inbox = Inbox()
         self.view = View(cfg.roster, cfg.status.stale_after_s)
         self.intake = Intake(self.keys, cfg.roster, signing_keys(cfg), _log)
@@ -226,7 +229,7 @@ class Observer:
         now = time.monotonic()
         self._update_alerts(now)  # the alerts of what this picture shows
         with self._lock:
-            return {"fleet": self.cfg.fleet, "stamp_s": round(time.time(), 3),
+            return {"fleet": self.keys.fleet, "stamp_s": round(time.time(), 3),
                     "drones": self._drones(now), "gcs_bad_input": dict(self.intake.counts),
                     "zones": dict(self.zone_status),
                     "events": [m.to_builtins(e) for e in self.events[-events:]],

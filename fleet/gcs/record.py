@@ -83,14 +83,16 @@ class McapSink:
 
 class Recorder:
     def __init__(self, cfg: FleetConfig, out: "str | Any", flush_s: float = 1.0,
-                 inbox_size: int = 200_000, field_toml: str | None = None) -> None:
+                 inbox_size: int = 200_000, field_toml: str | None = None,
+                 fleet: str | None = None) -> None:
         """``out``: an MCAP file's path, or a sink with :class:`McapSink`'s ``write``, ``flush``,
-        ``finish``, ``counts`` and ``lock`` (the Foxglove bridge's, :mod:`fleet.gcs.bridge`)."""
+        ``finish``, ``counts`` and ``lock`` (the Foxglove bridge's, :mod:`fleet.gcs.bridge`).
+        ``fleet``: the fleet id to record if not the file's (a replay's, :mod:`.watching`)."""
         self.cfg, self.flush_s = cfg, flush_s
-        self.keys = Keys(cfg.fleet)
+        self.keys = Keys(fleet or cfg.fleet)
         self.inbox = Inbox(inbox_size)
-        self.classifier = Classifier(cfg.fleet, signing_keys(cfg))
-        meta = {"fleet": cfg.fleet, "roster": json.dumps(cfg.roster),
+        self.classifier = Classifier(self.keys.fleet, signing_keys(cfg))
+        meta = {"fleet": self.keys.fleet, "roster": json.dumps(cfg.roster),
                 "started_s": f"{time.time():.3f}"}
         self.sink = McapSink(out, meta) if isinstance(out, str) else out
         if field_toml is not None and isinstance(self.sink, McapSink):
@@ -177,7 +179,9 @@ class Recorder:
 
 
 def main(args: argparse.Namespace) -> int:
-    cfg = fconfig.load(args.config)
+    from fleet.gcs.watching import watching
+
+    cfg, fleet = watching(fconfig.load(args.config), args.fleet, args.connect)
     zconf.use_runtime_env(len(cfg.roster))
     stop = on_stop_signals("recorder", grace_s=10.0)
     field_text = None
@@ -186,8 +190,8 @@ def main(args: argparse.Namespace) -> int:
 
         mfield.load(args.field)  # a bad field file fails here, not in the plots
         field_text = open(args.field).read()
-    rec = Recorder(cfg, args.out, args.flush_s, field_toml=field_text).start()
-    _log.info("recording fleet %s into %s", cfg.fleet, args.out)
+    rec = Recorder(cfg, args.out, args.flush_s, field_toml=field_text, fleet=fleet).start()
+    _log.info("recording fleet %s into %s", fleet, args.out)
     end = None if args.seconds is None else time.monotonic() + args.seconds
     try:
         while not stop.is_set() and (end is None or time.monotonic() < end):

@@ -9,7 +9,9 @@ the replayed drones show alive, then lost when they were lost).  Never republish
 commands, lease traffic (lease notes, zone clears) and the recording's derived channels.  A
 replay can never command or disturb a live fleet: ``--as-fleet`` (default ``<fleet>-replay``)
 must differ from the recorded fleet id and from the fleet file's, and replay refuses to start
-when a token already lives under ``fleet/<as-fleet>/alive/**`` (a live fleet by that id).
+when a token already lives under ``fleet/<as-fleet>/alive/**`` (a live fleet by that id).  On a
+secured fleet the id is the fleet file's ``<fleet>-replay``, the one namespace its access
+control opens to an operator's puts and tokens (docs/security.md), and ``-l`` takes ``tls/``.
 
 Prints one JSON line at the end: messages published per kind, skipped per kind, the replay's
 duration and the recording's (scaled), and the latest a message went out.
@@ -32,12 +34,14 @@ from fleet import log
 from fleet import messages as m
 from fleet.errors import ConfigError
 from fleet.gcs import channels, mcapio
+from fleet.gcs.watching import check_endpoints
 from fleet.gcs.command import close_bounded
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
 from fleet.stopping import on_stop_signals
 from fleet.trust.files import default_operator, signing_keys
+from fleet.trust.zsec import replay_fleet
 
 _log = log.get("fleet.gcs.replay")
 REPLAYED = {"state", "telemetry", "event", "ack", "work"}
@@ -111,6 +115,19 @@ class Replay:
         self.published["alive"] += 1
 
 
+def replay_id(cfg: fconfig.FleetConfig, recorded: str, asked: str | None) -> str:
+    """The fleet id to replay under: ``asked``, or ``<recorded>-replay``; on a secured fleet
+    only the fleet file's :func:`replay_fleet` (any other id every session refuses)."""
+    if cfg.security.mode != "tls":
+        return asked or f"{recorded}-replay"
+    opened = replay_fleet(cfg.fleet)
+    if asked not in (None, opened):
+        raise ConfigError("--as-fleet", f"{asked!r}: on the secured fleet {cfg.fleet!r} a "
+                                        f"replay goes under {opened!r}, the only namespace "
+                                        "its access control opens to an operator's puts")
+    return opened
+
+
 def check_fleet_id(as_fleet: str, recorded: str, live: str, session: zenoh.Session) -> None:
     if as_fleet in (recorded, live):
         raise ConfigError("--as-fleet", f"{as_fleet!r} is a live fleet's id (the recording's "
@@ -140,13 +157,14 @@ def main(args: argparse.Namespace) -> int:
     cfg = fconfig.load(args.config)
     rec = mcapio.read(args.recording)
     recorded = rec.fleet or cfg.fleet
-    as_fleet = args.as_fleet or f"{recorded}-replay"
+    as_fleet = replay_id(cfg, recorded, args.as_fleet)
     if args.speed <= 0:
         raise ConfigError("--speed", f"must be > 0, got {args.speed}")
+    listen = check_endpoints(cfg, args.listen, "--listen")
     stop = on_stop_signals("replay")
     joined = cfg.gcs_session()
     session = zconf.open_session(cfg, default_operator(cfg), msgspec.structs.replace(
-        joined, listen=[*joined.listen, *args.listen]), "fleet gcs replay")
+        joined, listen=[*joined.listen, *listen]), "fleet gcs replay")
     try:
         check_fleet_id(as_fleet, recorded, cfg.fleet, session)
         _wait_subscriber(session, Keys(as_fleet), rec, args.wait_s)
