@@ -8,7 +8,8 @@ takes about a second.  Strategies:
 * ``scan-first``: everyone scans its partition without picking, then the sighted discs (merged
   across drones) are shared out greedily by estimated cost and collected by spot searches;
 * ``shared``: the worker's own sharing shell (:class:`fleet.worker.sharing.WorkSharing`, its
-  loss, rejoin and minority rules) over :mod:`fleet.fastsim.simworker`'s in-process daemon link;
+  pure loss, rejoin and minority rules of :mod:`fleet.worker.sharing_rules`, given the
+  simulated ``now``) over :mod:`fleet.fastsim.simworker`'s in-process daemon link;
   who picks a disc seen is :mod:`fleet.mission.discs`' decision;
 * ``oracle``: a lower bound - every disc's position known at the start, assigned and ordered by
   :mod:`fleet.mission.oracle`, collected by spot searches, no scan.
