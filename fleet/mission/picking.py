@@ -16,7 +16,9 @@ confidence reset to ``c_reset`` (0.5, so about 18 frames unseen, 0.9 s at 20 Hz,
 threshold); after ``max_attempts`` failed attempts the pick has failed.  The worker's set-points
 lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
 
-Pure: ``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one camera frame's worth of
+Each frame's fix moves the object's place ``fix_gain`` of the way (a running mean: the disc
+stays put, the estimate's and the lens's noise do not); a fix farther than ``fix_jump_m`` is
+taken whole.  Pure: ``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one camera frame's worth of
 input, ``now`` comes in with it.
 """
 
@@ -49,6 +51,8 @@ class PickConfig(msgspec.Struct, frozen=True):
     contact_m: float = 0.035  # below bottom + this the pad may be touching the disc
     max_attempts: int = 5
     speed_m_s: float = 1.0
+    fix_gain: float = 0.3  # a frame's fix moves the object this far: the disc stays put, noise not
+    fix_jump_m: float = 0.5  # a fix farther than this from the object is taken whole
 
 
 class PickState(msgspec.Struct, frozen=True):
@@ -97,7 +101,7 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     if s.phase in ("picked", "failed"):
         return s, _goto(f.pos[0], f.pos[1], f.pos[2], cfg)
     c = 0.95 * s.confidence + (0.05 if f.seen else 0.0)
-    obj = f.object_xy if (f.seen and f.object_xy is not None) else s.object_xy
+    obj = _blend(s.object_xy, f.object_xy, cfg) if f.seen else s.object_xy
     s = msgspec.structs.replace(s, confidence=c, object_xy=obj)
     if s.phase == "press":
         return _press(s, f, cfg)
@@ -108,6 +112,17 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     if s.phase == "retreat":
         return _retreat(s, f, cfg)
     return _track(s, f, cfg)
+
+
+def _blend(old: Xy, fix: Xy | None, cfg: PickConfig) -> Xy:
+    """The object's place after one more fix: a running mean, since the disc does not move and
+    each fix carries the estimate's and the lens's noise; a far fix is a new sighting."""
+    if fix is None:
+        return old
+    dx, dy = fix[0] - old[0], fix[1] - old[1]
+    if (dx * dx + dy * dy) ** 0.5 > cfg.fix_jump_m:
+        return fix
+    return (old[0] + cfg.fix_gain * dx, old[1] + cfg.fix_gain * dy)
 
 
 def _reached(s: PickState, f: Frame, cfg: PickConfig) -> bool:

@@ -22,13 +22,17 @@ class GpsSpec:
 @dataclass(frozen=True, slots=True)
 class EstimatorSpec:
     """The error of EKF2's position on GPS without RTK: a bias that wanders slowly (the GPS's
-    own, about a metre horizontally) plus fast noise.  Seeded by the vehicle's RNG."""
+    own, about a metre horizontally) plus a faster wander of centimetres.  EKF2 integrates the
+    IMU and folds each GPS fix in through a small gain, so the GPS's wander reaches the
+    estimate low-passed (``bias_smooth_s``): smooth over a second, not in Brownian steps.
+    Seeded by the vehicle's RNG.  docs/worker.md, "The estimate", has the numbers."""
 
     bias_sigma_h_m: float = 0.7  # per axis: about 1 m RMS horizontally
     bias_sigma_v_m: float = 0.3  # baro drift
     bias_tau_s: float = 60.0
-    noise_sigma_m: float = 0.04
-    noise_tau_s: float = 0.3
+    bias_smooth_s: float = 4.0  # how slowly the GPS's wander reaches the estimate
+    noise_sigma_m: float = 0.02
+    noise_tau_s: float = 1.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,6 +58,11 @@ class Error3:
 
     def plus(self, other: "Error3") -> "Error3":
         return Error3(self.e + other.e, self.n + other.n, self.u + other.u)
+
+    def toward(self, other: "Error3", frac: float) -> "Error3":
+        """A first-order low-pass step: ``frac`` of the way to ``other``."""
+        return Error3(self.e + frac * (other.e - self.e), self.n + frac * (other.n - self.n),
+                      self.u + frac * (other.u - self.u))
 
     def step(self, dt: float, tau_s: float, sigma_h: float, sigma_v: float,
              rng: random.Random) -> "Error3":

@@ -68,7 +68,8 @@ class SimVehicle:
         self.s = physics.State()
         self.gps_spec, self.est_spec, self.lidar_spec = GpsSpec(), cfg.estimator, LidarSpec()
         es = self.est_spec
-        self.est_bias = Error3.stationary(es.bias_sigma_h_m, es.bias_sigma_v_m, self.rng)
+        self.est_wander = Error3.stationary(es.bias_sigma_h_m, es.bias_sigma_v_m, self.rng)
+        self.est_bias = self.est_wander  # the wander as the estimate carries it (low-passed)
         self.est_noise = Error3()
         self.est_err = self.est_bias  # estimate - truth: what LOCAL/GLOBAL_POSITION report
         self.gps_err = Error3()
@@ -293,8 +294,9 @@ class SimVehicle:
         self.s = physics.step(old, inputs, dt, self.rng, weather=self.cfg.weather)
         self._acc = ((self.s.ve_m_s - old.ve_m_s) / dt, (self.s.vn_m_s - old.vn_m_s) / dt)
         es = self.est_spec
-        self.est_bias = self.est_bias.step(dt, es.bias_tau_s, es.bias_sigma_h_m,
-                                           es.bias_sigma_v_m, self.rng)
+        self.est_wander = self.est_wander.step(dt, es.bias_tau_s, es.bias_sigma_h_m,
+                                               es.bias_sigma_v_m, self.rng)
+        self.est_bias = self.est_bias.toward(self.est_wander, min(1.0, dt / es.bias_smooth_s))
         self.est_noise = self.est_noise.step(dt, es.noise_tau_s, es.noise_sigma_m,
                                              es.noise_sigma_m, self.rng)
         self.est_err = self.est_bias.plus(self.est_noise)

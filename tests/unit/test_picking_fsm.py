@@ -188,3 +188,21 @@ def test_blown_off_centre_before_touching_it_hovers_just_above_until_centred():
     assert s.phase == "press", "waiting above the disc is no failed press"
     s, cmd = picking.step(s, frame(t + CFG.press_timeout_s + 0.6, over(high)), CFG)
     assert s.phase == "press" and cmd.z_m == pytest.approx(CFG.bottom_alt_m - CFG.press_m)
+
+def test_fixes_are_averaged_since_the_disc_stays_put_and_a_far_fix_is_taken_whole():
+    import random
+
+    rng = random.Random(4)
+    s = picking.start(OBJ, over(2.0))
+    errs = []
+    for k in range(200):  # fixes with 4 cm of noise per axis around the true disc
+        fix = (OBJ[0] + rng.gauss(0, 0.04), OBJ[1] + rng.gauss(0, 0.04))
+        s, _ = picking.step(s, frame(0.05 * k, over(2.0), obj=fix), CFG)
+        errs.append(((s.object_xy[0] - OBJ[0]) ** 2 + (s.object_xy[1] - OBJ[1]) ** 2) ** 0.5)
+    rms = (sum(e * e for e in errs[20:]) / len(errs[20:])) ** 0.5
+    assert rms < 0.6 * 0.04 * 2 ** 0.5, "the object's place is steadier than any one fix"
+    far = (OBJ[0] + 2.0, OBJ[1])
+    s, _ = picking.step(s, frame(11.0, over(2.0), obj=far), CFG)
+    assert s.object_xy == far
+    s, _ = picking.step(s, frame(11.05, over(2.0), seen=False), CFG)
+    assert s.object_xy == far, "an unseen frame keeps the object where it was"
