@@ -69,7 +69,8 @@ class SharingCore:
 
     def _progress(self) -> Send:
         self.seq += 1
-        spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own if ln >= SPOT_BASE)
+        spots = tuple((ln, *self.lane_ends[ln][0]) for ln in self.own
+                      if ln >= SPOT_BASE and ln in self.lane_ends)
         lost = self.records.lost(self.live)
         p = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
                      self.pos[1], self.carrying, self.busy_s, spots, self.retired,
@@ -355,6 +356,10 @@ class SharingCore:
         self.own = kept + [ln for ln, key in share if ln not in self.done and ln not in kept and (
             (ln, key) not in old or (self.given_to.get(ln, self.me) not in self.live
                                      and ln not in held))]
+        unplaced = [ln for ln in self.own if ln >= SPOT_BASE and ln not in self.lane_ends]
+        if unplaced:  # a gone drone's spot lane named by an Adopt before its Progress reached me
+            self.stats["unplaced"] = self.stats.get("unplaced", 0) + len(unplaced)
+            self.own = [ln for ln in self.own if ln not in unplaced]
         self.spots = [s for s in self.spots if s not in old_spots or s in spots] + \
             [s for s in spots if s not in old_spots]
         self.adopted, self.adopted_spots = tuple(share), spots

@@ -435,3 +435,17 @@ def test_random_repeated_losses_and_rejoins_leave_every_lane_flown(seed):
                                        f"{sorted(all_lanes - set(done_by))}")
     twice = {ln: fl for ln, fl in done_by.items() if len(fl) > 1}
     print(f"seed {seed}: n={n}, {losses} losses, {len(twice)} lanes flown twice: {twice}")
+
+
+def test_an_adopt_naming_a_spot_this_drone_never_placed_is_left_and_counted_not_a_crash():
+    lanes = {1: (0,), 2: (10,)}
+    cs = {u: SharingCore(u, lanes, ENDS) for u in lanes}
+    prog = next(m for m in sends(cs[1].hand_over((3.0, 4.0), 1.0)) if isinstance(m, Progress))
+    sid = next(ln for ln in prog.lanes if ln >= SPOT_BASE)
+    # uav 2 never heard that Progress; a survivor that did tells it uav 1's last lanes
+    cs[2].peer_lost(1, 5.0)
+    effects = cs[2].receive(Adopt(3, 1, prog.version, prog.lanes), 5.1)  # was a KeyError
+    effects += cs[2].report((0.0, 0.0), False, 6.0)
+    assert sid not in cs[2].own and 0 in cs[2].own, "the lane it can place is flown"
+    assert cs[2].stats["unplaced"] == 1
+    assert all(ln in cs[2].lane_ends for w in works(effects) for ln in w.lanes)
