@@ -12,6 +12,7 @@ running, 70 for an unexpected exception (both restarted), 130 on Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import os
 import importlib
 import sys
 
@@ -37,7 +38,8 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fleet", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"fleet {__version__}")
     parser.add_argument("--log-format", choices=["plain", "json"], default="plain")
-    parser.add_argument("--log-level", default="INFO")
+    parser.add_argument("--log-level", default=os.environ.get("FLEET_LOG_LEVEL", "INFO"),
+                        help="DEBUG, INFO, WARNING, ERROR (default: $FLEET_LOG_LEVEL or INFO)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     wanted = next((a for a in argv if a in GROUPS), None)
     for name, module in GROUPS.items():

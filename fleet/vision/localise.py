@@ -49,6 +49,16 @@ def body_offset(x_px: float, y_px: float, alt_m: float, model: GroundModel,
     return d * dx / r, -d * dy / r
 
 
+def ruler_offset(x_px: float, y_px: float, radius_px: float, radius_m: float,
+                 width_px: int = 640, height_px: int = 480) -> tuple[float, float]:
+    """Body-frame offset (x right, y forward) of a disc of known ``radius_m`` seen near the
+    image centre with ``radius_px``: its own size is the ruler, so neither the lens model nor
+    the height enters (what the last metres of a pick use: a lens model fitted at 1.3 m
+    under-reports small offsets close up by up to 40 %)."""
+    k = radius_m / radius_px
+    return k * (x_px - (width_px - 1) / 2), -k * (y_px - (height_px - 1) / 2)
+
+
 def locate(x_px: float, y_px: float, e_m: float, n_m: float, alt_m: float, yaw_rad: float,
            model: GroundModel = GroundModel(), width_px: int = 640, height_px: int = 480,
            object_height_m: float = 0.0) -> ObjectFix:

@@ -8,20 +8,26 @@ drone's to pick (``mine(e, n)``: inside its own partition) is the object.  Discs
 are delivered ones, never picked again; discs in a neighbour's partition (the wide lens sees
 6 m around) are left to their owner, whose lanes cover them, so that two drones never come
 down on one disc.  Localisation is the paper's
-(:func:`fleet.vision.localise.locate`), with the camera's own model and size.  Pure.
+(:func:`fleet.vision.localise.locate`), with the camera's own model and size, except for a disc
+big and near the centre (the last metres of a pick), measured by its own known size
+(:func:`fleet.vision.localise.ruler_offset`).  Pure.
 """
 
 from __future__ import annotations
 
-import msgspec
-
+import math
 from typing import Callable
 
+import msgspec
+
 from fleet.vision.detection import Result
-from fleet.vision.localise import locate
-from fleet.vision.model import GroundModel
+from fleet.vision.localise import locate, ruler_offset
+from fleet.vision.model import GroundModel, body_to_enu
+from fleet.vision.prior import DISC_DIAMETER_M
 
 Box = tuple[float, float, float, float]
+RULER_MIN_PX = 12.0  # a disc this big (radius, px) near the centre is measured by its own size
+RULER_REACH = 0.6  # ... while wholly within this fraction of the half-frame from the centre
 
 
 class Sight(msgspec.Struct, frozen=True):
@@ -53,10 +59,23 @@ def localise(result: Result | None, pose: tuple[float, float, float], yaw_rad: f
         return []
     out = []
     for det in result.detections:
+        if _ruler_fits(det.x, det.y, det.radius, lens):
+            xr, yf = ruler_offset(det.x, det.y, det.radius, DISC_DIAMETER_M / 2, lens.width_px,
+                                  lens.height_px)
+            de, dn = body_to_enu(xr, yf, yaw_rad)
+            out.append(Fix(pose[0] + de, pose[1] + dn, det.color))
+            continue
         fix = locate(det.x, det.y, pose[0], pose[1], pose[2], yaw_rad, lens.model, lens.width_px,
                      lens.height_px, object_height_m)
         out.append(Fix(fix.e_m, fix.n_m, det.color))
     return out
+
+
+def _ruler_fits(x: float, y: float, r: float, lens: Lens) -> bool:
+    """Is the disc big enough and near enough the centre for its own size to be the ruler."""
+    half = min(lens.width_px, lens.height_px) / 2
+    off = math.hypot(x - (lens.width_px - 1) / 2, y - (lens.height_px - 1) / 2)
+    return r >= RULER_MIN_PX and off + r <= RULER_REACH * half
 
 
 def choose(fixes: list[Fix] | tuple[Fix, ...], zone_box: Box | None, zone_margin_m: float = 0.5,
