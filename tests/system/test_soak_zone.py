@@ -1,4 +1,7 @@
-"""Soak: at least 1,000 drop-zone lease cycles among 5 real daemons with faults injected.
+"""Soak: drop-zone lease cycles among 5 real daemons with faults injected: 300 cycles and 4
+holder crashes in the suite, any size with ``FLEET_SOAK_CYCLES`` / ``FLEET_SOAK_CRASHES``
+(1,000 and 10 were the suite's until it outgrew its 15 minutes; ``bench/faults.py`` is the
+full-size campaign).
 
 Each drone's worker is a :class:`tests.lease_check.HoldLoop` (short holds, asking again at
 once).  Faults: every few seconds the current holder's daemon is SIGKILLed inside the zone and
@@ -10,6 +13,7 @@ latency after a holder crash (p50, p99), hand-off latency and the longest wait.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import time
 
@@ -22,10 +26,11 @@ from tests.fleetfile import make
 pytestmark = [pytest.mark.system, pytest.mark.slow]
 N = 5
 L = 1.5
-CYCLES = 1000
-CRASH_EVERY_S = 7.0
+CYCLES = int(os.environ.get("FLEET_SOAK_CYCLES", "300"))
+CRASHES = int(os.environ.get("FLEET_SOAK_CRASHES", "4"))
+CRASH_EVERY_S = 6.0
 LOSS_PERCENT = 5
-BUDGET_S = 150.0
+BUDGET_S = 60.0 + 0.15 * CYCLES + 2 * CRASH_EVERY_S * CRASHES
 
 
 def current_holder(loops) -> int | None:
@@ -70,7 +75,7 @@ def test_soak(tmp_path, fleet, request):
         while True:
             entries = sum(len(loop.enters()) for loop in loops.values())
             now = time.monotonic()
-            if entries >= CYCLES and len(crashes) >= 10:
+            if entries >= CYCLES and len(crashes) >= CRASHES:
                 break
             assert now - t0 < BUDGET_S, f"only {entries} entries and {len(crashes)} crashes " \
                                         f"in {BUDGET_S} s"

@@ -6,6 +6,7 @@ Each case runs many seeds; a failure names the seed, which reruns exactly with
 
 from __future__ import annotations
 
+import os
 import pytest
 
 from fleet.consensus import LeaseConfig
@@ -21,6 +22,11 @@ def check(cfg: SimConfig) -> dict:
     return result.summary()
 
 
+# seeds of the many-seed runs: 24 in the suite (60 until the suite outgrew its 15 minutes);
+# FLEET_SIMNET_SEEDS=200 for a longer search
+MANY_SEEDS = int(os.environ.get("FLEET_SIMNET_SEEDS", "24"))
+
+
 @pytest.mark.parametrize("n", [3, 5])
 def test_no_faults_every_drone_cycles(n: int) -> None:
     for seed in range(10):
@@ -32,7 +38,7 @@ def test_no_faults_every_drone_cycles(n: int) -> None:
 @pytest.mark.parametrize("n", [3, 5])
 def test_all_faults_many_seeds(n: int) -> None:
     inversions = entries = 0
-    for seed in range(60):
+    for seed in range(MANY_SEEDS):
         s = check(SimConfig(n=n, seed=seed, **FAULTS))
         inversions += s["inversions"]
         entries += s["entries"]
@@ -40,7 +46,7 @@ def test_all_faults_many_seeds(n: int) -> None:
 
 
 def test_nine_drones_with_faults() -> None:
-    for seed in range(8):
+    for seed in range(max(2, MANY_SEEDS // 6)):
         check(SimConfig(n=9, seed=seed, **{**FAULTS, "crash_every_s": 4.0, "duration_s": 60.0,
                                            "quiet_s": 35.0}))
 

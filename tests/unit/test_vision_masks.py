@@ -13,7 +13,7 @@ from fleet.vision import reference
 from fleet.vision.fast import FastDetector
 from fleet.vision.thresholds import DEFAULT
 
-FRAMES = 200
+FRAMES = 80  # 200 until the suite outgrew its 15 minutes; bench/vision.py times far more
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +22,7 @@ def camera() -> Camera:
     return Camera(effects=CLEAN)
 
 
-def test_fast_masks_and_detections_equal_reference_on_200_frames(camera):
+def test_fast_masks_and_detections_equal_reference_on_80_frames(camera):
     rng = np.random.default_rng(20240605)
     detectors = [FastDetector(DEFAULT)]
     light = scenes.random_light(rng)
