@@ -18,9 +18,7 @@ lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
 
 Each frame's fix moves the object's place ``fix_gain`` of the way (a running mean: the disc
 stays put, the estimate's and the lens's noise do not); a fix farther than ``fix_jump_m`` is
-taken whole.  The estimate's frame drifts (GPS, centimetres a second), so the disc seems to
-move in it: its apparent velocity is followed (``drift``), the cone is tested around where it
-is now and set-points lead it by ``lead_s``.  Pure: ``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one camera frame's worth of
+taken whole.  Pure: ``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one camera frame's worth of
 input, ``now`` comes in with it.
 """
 
@@ -55,10 +53,6 @@ class PickConfig(msgspec.Struct, frozen=True):
     speed_m_s: float = 1.0
     fix_gain: float = 0.3  # a frame's fix moves the object this far: the disc stays put, noise not
     fix_jump_m: float = 0.5  # a fix farther than this from the object is taken whole
-    drift_gain: float = 0.05  # per seen frame, of the object's apparent velocity (the estimate's drift)
-    drift_max_m_s: float = 0.3
-    seen_lag_s: float = 0.45  # how old the object's place is (camera latency and the mean above)
-    lead_s: float = 1.0  # set-points lead the drifting object by this (seen_lag_s + the loop's lag)
 
 
 class PickState(msgspec.Struct, frozen=True):
@@ -70,8 +64,6 @@ class PickState(msgspec.Struct, frozen=True):
     attempts: int = 0  # failed attempts so far
     since_s: float = 0.0  # when the button started reading "picked" / when pressing started
     pressed: bool = False
-    drift: Xy = (0.0, 0.0)  # the object's apparent velocity in the estimate's frame
-    seen_s: float | None = None  # when the object was last seen
 
 
 class Frame(msgspec.Struct, frozen=True):
@@ -109,9 +101,8 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     if s.phase in ("picked", "failed"):
         return s, _goto(f.pos[0], f.pos[1], f.pos[2], cfg)
     c = 0.95 * s.confidence + (0.05 if f.seen else 0.0)
-    s = msgspec.structs.replace(s, confidence=c)
-    if f.seen and f.object_xy is not None:
-        s = _seen(s, f.object_xy, f.now, cfg)
+    obj = _blend(s.object_xy, f.object_xy, cfg) if f.seen else s.object_xy
+    s = msgspec.structs.replace(s, confidence=c, object_xy=obj)
     if s.phase == "press":
         return _press(s, f, cfg)
     if c < cfg.threshold and s.phase == "track":
@@ -123,47 +114,25 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     return _track(s, f, cfg)
 
 
-def _seen(s: PickState, fix: Xy, now: float, cfg: PickConfig) -> PickState:
-    """One more fix: the object's place (a running mean) and its drift (the disc stays put
-    but the estimate's frame wanders, centimetres a second: what the cone must follow)."""
-    dx, dy = fix[0] - s.object_xy[0], fix[1] - s.object_xy[1]
-    if (dx * dx + dy * dy) ** 0.5 > cfg.fix_jump_m:  # a new sighting: nothing known of its drift
-        return msgspec.structs.replace(s, object_xy=fix, drift=(0.0, 0.0), seen_s=now)
-    obj = (s.object_xy[0] + cfg.fix_gain * dx, s.object_xy[1] + cfg.fix_gain * dy)
-    vx, vy = s.drift
-    dt = None if s.seen_s is None else now - s.seen_s
-    if dt is not None and 0.0 < dt <= 0.5:
-        vx += cfg.drift_gain * ((obj[0] - s.object_xy[0]) / dt - vx)
-        vy += cfg.drift_gain * ((obj[1] - s.object_xy[1]) / dt - vy)
-        size = (vx * vx + vy * vy) ** 0.5
-        if size > cfg.drift_max_m_s:
-            vx, vy = vx * cfg.drift_max_m_s / size, vy * cfg.drift_max_m_s / size
-    return msgspec.structs.replace(s, object_xy=obj, drift=(vx, vy), seen_s=now)
-
-
-def _ahead(s: PickState, f: Frame, lead_s: float) -> Xy:
-    """Where the drifting object is ``lead_s`` after its last sighting's place (unseen for a
-    while: no further than its last second's worth)."""
-    since = 0.0 if s.seen_s is None else min(max(f.now - s.seen_s, 0.0), 1.0)
-    t = lead_s + since
-    return (s.object_xy[0] + s.drift[0] * t, s.object_xy[1] + s.drift[1] * t)
+def _blend(old: Xy, fix: Xy | None, cfg: PickConfig) -> Xy:
+    """The object's place after one more fix: a running mean, since the disc does not move and
+    each fix carries the estimate's and the lens's noise; a far fix is a new sighting."""
+    if fix is None:
+        return old
+    dx, dy = fix[0] - old[0], fix[1] - old[1]
+    if (dx * dx + dy * dy) ** 0.5 > cfg.fix_jump_m:
+        return fix
+    return (old[0] + cfg.fix_gain * dx, old[1] + cfg.fix_gain * dy)
 
 
 def _reached(s: PickState, f: Frame, cfg: PickConfig) -> bool:
     return abs(f.pos[2] - s.target_z_m) <= max(cfg.reach_tol_m, cfg.reach_frac * s.target_z_m)
 
 
-def _centred(s: PickState, f: Frame, cfg: PickConfig) -> bool:
-    """In the cone around where the drifting object is now, moving with it."""
-    vel = (f.vel[0] - s.drift[0], f.vel[1] - s.drift[1], f.vel[2])
-    return in_cone(f.pos, vel, _ahead(s, f, cfg.seen_lag_s), cfg)
-
-
 def _track(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
-    ox, oy = _ahead(s, f, cfg.lead_s)
-    if _centred(s, f, cfg):
-        hx, hy = _ahead(s, f, cfg.seen_lag_s)
-        s = msgspec.structs.replace(s, good=(hx, hy, max(f.pos[2], s.target_z_m)))
+    ox, oy = s.object_xy
+    if in_cone(f.pos, f.vel, s.object_xy, cfg):
+        s = msgspec.structs.replace(s, good=(ox, oy, max(f.pos[2], s.target_z_m)))
         if _reached(s, f, cfg):
             k = cfg.step_low if s.target_z_m < cfg.low_alt_m else cfg.step_high
             z = s.target_z_m * k
@@ -204,7 +173,7 @@ def _retreat_z(cfg: PickConfig) -> float:
 
 
 def _press(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
-    ox, oy = _ahead(s, f, cfg.lead_s)
+    ox, oy = s.object_xy
     if f.gripper_picked:
         if not s.pressed:
             s = msgspec.structs.replace(s, pressed=True, since_s=f.now)
@@ -214,7 +183,7 @@ def _press(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]
     if s.pressed:  # the button let go: start timing the press again
         s = msgspec.structs.replace(s, pressed=False, since_s=f.now)
     above = f.pos[2] - cfg.bottom_alt_m
-    if above > cfg.contact_m and not _centred(s, f, cfg):
+    if above > cfg.contact_m and not in_cone(f.pos, f.vel, s.object_xy, cfg):
         # blown off centre before the pad touched: hover just above the disc, re-centre, and
         # only then come down (the press timer starts again)
         s = msgspec.structs.replace(s, since_s=f.now)

@@ -206,35 +206,3 @@ def test_fixes_are_averaged_since_the_disc_stays_put_and_a_far_fix_is_taken_whol
     assert s.object_xy == far
     s, _ = picking.step(s, frame(11.05, over(2.0), seen=False), CFG)
     assert s.object_xy == far, "an unseen frame keeps the object where it was"
-
-
-def _drifting_pick(cfg: PickConfig, drift=(0.06, -0.04), seconds=40.0):
-    """The estimate's frame drifts at ``drift`` m/s, so the disc (at OBJ in truth) seems to
-    move; fixes arrive 0.25 s late at 15 Hz; the drone follows its set-point with a 0.6 s lag.
-    Returns the drone's true offset from the disc when the press first reaches the disc."""
-    dt, lag_n = 0.05, 5
-    pos = [OBJ[0] + 0.4, OBJ[1], 3.0]
-    s = picking.start(OBJ, tuple(pos), cfg)
-    fixes = []
-    for k in range(int(seconds / dt)):
-        t = k * dt
-        bias = (drift[0] * t, drift[1] * t)
-        fixes.append((OBJ[0] + bias[0], OBJ[1] + bias[1]))
-        seen = k % 4 != 3 and k >= lag_n  # 15 of 20 ticks
-        obj = fixes[k - lag_n] if seen else None
-        s, goto = picking.step(s, Frame(t, tuple(pos), (0.0, 0.0, 0.0), seen, obj, False), cfg)
-        if s.phase == "press" and pos[2] <= cfg.bottom_alt_m + cfg.contact_m:
-            true = (pos[0] - bias[0], pos[1] - bias[1])
-            return ((true[0] - OBJ[0]) ** 2 + (true[1] - OBJ[1]) ** 2) ** 0.5
-        for i, g in enumerate((goto.x_m, goto.y_m, goto.z_m)):
-            pos[i] += (g - pos[i]) * dt / 0.6
-    raise AssertionError(f"no press in {seconds} s: {s}")
-
-
-def test_the_cone_follows_a_disc_that_drifts_with_the_estimate():
-    led = _drifting_pick(CFG)
-    import msgspec
-
-    unled = _drifting_pick(msgspec.structs.replace(CFG, drift_gain=0.0, lead_s=0.0, seen_lag_s=0.0))
-    assert led <= 0.03, f"pressed {100 * led:.1f} cm off the disc"
-    assert unled > led + 0.02, (unled, led)  # what following the place alone gave
