@@ -17,9 +17,16 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/fleet demo --config deploy/local.toml
 
+# the pure unit tests on both cores; then the layers that start processes and time them, alone
+# (PYTEST_ARGS=... runs just what it names, in one process)
 test: $(STAMP)
 	$(BIN)/python -m tests.deps
+ifdef PYTEST_ARGS
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+else
+	$(BIN)/python -m pytest -n 2 tests/unit
+	$(BIN)/python -m pytest tests/integration tests/system tests/faults
+endif
 
 bench: $(STAMP)
 	@for b in bench/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done

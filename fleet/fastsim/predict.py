@@ -28,8 +28,8 @@ from fleet.mission.plan import build_plan
 from fleet.fastsim.simkin import SimParams
 from fleet.fastsim.strategy import Sim
 
-FULL_STACK_CALM = SimParams(grip_radius_m=0.06, gust_m_s=0.03)
-FULL_STACK_GUSTS = SimParams(grip_radius_m=0.06, gust_m_s=0.08)
+FULL_STACK_CALM = SimParams(grip_radius_m=0.08, gust_m_s=0.03)
+FULL_STACK_GUSTS = SimParams(grip_radius_m=0.08, gust_m_s=0.08)
 
 
 def params_for(gust_m_s2: float) -> SimParams:

@@ -6,8 +6,8 @@ estimated object position laterally.  It steps its target altitude down (15 % pe
 inside the cone: horizontal error and speed under radii that shrink linearly from 0.30 m /
 0.5 m/s at 3 m to 0.05 m / 0.15 m/s at the bottom.  Each step waits until the drone is within
 8 % (at least 8 cm) of the current target.  When the confidence drops below the threshold it
-goes back to the last position where it was inside the cone and climbs; getting back up to 3 m
-counts as a failed attempt.  At the bottom it presses down until the gripper's push-button has
+goes back to the last position where it was inside the cone and climbs; back up at 3 m it looks
+for ``reacquire_s`` more, and only then counts a failed attempt.  At the bottom it presses down until the gripper's push-button has
 read "picked" for 0.5 s.  A gust that blows it out of the cone before the pad touches makes it
 hover ``hover_above_m`` over the disc until it is centred again (that is no failed press); a
 press that holds nothing for ``press_timeout_s`` climbs ``retreat_m`` clear of the disc
@@ -52,6 +52,7 @@ class PickConfig(msgspec.Struct, frozen=True):
     max_attempts: int = 5
     speed_m_s: float = 1.0
     fix_gain: float = 0.3  # a frame's fix moves the object this far: the disc stays put, noise not
+    reacquire_s: float = 3.0  # back at the top without the object: look this long before failing
     fix_jump_m: float = 0.5  # a fix farther than this from the object is taken whole
 
 
@@ -64,6 +65,7 @@ class PickState(msgspec.Struct, frozen=True):
     attempts: int = 0  # failed attempts so far
     since_s: float = 0.0  # when the button started reading "picked" / when pressing started
     pressed: bool = False
+    top_since_s: float | None = None  # back at the top without the object since
 
 
 class Frame(msgspec.Struct, frozen=True):
@@ -146,10 +148,15 @@ def _track(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]
 def _fallback(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
     gx, gy, _gz = s.good
     if s.confidence >= cfg.threshold:
-        return msgspec.structs.replace(s, phase="track"), _goto(gx, gy, s.target_z_m, cfg)
+        return (msgspec.structs.replace(s, phase="track", top_since_s=None),
+                _goto(gx, gy, s.target_z_m, cfg))
     near = ((f.pos[0] - gx) ** 2 + (f.pos[1] - gy) ** 2) ** 0.5 <= cfg.pos_radius_top_m
     if f.pos[2] >= cfg.top_alt_m - cfg.reach_tol_m and near:
-        return _failed_attempt(s, f, cfg)
+        if s.top_since_s is None:  # hold and look a while: a frame or two unseen is no failure
+            s = msgspec.structs.replace(s, top_since_s=f.now)
+        if f.now - s.top_since_s < cfg.reacquire_s:
+            return s, _goto(gx, gy, s.target_z_m, cfg)
+        return _failed_attempt(msgspec.structs.replace(s, top_since_s=None), f, cfg)
     if near and _reached(s, f, cfg):
         s = msgspec.structs.replace(s, target_z_m=min(cfg.top_alt_m, s.target_z_m / cfg.step_high))
     return s, _goto(gx, gy, s.target_z_m, cfg)

@@ -195,6 +195,8 @@ class Camera:
                                    texture_light.channel_gains(light), self._vig,
                                    texture.noise_window(self._noise, rng, self.height_px,
                                                         self.width_px))
+        if fx.yuyv:
+            out = camera_field.yuyv(out)
         if fx.jpeg_quality is not None:
             out = camera_field.compress(out, fx.jpeg_quality)
         zones = [self._zone_truth(pose, z) for z in world.zones]

@@ -10,7 +10,10 @@ none in :data:`CLEAN`):
   angular size; it darkens whatever lies there, discs included;
 * ``motion_blur``: the light's blur plus the blur of the drone's own ground speed during the
   exposure (``exposure_s``), whichever is longer;
-* ``jpeg_quality``: the frame goes through a JPEG encode/decode at that quality (None: off).
+* ``jpeg_quality``: the frame goes through a JPEG encode/decode at that quality (None: off),
+  as a camera streaming MJPEG gives it;
+* ``yuyv``: the frame's colour at half the horizontal resolution (4:2:2), as a camera
+  streaming uncompressed YUYV gives it (what ``fleet sim camera`` streams by default).
 
 Pure numpy/cv2 on arrays the camera hands over; no I/O.
 """
@@ -41,6 +44,7 @@ class Effects:
     motion_blur: bool = True
     jpeg_quality: int | None = 75
     exposure_s: float = 0.01
+    yuyv: bool = False
 
 
 FIELD = Effects()
@@ -103,6 +107,15 @@ def velocity_blur(light_blur_px: float, light_angle_rad: float, speed_px: float,
     if speed_px > light_blur_px:
         return speed_px, speed_angle_rad
     return light_blur_px, light_angle_rad
+
+
+def yuyv(image: np.ndarray) -> np.ndarray:
+    """The frame after YUYV (4:2:2): each pair of pixels in a row shares its colour."""
+    ycc = cv2.cvtColor(image, cv2.COLOR_BGR2YCrCb)
+    w = ycc.shape[1] - ycc.shape[1] % 2
+    pair = ycc[:, :w, 1:].reshape(ycc.shape[0], w // 2, 2, 2).mean(axis=2, dtype=np.float32)
+    ycc[:, :w, 1:] = np.repeat(pair, 2, axis=1).round().astype(np.uint8)
+    return cv2.cvtColor(ycc, cv2.COLOR_YCrCb2BGR)
 
 
 def compress(image: np.ndarray, quality: int) -> np.ndarray:

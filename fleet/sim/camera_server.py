@@ -84,6 +84,9 @@ def register(sub) -> None:
     p.add_argument("--socket", required=True, help="Unix socket path (or a TCP port) to serve")
     p.add_argument("--size", default="480x360", help="WIDTHxHEIGHT")
     p.add_argument("--fps", type=float, default=15.0)
+    p.add_argument("--stream", choices=["yuyv", "mjpeg"], default="yuyv",
+                   help="what the camera streams: uncompressed YUYV (4:2:2, a UVC camera at this "
+                        "size) or MJPEG at quality 75 (small discs lose their colour)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--camera-above-pad-m", type=float, default=0.2)
     p.add_argument("--latency-s", type=float, default=DeliverySpec.latency_s)
@@ -106,7 +109,12 @@ def main(args: argparse.Namespace) -> int:
     if not 0 < args.fps <= 60:
         raise ConfigError("--fps", f"expected 0 < fps <= 60, got {args.fps}")
     real = field_lens(w, h)  # the true, distorted lens (the worker knows only its calibration)
-    cam = Camera(w, h, real.model, texture_seed=0, lens=real)
+    from dataclasses import replace
+
+    from fleet.sim.camera_field import FIELD
+
+    fx = replace(FIELD, jpeg_quality=None, yuyv=True) if args.stream == "yuyv" else FIELD
+    cam = Camera(w, h, real.model, texture_seed=0, lens=real, effects=fx)
     light, rng = Light(), random.Random(args.seed * 1009 + args.uav)
     np_rng = np.random.default_rng(args.seed * 1009 + args.uav)
     delivery = Delivery(DeliverySpec(args.latency_s, drop_rate=args.drop_rate,

@@ -22,7 +22,9 @@ from fleet.sim.world import Disc, World
 
 @dataclass(frozen=True, slots=True)
 class MagnetSpec:
-    tolerance_m: float = 0.06  # pad centre to disc centre at contact
+    # pad centre to disc centre at contact: the paper's square pad (four 6.33 mm magnets, the
+    # push-button in its centre) stays wholly on a 10 cm-radius disc within 8 cm
+    tolerance_m: float = 0.08
     success_rate: float = 0.97
     contact_m: float = 0.03  # pad within this of the disc's top face counts as contact
     clear_m: float = 0.15  # lift this far above the face before the next try

@@ -1,5 +1,5 @@
 """Files and helpers for the system tests that run ``fleet sim mission`` with real processes: a
-small field (24 x 18 m, drop zone on its south side), a loopback fleet of 3 drones, and a
+small field (24 x 18 m by default, drop zone on its south side), a loopback fleet of 3 drones, and a
 launcher started in its own process group."""
 
 from __future__ import annotations
@@ -27,8 +27,10 @@ def _ll(e: float, n: float) -> str:
     return f"{{ lat_deg = {lat:.7f}, lon_deg = {lon:.7f} }}"
 
 
-def files(tmp_path: Path, n: int = 3, name: str = "systest") -> tuple[Path, Path]:
-    corners = ", ".join(_ll(e, n_) for e, n_ in ((-12, -9), (12, -9), (12, 9), (-12, 9)))
+def files(tmp_path: Path, n: int = 3, name: str = "systest", half_width_m: float = 12.0
+          ) -> tuple[Path, Path]:
+    w = half_width_m
+    corners = ", ".join(_ll(e, n_) for e, n_ in ((-w, -9), (w, -9), (w, 9), (-w, 9)))
     field = tmp_path / "field.toml"
     field.write_text(f'name = "small"\ncorners = [{corners}]\n\n[drop_zone]\n'
                      f'center = {_ll(0.0, -6.5)}\nwidth_m = 4.0\nlength_m = 4.0\n')

@@ -104,3 +104,20 @@ def test_scatter_is_seeded_and_keeps_clear():
         assert all(math.dist((c.e_m, c.n_m), p) > reach + 1.0 for p in avoid), c
     lids = [c.length_m for c in a if c.kind == "lid"]
     assert all(d > 0.4 or d < 0.09 for d in lids)  # never a disc's 0.2 m
+
+
+def test_yuyv_shares_each_pixel_pairs_colour_and_keeps_its_brightness():
+    import cv2
+    import numpy as np
+
+    from fleet.sim import camera_field
+
+    rng = np.random.default_rng(3)
+    img = rng.integers(70, 186, (6, 9, 3), dtype=np.uint8)  # in gamut after sharing colour
+    out = camera_field.yuyv(img)
+    ycc_in = cv2.cvtColor(img, cv2.COLOR_BGR2YCrCb).astype(int)
+    ycc = cv2.cvtColor(out, cv2.COLOR_BGR2YCrCb).astype(int)
+    assert out.shape == img.shape and out.dtype == np.uint8
+    assert np.abs(ycc[..., 0] - ycc_in[..., 0]).max() <= 6  # brightness kept (up to rounding)
+    pairs = ycc[:, :8, 1:].reshape(6, 4, 2, 2)
+    assert np.abs(pairs[:, :, 0] - pairs[:, :, 1]).max() <= 6  # one colour per pair of pixels

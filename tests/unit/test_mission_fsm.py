@@ -97,6 +97,8 @@ def test_a_failed_pick_returns_where_it_was_found_skips_that_object_and_resumes(
                                            attempts=CFG.pick.max_attempts - 1, confidence=0.0,
                                            good=(22.0, 10.0, 3.0)))
     s, cmds = fsm.step(s, inp(22.0, 10.0, 3.0), 0.0, CFG)
+    assert not changes(cmds) and s.mode == "picking", "back at the top it looks a while first"
+    s, cmds = fsm.step(s, inp(22.0, 10.0, 3.0), CFG.pick.reacquire_s + 0.01, CFG)
     assert changes(cmds) == [("picking", "return")] and s.skip == ((22.0, 10.0),)
     assert setpoint(cmds) == GotoEnu(20.0, 10.0, 3.0, 2.0)
     s, cmds = fsm.step(s, inp(20.0, 10.0, 3.0, seen=True, object_xy=(22.1, 10.0)), 1.0, CFG)

@@ -206,3 +206,15 @@ def test_fixes_are_averaged_since_the_disc_stays_put_and_a_far_fix_is_taken_whol
     assert s.object_xy == far
     s, _ = picking.step(s, frame(11.05, over(2.0), seen=False), CFG)
     assert s.object_xy == far, "an unseen frame keeps the object where it was"
+
+
+def test_back_at_the_top_unseen_it_looks_a_while_and_a_sighting_then_is_no_failure():
+    s = msgspec_replace(picking.start(OBJ, over(3.0)), phase="fallback", confidence=0.1,
+                        good=(OBJ[0], OBJ[1], 3.0), target_z_m=3.0)
+    s, cmd = picking.step(s, frame(0.0, over(3.0), seen=False), CFG)
+    assert s.phase == "fallback" and s.attempts == 0 and (cmd.x_m, cmd.y_m) == OBJ
+    s, _ = picking.step(s, frame(1.0, over(3.0), seen=False), CFG)
+    assert s.phase == "fallback" and s.attempts == 0
+    for k in range(12):  # seen again: the confidence climbs back over the threshold
+        s, _ = picking.step(s, frame(1.05 + 0.05 * k, over(3.0)), CFG)
+    assert s.phase == "track" and s.attempts == 0 and s.top_since_s is None
