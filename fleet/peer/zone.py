@@ -212,13 +212,19 @@ class ZoneService:
         """A compact state with a position (any drone, this one included): occupancy."""
         if self.core is None or s.lat_deg is None or s.lon_deg is None:
             return
-        insides = {}
+        insides, dist = {}, {}
         for name, z in self.zones.items():
             if z.lat_deg is None or z.lon_deg is None:
                 continue
             e, n, _ = pymap3d.geodetic2enu(s.lat_deg, s.lon_deg, 0.0, z.lat_deg, z.lon_deg, 0.0)
             insides[name] = (abs(e) <= z.width_m / 2 + z.margin_m
                              and abs(n) <= z.length_m / 2 + z.margin_m)
+            dist[name] = e * e + n * n
+        if s.state == m.MissionState.DROP and dist:
+            # a dropping drone may be inside whatever its estimate says (a GPS estimate errs by
+            # a metre, the margin's size): its nearest zone counts it in until it reports a
+            # state past the drop, or an operator clears it
+            insides[min(dist, key=dist.__getitem__)] = True
         with self._lock:
             # HLC stamps order these reports after any operator Clear (also HLC-stamped)
             stamp = self.core.hlc.now(self._now().wall_s).pack()

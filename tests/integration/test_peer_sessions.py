@@ -119,8 +119,14 @@ def test_operator_command_reaches_only_the_addressed_worker(fleet3):
 
             wait_for(sent, 5, "worker 2 to get the hold")
             assert w2.commands[0].verb == "hold"
-            time.sleep(0.2)  # a wrongly routed command would have arrived by now
-            assert not w3.commands
+
+            def resumed():  # a later command to drone 3 itself: once it is there, a wrongly
+                gcs.put(keys.command("resume"),  # routed hold would have come before it
+                        m.encode(m.Command(verb="resume", stamp_s=2, uav=3)))
+                return w3.commands
+
+            wait_for(resumed, 5, "worker 3 to get its own resume")
+            assert [c.verb for c in w3.commands] == ["resume"] * len(w3.commands), w3.commands
     finally:
         gcs.close()
 

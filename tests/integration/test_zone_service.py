@@ -44,7 +44,12 @@ def zoned(tmp_path):
         for d in daemons:
             wait_for(lambda: all(d.view.status(o, time.monotonic()) == "alive"
                                  for o in cfg.roster if o != d.uav), 10, f"{d.uav} to see all")
-        time.sleep(LEASE.duration_s + 0.2)  # voters answer "recovering" for a lease after start
+        voters = [v for d in daemons for svc in d.services if isinstance(svc, ZoneService)
+                  for v in svc.core.voters.values()]
+        assert voters
+        # voters answer "recovering" for a lease after their start: wait until every one is past it
+        wait_for(lambda: all(time.monotonic() >= v.ready_mono_s for v in voters), 10,
+                 "every voter past its recovery")
         yield cfg, daemons, threads, errors
     finally:
         for d, t in zip(daemons, threads):

@@ -7,6 +7,7 @@ import json
 import signal
 import time
 
+import pymap3d
 import pytest
 
 from fleet import messages as m
@@ -35,11 +36,16 @@ def test_lost_drone_inside_blocks_the_zone_until_cleared(tmp_path, fleet):
     procs = {u: fleet.start(f"peer{u}", ["peer", "--config", str(path), "--uav", str(u)])
              for u in cfg.roster}
     wait_for(lambda: set(statuses(snapshot(path)).values()) == {"alive"}, 10, "fleet alive")
-    time.sleep(cfg.lease.duration_s)  # voters answer "recovering" for one lease after start
+    # voters answer "recovering" for one lease after their start: a first hold by drone 2 enters
+    # once they all grant (the positive event), and leaves the zone free again
+    assert "enter" in events(hold(path, 2, 15.0)), "drone 2 could not hold the zone at all"
 
     with LocalClient(cfg.local_endpoint(1)) as worker:
+        # dropping, its estimate 3.5 m east of the zone's centre: outside the zone and its 1 m
+        # margin, where a GPS estimate can put a drone that is inside; dropping counts it in
+        lat, lon, _ = pymap3d.enu2geodetic(3.5, 0.0, 0.0, ZONE.lat_deg, ZONE.lon_deg, 0.0)
         inside = m.WorkerReport(stamp_s=time.time(), state=m.MissionState.DROP,
-                                lat_deg=ZONE.lat_deg, lon_deg=ZONE.lon_deg, alt_m=2.0)
+                                lat_deg=float(lat), lon_deg=float(lon), alt_m=2.0)
 
         def occupied():
             worker.put_report(inside)
