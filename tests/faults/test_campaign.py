@@ -45,8 +45,8 @@ def run_campaign(tmp_path, mode: str, cycles: int) -> tuple[history.Result, dict
 
 
 def test_campaign_lab(tmp_path, netlab):  # netlab: skips without root, cleans leftovers
-    res, summary = run_campaign(tmp_path, "lab", 150)
-    assert res.entries >= 150
+    res, summary = run_campaign(tmp_path, "lab", 90)  # bench/faults.py runs thousands
+    assert res.entries >= 90
     assert summary["takeovers"] >= 1
 
 

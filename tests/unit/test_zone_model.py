@@ -44,7 +44,7 @@ FAULTS = {
 @pytest.mark.parametrize("fault", sorted(FAULTS))
 def test_good_model_mutual_exclusion_and_no_deadlock(tmp_path: Path, fault: str) -> None:
     out = _check(tmp_path, "zone_lease.pml", ["-DEMAX=1", "-DYMAX=1", *FAULTS[fault]],
-                 ["-DCOLLAPSE"])
+                 [])  # plain hashing: 18 s where -DCOLLAPSE took 28 (memory is not short)
     assert _errors(out) == 0, out
     assert "Search not completed" not in out and "max search depth too small" not in out, out
     assert "invalid end states\t+" in out, out  # deadlocks were looked for
