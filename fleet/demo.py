@@ -34,8 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--peers-only", action="store_true",
                    help="only the peer daemons and the lease cycling through them (15 s)")
     p.add_argument("--seconds", type=float, default=15.0, help="--peers-only: how long")
-    p.add_argument("--plain", action="store_true",
-                   help="no TLS, no access control (tests only); default: fresh keys, secured")
+    # --plain comes with the mission's arguments (fleet.sim.mission_cli.add_arguments)
     p.set_defaults(func=main)
 
 
