@@ -91,6 +91,20 @@ def _at(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> bool:
             and abs(inp.pos[2] - z) <= cfg.alt_tol_m)
 
 
+def _passed(inp: Inputs, lane, cfg: MissionConfig) -> bool:
+    """Beyond the lane's end along it, near its line and at height: flown, even if not within
+    ``arrive_tol_m`` of the end (a collinear join aims through the end; in wind and with the
+    estimate's drift the drone can pass it a metre aside, then turned back, aimed through again,
+    and hovered there: a demo's drone did so for seven minutes)."""
+    (x0, y0), (x1, y1) = lane.start, lane.end
+    length = math.hypot(x1 - x0, y1 - y0)
+    if length < 1e-6 or abs(inp.pos[2] - cfg.search_alt_m) > cfg.alt_tol_m:
+        return False
+    ux, uy = (x1 - x0) / length, (y1 - y0) / length
+    dx, dy = inp.pos[0] - x0, inp.pos[1] - y0
+    return dx * ux + dy * uy >= length and abs(dx * uy - dy * ux) <= cfg.lookahead_m
+
+
 def _goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
     return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
 
@@ -222,7 +236,7 @@ def _search(s, inp, now, cfg, out):
             out.append(_transit(inp, lane.start, cfg.search_alt_m, cfg))
             return s, out
         if s.lane_phase == 1:
-            if _at(inp, lane.end, cfg.search_alt_m, cfg):
+            if _at(inp, lane.end, cfg.search_alt_m, cfg) or _passed(inp, lane, cfg):
                 s = msgspec.structs.replace(s, lane_phase=2, since_s=now)
                 continue
             aim = lane.end

@@ -278,3 +278,19 @@ def test_transit_goes_around_the_drop_zone():
     s, cmds = fsm.step(s, inp(-10, 0, 3), 0.0, CFG)
     sp = setpoint(cmds)
     assert (sp.x_m, sp.y_m) != (10.0, 5.0) and abs(sp.y_m) > 2.0, f"flew straight over the zone: {sp}"
+
+
+def test_a_lane_passed_a_metre_aside_is_flown_and_the_next_one_follows():
+    from fleet.mission.coverage import Lane
+
+    lanes = (Lane(0, (0.0, 0.0), (10.0, 0.0)), Lane(1, (10.0, 0.0), (20.0, 0.0)))  # collinear
+    s = msgspec.structs.replace(fsm.initial(lanes), mode="search", lane_phase=1,
+                                anchor=(0.0, 0.0, 3.0))
+    # 1.5 m beyond lane 0's end and 0.8 m aside (outside arrive_tol_m): it was hovering here
+    s, cmds = fsm.step(s, inp(11.5, 0.8, 3.0), 0.0, CFG)
+    assert [c.lane_id for c in cmds if isinstance(c, LaneDone)] == [0]
+    assert s.lanes[0].id == 1
+    s = msgspec.structs.replace(fsm.initial(lanes), mode="search", lane_phase=1,
+                                anchor=(0.0, 0.0, 3.0))
+    s, cmds = fsm.step(s, inp(9.0, 0.8, 3.0), 0.1, CFG)  # short of the end: not flown yet
+    assert not [c for c in cmds if isinstance(c, LaneDone)] and s.lanes[0].id == 0
