@@ -74,8 +74,9 @@ def test_a_worker_acquires_and_releases_through_its_daemon(zoned):
             c.request_lease(zone)
             upd = _wait_update(c, zone, lambda u: u.holding, 5, "the lease to be held")
             assert upd.event == "entered" and upd.acquire_s is not None and upd.acquire_s < 1.0
-            view = daemons[0].fleet_view(time.monotonic())
-            assert view.zones[0].holder == 2
+            # drone 1's voter hears of the holder by the lease's own messages, a moment later
+            wait_for(lambda: daemons[0].fleet_view(time.monotonic()).zones[0].holder == 2, 5,
+                     "drone 1's view to name drone 2 the holder")
             c.release_lease(zone)
             _wait_update(c, zone, lambda u: u.phase == "idle", 5, "the release to be confirmed")
             wait_for(lambda: daemons[0].fleet_view(time.monotonic()).zones[0].holder is None, 5,
