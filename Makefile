@@ -25,7 +25,7 @@ ifdef PYTEST_ARGS
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 else
 	$(BIN)/python -m pytest -n 2 tests/unit
-	$(BIN)/python -m pytest tests/integration tests/system tests/faults
+	$(BIN)/python -m pytest --durations=25 tests/integration tests/system tests/faults
 endif
 
 bench: $(STAMP)

@@ -20,7 +20,7 @@ import json
 import time
 from pathlib import Path
 
-from fleet import config as fconfig, log
+from fleet import log
 from fleet.sim.procs import Procs, Stopped, StopSignals
 
 _log = log.get("fleet.demo")

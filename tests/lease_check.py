@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, field
 
 from fleet.consensus.simcheck import Checker
+from tests.wait import wait_for
 
 INF = math.inf
 
@@ -184,17 +185,13 @@ def stream_of(proc, uav: int, killed_t: float | None = None) -> Stream:
 
 def wait_event(proc, kind: str, timeout_s: float, after: float = 0.0, what: str = "") -> dict:
     """Block until ``proc`` printed an event ``kind`` with ``t > after``; bounded."""
-    import time
-
-    deadline = time.monotonic() + timeout_s
-    while True:
-        for ev in events_of(proc):
-            if ev["event"] == kind and ev.get("t", 0) > after:
-                return ev
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {proc.name} to print "
-                                 f"{kind!r} {what}; it printed {events_of(proc)[-5:]}")
-        time.sleep(0.01)
+    def seen() -> dict | None:
+        return next((ev for ev in events_of(proc)
+                     if ev["event"] == kind and ev.get("t", 0) > after), None)
+    try:
+        return wait_for(seen, timeout_s, f"{proc.name} to print {kind!r} {what}", every_s=0.01)
+    except AssertionError as e:
+        raise AssertionError(f"{e}; it printed {events_of(proc)[-5:]}") from None
 
 
 def report(streams: list[Stream], crashes=(), label: str = "") -> Report:
@@ -235,21 +232,22 @@ def views(cfg, uavs=None, timeout_s: float = 1.0) -> dict[int, object] | None:
 def wait_mesh(cfg, timeout_s: float = 20.0, uavs=None) -> None:
     """Until every daemon (of ``uavs``) sees every one of ``uavs`` alive."""
     import os
-    import time
 
     uavs = list(uavs or cfg.roster)
     socks = [cfg.local_endpoint(u).split("/", 1)[1] for u in uavs]
-    deadline = time.monotonic() + timeout_s
     last = None
-    while time.monotonic() < deadline:
-        if all(os.path.exists(s) for s in socks):
-            last = views(cfg, uavs)
-            if last is not None and all(
-                    all(mv.status == "alive" for mv in v.members if mv.uav in uavs)
-                    for v in last.values()):
-                return
-        time.sleep(0.1)
-    raise AssertionError(f"daemons {uavs} did not all see each other in {timeout_s} s: {last}")
+
+    def together() -> bool:
+        nonlocal last
+        if not all(os.path.exists(s) for s in socks):
+            return False
+        last = views(cfg, uavs)
+        return last is not None and all(
+            all(mv.status == "alive" for mv in v.members if mv.uav in uavs) for v in last.values())
+    try:
+        wait_for(together, timeout_s, f"daemons {uavs} to see each other", every_s=0.1)
+    except AssertionError as e:
+        raise AssertionError(f"{e}: {last}") from None
 
 
 def zone_stats(cfg, uavs=None) -> dict[int, dict[str, int]]:

@@ -14,7 +14,6 @@ under the service's own lock (:mod:`fleet.peer.zone`).  Every callback is direct
 from __future__ import annotations
 
 import threading
-import time
 from collections import Counter
 from typing import Any, Callable
 

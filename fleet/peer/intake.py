@@ -21,7 +21,7 @@ from fleet import messages as m
 from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.log import OnceLogger
-from fleet.mavlink.state import CompactState, StateDecoder
+from fleet.mavlink.state import StateDecoder
 from fleet.mission import sharing_messages as sm
 
 # family -> msgspec type of the payload (the state family is MAVLink, handled apart)

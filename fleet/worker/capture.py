@@ -20,7 +20,6 @@ import time
 from pathlib import Path
 from urllib.parse import parse_qsl
 
-import numpy as np
 
 from fleet import log
 from fleet.errors import EXIT_FAILED, ConfigError, FleetError

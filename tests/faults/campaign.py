@@ -23,6 +23,7 @@ from tests import lease_check as lc
 from tests.faults import fleets, history, netns
 from tests.faults.shim import Faults
 from tests.procs import Fleet
+from tests.wait import wait_for
 
 LAB_KINDS = ("none", "kill_daemon", "kill_holder_daemon", "kill_worker", "kill_holder_worker",
              "stop_holder", "partition_1", "partition_2_3", "one_way", "flap", "loss_1",
@@ -320,13 +321,13 @@ class Campaign:
             self._net()
 
     def _wait_holder(self, timeout_s: float) -> int | None:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            for u, loop in self.loops.items():
-                if loop.procs and _last_event(loop.procs[-1]) == "enter":
-                    return u
-            time.sleep(0.005)
-        return None
+        def holder() -> int | None:
+            return next((u for u, loop in self.loops.items()
+                         if loop.procs and _last_event(loop.procs[-1]) == "enter"), None)
+        try:
+            return wait_for(holder, timeout_s, "a holder", every_s=0.005)
+        except AssertionError:  # none entered: the caller counts it
+            return None
 
 
 def _last_event(proc) -> str | None:

@@ -29,6 +29,7 @@ from fleet.vision.fast import FastDetector
 from fleet.vision.prior import DiscPrior
 from fleet.worker import capture, perception
 from fleet.worker.camera import Frame, dumps_calibration, open_camera, scaled_model
+from tests.wait import wait_for
 
 W, H, FPS, N = 480, 360, 25.0, 12
 
@@ -56,15 +57,19 @@ def video(tmp_path_factory):
 
 
 def read_all(camera, timeout_s: float) -> list[Frame]:
-    frames, deadline = [], time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    """Every frame to the video's end (the test judges what a timeout left it with)."""
+    frames: list[Frame] = []
+
+    def at_end() -> bool:
         f = camera.read_nowait()
         if f is not None:
             frames.append(f)
-        elif camera.eof:
-            break
-        else:
-            time.sleep(0.002)
+            return False
+        return camera.eof
+    try:
+        wait_for(at_end, timeout_s, "the video's end", every_s=0.002)
+    except AssertionError:
+        pass
     return frames
 
 
@@ -113,9 +118,8 @@ def test_looping_video_and_bad_specs(video, tmp_path):
     path, lens_file, _ = video
     cam = capture.CaptureCamera(f"file:{path}?loop=1")
     try:
-        deadline = time.monotonic() + 10
-        while cam.statistics()["rewinds"] < 1 and time.monotonic() < deadline:
-            cam.wait_frame(2.0)
+        wait_for(lambda: cam.wait_frame(2.0) is not None and cam.statistics()["rewinds"] >= 1,
+                 10, "the looping video to rewind", every_s=0.0)
         assert cam.statistics()["rewinds"] >= 1 and not cam.eof
         assert cam.lens.width_px == W  # no lens file: the paper's lens at this width
     finally:

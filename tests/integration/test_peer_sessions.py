@@ -9,11 +9,9 @@ import threading
 import time
 
 import pytest
-import zenoh
 
 from fleet import messages as m
 from fleet.keys import Keys
-from fleet.peer import zconf
 from fleet.peer.daemon import Daemon
 from fleet.peer.local import LocalClient
 from tests.conftest import wait_for

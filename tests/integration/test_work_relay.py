@@ -10,21 +10,19 @@ import threading
 import time
 
 import pytest
-import zenoh
 
 from fleet.keys import Keys
 from fleet.mission import fsm, sharing_messages as sm
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
 from fleet.mission.claims import Send, SharingCore, Work
-from fleet.peer import zconf
 from fleet.peer.daemon import Daemon
 from fleet.peer.local import LocalClient
 from fleet.peer.work import WorkRelay
 from fleet.worker.sharing import WorkSharing
 from tests.conftest import wait_for
 from fleet.trust.zsec import Role
-from tests.fleetfile import OPERATOR, make
+from tests.fleetfile import make
 from tests.trust_sessions import member, stranger
 
 LANES_OF = {1: (0, 1, 2, 3), 2: (), 3: (4,)}

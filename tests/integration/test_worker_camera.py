@@ -71,13 +71,13 @@ def test_sim_backend_reads_pixels_capture_instants_and_counts_gaps(tmp_path):
     try:
         assert (cam.lens.width_px, cam.lens.height_px) == (W, H)  # from the calibration file
         frames = []
-        deadline = time.monotonic() + 10.0
-        while len(frames) < 12 and time.monotonic() < deadline:
+
+        def twelve() -> bool:
             f = cam.read_nowait()
             if f is not None:
                 frames.append(f)
-            time.sleep(0.002)
-        assert len(frames) >= 12
+            return len(frames) >= 12
+        wait_for(twelve, 10.0, "12 frames", every_s=0.002)
         assert all(isinstance(f, Frame) and f.image.shape == (H, W, 3) and f.image[0, 0, 0] == 77
                    for f in frames)
         assert all(a.seq < b.seq for a, b in zip(frames, frames[1:]))  # each handed out once

@@ -17,6 +17,8 @@ from selenium.webdriver.chrome.service import Service
 from selenium.common.exceptions import WebDriverException
 from selenium.webdriver.common.by import By
 
+from tests.wait import wait_for
+
 CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
 
 
@@ -26,14 +28,16 @@ def step(name: str, **fields) -> None:
 
 def wait(driver, script: str, timeout_s: float, what: str):
     """Poll a JavaScript expression in the page until it is truthy; fail naming ``what``."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = driver.execute_script(f"return ({script});")
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.1)
+    return wait_for(lambda: driver.execute_script(f"return ({script});"), timeout_s, what, 0.1)
+
+
+def opened(driver, url: str) -> bool:
+    """The map's page loaded (False while the launcher has not started it yet: refused)."""
+    try:
+        driver.get(url)
+    except WebDriverException:
+        return False
+    return driver.title == "fleet: live map"
 
 
 def browser(profile: str) -> webdriver.Chrome:
@@ -53,17 +57,8 @@ def main(argv: list[str]) -> int:
     with tempfile.TemporaryDirectory() as profile:
         driver = browser(profile)
         try:
-            deadline = time.monotonic() + 60  # the launcher starts the map after the simulator
-            while True:
-                try:
-                    driver.get(url)
-                    if driver.title == "fleet: live map":
-                        break
-                except WebDriverException:  # refused: the map is not up yet
-                    pass
-                if time.monotonic() > deadline:
-                    raise AssertionError(f"the map at {url} never answered")
-                time.sleep(0.5)
+            # the launcher starts the map after the simulator
+            wait_for(lambda: opened(driver, url), 60, f"the map at {url} to answer", 0.5)
             cards = " && ".join(
                 f"document.querySelector('#drone-card-{u}')?.dataset.status === 'alive' && "
                 f"['search','picking','go_to_drop','waiting_to_drop','drop']"

@@ -22,14 +22,11 @@ SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 
 
 def _ws_url(proc: subprocess.Popen, timeout_s: float) -> str:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    def address() -> str | None:
         line = proc.stdout.readline()
-        if line.startswith('{"bridge"'):
-            return json.loads(line)["bridge"]
-        if not line and proc.poll() is not None:
-            break
-    raise AssertionError("the bridge printed no address")
+        assert line or proc.poll() is None, "the bridge ended without printing its address"
+        return json.loads(line)["bridge"] if line.startswith('{"bridge"') else None
+    return wait_for(address, timeout_s, "the bridge's address", every_s=0.0)
 
 
 @pytest.mark.timeout(90)
@@ -54,37 +51,34 @@ def test_a_foxglove_client_receives_a_drones_positions(tmp_path, fleet):
                                                  lat_deg=lat[0], lon_deg=39.1, alt_m=13.0))
 
             with connect(url, subprotocols=SUBPROTOCOLS, open_timeout=10) as ws:
-                chan = None
-                deadline = time.monotonic() + 20
-                while chan is None and time.monotonic() < deadline:
+                def received():
                     report()
                     try:
-                        msg = ws.recv(timeout=0.2)
+                        return ws.recv(timeout=0.2)
                     except TimeoutError:
-                        continue
-                    if isinstance(msg, str):
-                        d = json.loads(msg)
-                        if d.get("op") == "advertise":
-                            chan = next((c for c in d["channels"]
-                                         if c["topic"] == "/uav/1/location"), chan)
-                assert chan is not None, "no /uav/1/location channel advertised"
+                        return None
+
+                def advertised():
+                    msg = received()
+                    d = json.loads(msg) if isinstance(msg, str) else {}
+                    return next((c for c in d.get("channels", [])
+                                 if d.get("op") == "advertise"
+                                 and c["topic"] == "/uav/1/location"), None)
+                chan = wait_for(advertised, 20, "the /uav/1/location channel advertised", 0.0)
                 assert chan["schemaName"] == "foxglove.LocationFix"
                 assert chan["encoding"] == "json"
                 ws.send(json.dumps({"op": "subscribe",
                                     "subscriptions": [{"id": 7, "channelId": chan["id"]}]}))
                 fixes = []
-                deadline = time.monotonic() + 20
-                while len(fixes) < 5 and time.monotonic() < deadline:
-                    report()
-                    try:
-                        msg = ws.recv(timeout=0.2)
-                    except TimeoutError:
-                        continue
+
+                def five_fixes() -> bool:
+                    msg = received()
                     if isinstance(msg, bytes) and msg[0] == 0x01:
                         sub_id, _log_ns = struct.unpack_from("<IQ", msg, 1)
                         assert sub_id == 7
                         fixes.append(json.loads(msg[13:]))
-        assert len(fixes) >= 5, fixes
+                    return len(fixes) >= 5
+                wait_for(five_fixes, 20, "5 location fixes", 0.0)
         lats = [f["latitude"] for f in fixes]
         assert len(set(lats)) >= 3 and all(22.30 < x < 22.31 for x in lats), lats
         assert all(f["longitude"] == pytest.approx(39.1) for f in fixes)

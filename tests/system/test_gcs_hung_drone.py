@@ -27,9 +27,10 @@ def test_snapshot_within_3_s_with_a_hung_daemon(tmp_path, fleet):
     snapshot(path)  # the same command with every drone well: this machine's own cost of it
     healthy_s = time.monotonic() - t0
     procs[2].signal(signal.SIGSTOP)
-    time.sleep(0.5)  # hung for a while: its last state ages
     took = []
-    for _ in range(2):  # while the others still see its token, and once they have lost it
+    for phase in ("stale", "lost"):  # while the others still see its token, and once they have lost it
+        wait_for(lambda: statuses(snapshot(path, 1.0)).get(2) in
+                 (("stale", "lost") if phase == "stale" else ("lost",)), 30, f"drone 2 {phase}")
         t0 = time.monotonic()
         r = run_fleet(["gcs", "snapshot", "--config", str(path), "--json"], timeout_s=30)
         took.append(time.monotonic() - t0)
@@ -41,7 +42,6 @@ def test_snapshot_within_3_s_with_a_hung_daemon(tmp_path, fleet):
         assert by[1]["age_s"] is not None and by[1]["age_s"] < 1.0, by[1]
         hung = [a for a in snap["alerts"] if a["uav"] == 2]
         assert hung and hung[-1]["kind"] in ("drone_stale", "drone_lost"), snap["alerts"]
-        time.sleep(cfg.zenoh.lease_ms / 1000)
     # within 3 s; on a machine so loaded that the command alone takes longer, the hung drone
     # must add nothing to it (before: +10 s)
     assert max(took) < max(3.0, healthy_s + 1.0), (took, healthy_s)

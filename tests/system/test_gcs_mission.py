@@ -93,7 +93,8 @@ def test_commands_are_answered_applied_once_and_acted_on(ctx):
     rc, out, err = command(path, "hold", "--uav", "1")
     assert rc == 0 and out["answers"]["1"]["result"] == "not_applicable", (out, err)
     assert out["answers"]["1"]["why"] == "waiting for start"
-    time.sleep(1.0)  # the workers would have armed by now had anything started them
+    # on the ground now; and nothing started them before the start below: it is accepted
+    # by both (a drone already started answers "already started")
     ground = drones(path)
     assert {u: d["state"] for u, d in ground.items()} == {1: "idle", 2: "idle"}
     # on the ground (a takeoff climbs 3 m; the estimate itself wanders by tenths of a metre)
@@ -120,9 +121,12 @@ def test_commands_are_answered_applied_once_and_acted_on(ctx):
                            "--repeat", "2")
     assert rc == 0 and again["answers"]["1"]["duplicate"] is True, again
     assert again["answers"]["1"]["result"] == "accepted"  # the first copy's answer
-    deadline = time.monotonic() + 2.0
-    while time.monotonic() < deadline:
-        assert states(path)[1] != "hold", "a duplicate hold was applied"
+    # not applied: a resume after it (commands are handled in order) finds drone 1 not holding
+    rc, out, _ = command(path, "resume", "--uav", "1")
+    assert rc == 0 and out["answers"]["1"]["result"] == "not_applicable", (
+        "a duplicate hold was applied", out)
+    assert out["answers"]["1"]["why"].startswith("not holding"), out
+    assert states(path)[1] != "hold", "a duplicate hold was applied"
 
     ctx.fleet.procs["peer2"].signal(signal.SIGKILL)
     t0 = time.monotonic()
@@ -262,7 +266,17 @@ def test_replay_reproduces_each_channel_with_its_timing_and_leaves_the_live_flee
     assert out["as_fleet"] == "systest-replay"
     assert "command" not in out["published"] and "lease" not in out["published"]
     assert abs(out["replay_s"] - out["expected_s"]) <= 0.1 * out["expected_s"], out
-    time.sleep(0.5)  # the last puts reach the recorder
+    kinds = {x.topic: x.kind for x in rec.messages}
+    want_n = {t: n for t, n in rec.topics().items()
+              if kinds[t] not in ("command", "zone_clear", "lease")}
+
+    def recorded_all() -> bool:  # the last puts reached the recorder (its file, flushed each second)
+        try:
+            have = mcapio.read(str(copy)).topics()
+        except Exception:  # nothing flushed yet, or a chunk half written
+            return False
+        return all(have.get(t, 0) >= n for t, n in want_n.items())
+    wait_for(recorded_all, 15, "every replayed message in the replay's recording", 0.2)
     assert watcher.stop(10) == 0, watcher.log()
     assert _stats(watcher)["dropped"] == 0
     got = mcapio.read(str(copy))

@@ -116,7 +116,16 @@ def test_a_replay_of_a_secured_fleet_is_watched_from_its_own_file_and_the_live_f
                 drones[u], recorded_states[u][-1])
         assert seen["gcs_bad_input"] == {}, seen["gcs_bad_input"]
 
-        time.sleep(0.5)  # the last puts reach the watcher
+        kinds = {x.topic: x.kind for x in rec.messages}
+        want_n = {t: n for t, n in rec.topics().items() if kinds[t] not in NOT_REPLAYED}
+
+        def recorded_all() -> bool:  # the last puts reached the watcher (flushed each second)
+            try:
+                have = mcapio.read(str(copy)).topics()
+            except Exception:  # nothing flushed yet, or a chunk half written
+                return False
+            return all(have.get(t, 0) >= n for t, n in want_n.items())
+        wait_for(recorded_all, 15, "every replayed message in the watcher's recording", 0.2)
         assert watcher.stop(10) == 0, watcher.log()
         stats = _stats(watcher)
         assert stats["dropped"] == 0 and stats["undecodable"] == 0, stats

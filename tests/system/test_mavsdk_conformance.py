@@ -14,11 +14,11 @@ import json
 import math
 import subprocess
 import sys
-import time
 
 import pytest
 
 from tests.conftest import ROOT
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 
@@ -28,14 +28,7 @@ def _step(name: str, **fields) -> None:
 
 
 def _poll(cond, timeout_s: float, what: str):
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = cond()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise SystemExit(f"timed out after {timeout_s} s waiting for {what}")
-        time.sleep(0.1)
+    return wait_for(cond, timeout_s, what, every_s=0.1)
 
 
 def client(port: int) -> int:

@@ -8,12 +8,12 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import time
 
 import pytest
 
 from tests.system.mission_files import (files, kill_group, launch, processes_mentioning, read_json,
                                         run_dir)
+from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
 NAMES = {"launcher", "sim", "recorder", "peer1", "peer2", "peer3", "camera1", "camera2", "camera3",
@@ -22,8 +22,7 @@ NAMES = {"launcher", "sim", "recorder", "peer1", "peer2", "peer3", "camera1", "c
 
 def _started(runs, proc, timeout_s: float = 90.0) -> dict:
     """pids.json with every child, once the workers have taken off."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    def up():
         assert proc.poll() is None, proc.stdout.read().decode(errors="replace")
         run = run_dir(runs)
         pids = read_json(run / "pids.json") if run else None
@@ -31,17 +30,18 @@ def _started(runs, proc, timeout_s: float = 90.0) -> dict:
         if pids and set(pids) == NAMES and live and all(
                 d["worker_alive"] for d in live["drones"].values()):
             return pids
-        time.sleep(0.2)
-    raise AssertionError(f"the mission did not start in {timeout_s} s")
+        return None
+    return wait_for(up, timeout_s, "the mission's processes up and its workers alive", 0.2)
 
 
-def _gone_within(tmp_path, pids: dict, timeout_s: float) -> list:
-    deadline = time.monotonic() + timeout_s
-    while True:
-        left = processes_mentioning(str(tmp_path))
-        if not left or time.monotonic() > deadline:
-            return left
-        time.sleep(0.1)
+def _gone_within(tmp_path, timeout_s: float) -> list:
+    """What is still running after ``timeout_s`` (empty once everything has gone)."""
+    try:
+        wait_for(lambda: not processes_mentioning(str(tmp_path)), timeout_s,
+                 "every process gone", 0.1)
+    except AssertionError:
+        pass
+    return processes_mentioning(str(tmp_path))
 
 
 @pytest.mark.timeout(150)
@@ -51,7 +51,7 @@ def test_a_stopped_launcher_leaves_no_process_running(tmp_path, sig):
     runs = tmp_path / "runs"
     proc = launch(fleet, field, runs, "--discs", "2", "--time-limit-s", "120")
     try:
-        pids = _started(runs, proc)
+        _started(runs, proc)
         proc.send_signal(sig)  # the launcher only, not its process group
         if sig != signal.SIGKILL:
             out, _ = proc.communicate(timeout=60)
@@ -61,7 +61,7 @@ def test_a_stopped_launcher_leaves_no_process_running(tmp_path, sig):
             assert set(report["exit_codes"]) == NAMES - {"launcher"}
         else:
             proc.wait(10)
-        left = _gone_within(tmp_path, pids, 10.0)
+        left = _gone_within(tmp_path, 10.0)
         assert not left, f"still running after {sig.name} of the launcher: {left}"
     finally:
         kill_group(proc)

@@ -10,7 +10,7 @@ import pytest
 
 from fleet.gcs.observer import Observer
 from tests.fleetfile import make
-from tests.procs import Fleet, snapshot, statuses
+from tests.procs import snapshot, statuses
 from tests.wait import wait_for
 
 pytestmark = pytest.mark.system

@@ -23,8 +23,9 @@ from fleet.consensus.messages import Ask, ReqRef, Released, decode as zdecode, e
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.trust import pki
-from fleet.trust.files import signing_key_path, signing_keys
+from fleet.trust.files import signing_keys
 from fleet.trust.zsec import Role
+from tests import lease_check as lc
 from tests import trust_sessions as ts
 from tests.fleetfile import OPERATOR, make
 from tests.wait import wait_for
@@ -35,13 +36,18 @@ pytestmark = pytest.mark.system
 def views(s: zenoh.Session, k: Keys, n: int, strict: bool = True,
           wait_s: float = 5.0) -> dict[int, m.FleetView]:
     out: dict[int, m.FleetView] = {}
-    deadline = time.monotonic() + wait_s
-    while len(out) < n and time.monotonic() < deadline:
+
+    def all_answered() -> bool:
         for r in s.get(k.uav_all("view"), timeout=1.0, target=zenoh.QueryTarget.ALL,
                        consolidation=zenoh.ConsolidationMode.NONE):
             if r.ok is not None:
                 v = m.decode(r.ok.payload.to_bytes(), m.FleetView)
                 out[v.uav] = v
+        return len(out) >= n
+    try:
+        wait_for(all_answered, wait_s, f"{n} views", every_s=0.0)
+    except AssertionError:
+        pass  # judged below
     assert len(out) == n or not strict, f"views from {sorted(out)} only"
     return out
 
@@ -178,9 +184,13 @@ def test_only_the_roster_gets_through(tmp_path, fleet):
         a1 = [a for a in asks if a.uav == 1][-1]
         rogue.put(f"{k.base}/zone/drop/lease/1", zencode(Released(
             zone="drop", uav=1, epoch=a1.epoch, stamp=a1.stamp + 1, req=a1.req)))
-        t_end = time.monotonic() + 0.5
-        while time.monotonic() < t_end:  # a window to see the forgery act, if it got through
-            assert all(z.holder == 1 for v in views(gcs, k, 3).values() for z in v.zones)
+        def held_until_its_exit() -> bool:  # held by 1 in every view until it leaves ("exit"
+            # is printed before its release is sent): a forgery that got through frees it sooner
+            held = all(z.holder == 1 for v in views(gcs, k, 3).values() for z in v.zones)
+            left = any(e["event"] == "exit" for e in lc.events_of(hold))
+            assert held or left, "the forged Released freed the zone while drone 1 held it"
+            return left
+        wait_for(held_until_its_exit, 10, "drone 1 to leave the zone after its hold")
         assert hold.p.wait(20) == 0, hold.log()
         # last (it takes promises, as drone 2 may): the rogue's asks are drone 2's to make (allowed), its answers as drone 1 are not (its
         # own session hears its own queryables too: those answers are filtered out below)
