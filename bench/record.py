@@ -57,7 +57,7 @@ def proc_usage(pid: int) -> tuple[float, float]:
 def step(path: Path, cfg, n: int, speed: float, seconds: float, tmp: Path) -> dict:
     import zenoh
 
-    from fleet import messages as m
+    from fleet.wire import messages as m
     from fleet.keys import Keys
     from fleet.mavlink.state import CompactState, StateEncoder
     from fleet.peer import zconf

@@ -8,7 +8,7 @@ Fleet network; a drone writes only under its own ``uav/<uav>``, ``alive/<uav>``,
     fleet/<fleet>/uav/<uav>/telemetry|event   msgspec Telemetry (2 Hz), Event (on event)
     fleet/<fleet>/uav/<uav>/view              queryable: the daemon's view of the fleet
     fleet/<fleet>/uav/<uav>/ack               CommandAck: the daemon's answer to a command
-    fleet/<fleet>/uav/<uav>/work              work sharing (fleet.mission.sharing_messages)
+    fleet/<fleet>/uav/<uav>/work              work sharing (fleet.wire.work)
     fleet/<fleet>/zone/<zone>/vote/<uav>      queryable: the drone's drop-zone voter
     fleet/<fleet>/zone/<zone>/lease/<uav>     Released / Yielded notes (every daemon listens)
     fleet/<fleet>/zone/<zone>/held/<uav>      Held: grants and renewals, for observers only

@@ -177,7 +177,7 @@ def _wait_idle(client, zone: str, timeout_s: float = 1.0) -> None:
 def _views(cfg: fconfig.FleetConfig, wait_s: float = 1.5) -> list:
     import zenoh
 
-    from fleet import messages as m
+    from fleet.wire import messages as m
     from fleet.keys import Keys
     from fleet.peer import zconf
     from fleet.trust.files import default_operator
@@ -219,7 +219,7 @@ def status_main(args: argparse.Namespace) -> int:
 
 def clear_main(args: argparse.Namespace) -> int:
 
-    from fleet.consensus.messages import Clear, encode
+    from fleet.wire.zone import Clear, encode
     from fleet.gcs.observer import Observer
     from fleet.keys import Keys
     from fleet.peer import zconf

@@ -11,7 +11,7 @@ from collections import Counter
 from typing import Iterable
 
 from fleet.clock import HybridClock
-from fleet.consensus.messages import Ask, Clear, Held, Released, Vote, Yielded, ZoneMsg, decode
+from fleet.wire.zone import Ask, Clear, Held, Released, Vote, Yielded, ZoneMsg, decode
 from fleet.consensus.requester import LeaseStatus, Requester
 from fleet.consensus.types import (
     AskReceived, ClearReceived, ConsensusError, Effect, Event, LeaseConfig, NoteReceived, Now,
@@ -19,6 +19,7 @@ from fleet.consensus.types import (
 )
 from fleet.consensus.voter import Voter
 from fleet.errors import DecodeError
+from fleet.wire.checks import Freshness
 
 
 class DroneCore:
@@ -38,7 +39,7 @@ class DroneCore:
         if not self.voters:
             raise ConsensusError("at least one zone is needed")
         self.stats: Counter[str] = Counter()
-        self._last: dict[tuple[str, int], int] = {}  # (kind, sender) -> last stamp taken
+        self._freshness = Freshness(self.roster, self.cfg.max_ahead_s)
 
     # ---- the worker's API (through the shell) ------------------------------------------
 
@@ -106,26 +107,19 @@ class DroneCore:
         return dict(total)
 
     def _fresh(self, event: Event, msg: ZoneMsg, now: Now) -> bool:
-        """The one replay and clock check of every lease message: a stamp more than
-        ``max_ahead_s`` ahead of this drone's wall clock is refused (``future_stamp``; the HLC
-        would adopt it), and so is one not after the last taken from the same sender and kind
-        (``replay``): every message takes a fresh stamp of its sender's HLC, which never goes
-        back, so an old ask, vote, note or clear sent again is caught here.  The sender is the
-        key's drone (votes, notes) or the message's (asks; clears: 0, the operator)."""
-        if (msg.stamp >> 16) > now.wall_s * 1000 + self.cfg.max_ahead_s * 1000:
-            self.stats["future_stamp"] += 1
-            return False
+        """The replay and clock check every family gets (:class:`fleet.wire.checks.Freshness`):
+        a stamp more than ``max_ahead_s`` ahead of this drone's wall clock is refused
+        (``future_stamp``; the HLC would adopt it), and so is one not after the last taken from
+        the same sender and kind (``replay``): every message takes a fresh stamp of its
+        sender's HLC, which never goes back, so an old ask, vote, note or clear sent again is
+        caught here.  The sender is the key's drone (votes, notes) or the message's (asks;
+        clears: 0, the operator); a stranger's is not remembered (the voter or requester
+        counts it as spoofed)."""
         sender = getattr(event, "sender_uav", None)
-        who = msg.uav if sender is None else sender
-        if who not in self.roster and who != 0:
-            return True  # not stored (a stranger's ids must not grow this map): the voter or
-            # requester counts it as spoofed
-        k = (type(msg).__name__, who)
-        last = self._last.get(k)
-        if last is not None and msg.stamp <= last:
-            self.stats["replay"] += 1
+        stale = self._freshness.check(msg, msg.uav if sender is None else sender, now.wall_s)
+        if stale is not None:
+            self.stats["future_stamp" if stale == "future" else "replay"] += 1
             return False
-        self._last[k] = msg.stamp  # bounded: 6 kinds x the roster (senders come from keys)
         return True
 
     def _decode(self, payload: bytes) -> ZoneMsg | None:

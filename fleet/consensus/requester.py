@@ -23,7 +23,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 from fleet.clock import Hlc, HybridClock
-from fleet.consensus.messages import Ask, Held, Released, ReqRef, Vote, Yielded
+from fleet.wire.zone import Ask, Held, Released, ReqRef, Vote, Yielded
 from fleet.consensus.types import Effect, Entered, LeaseConfig, MustExit, Now, Publish
 from fleet.consensus.types import QueryVoters, Renewed
 

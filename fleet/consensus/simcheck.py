@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from fleet.consensus.messages import ReqRef
+from fleet.wire.zone import ReqRef
 
 
 @dataclass

@@ -17,8 +17,8 @@ import random
 from dataclasses import dataclass, field
 from typing import Any
 
-from fleet.consensus.messages import encode
-from fleet.consensus.messages import Clear as ClearMsg
+from fleet.wire.zone import encode
+from fleet.wire.zone import Clear as ClearMsg
 from fleet.consensus.node import DroneCore
 from fleet.consensus.simcheck import Checker
 from fleet.consensus.types import (

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from fleet.consensus.messages import Ask, Clear, Held, Released, Vote, Yielded, encode
+from fleet.wire.zone import Ask, Clear, Held, Released, Vote, Yielded, encode
 from fleet.errors import FleetError
 
 

@@ -20,7 +20,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 from fleet.clock import Hlc, HybridClock
-from fleet.consensus.messages import Ask, Clear, Held, Released, ReqRef, Vote, Yielded
+from fleet.wire.zone import Ask, Clear, Held, Released, ReqRef, Vote, Yielded
 from fleet.consensus.types import LeaseConfig, Now, Reply
 
 

@@ -22,11 +22,11 @@ import heapq
 import random
 from typing import Callable
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.config import Lease, Zone
 from fleet.consensus import (AskReceived, ClearReceived, DroneCore, Entered, LeaseConfig, MustExit, NoteReceived,
                              Now, Occupancy, Publish, QueryVoters, Renewed, Reply, VoteReceived)
-from fleet.consensus.messages import Clear, encode
+from fleet.wire.zone import Clear, encode
 from fleet.mission.commands import LeaseStatus
 from fleet.worker.lease import LeaseTracker
 

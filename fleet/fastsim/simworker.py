@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from fleet import messages as m
+from fleet.wire import messages as m
 
 Msg = object
 

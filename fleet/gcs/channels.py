@@ -23,12 +23,12 @@ from typing import Any, Union
 
 import msgspec
 
-from fleet import messages as m
-from fleet.consensus import messages as zm
+from fleet.wire import messages as m
+from fleet.wire import zone as zm
 from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.mavlink.state import StateDecoder
-from fleet.mission import sharing_messages as sm
+from fleet.wire import work as sm
 
 
 class StateRecord(msgspec.Struct, frozen=True):

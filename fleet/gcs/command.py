@@ -1,7 +1,7 @@
 """Operator commands with answers: send one, collect every addressed daemon's acknowledgement.
 
 :func:`send` is the library call (``fleet gcs command``, ``fleet zone clear`` and the live map use
-it): it subscribes to the answers first (``fleet/<f>/uav/*/ack``, :class:`~fleet.messages.CommandAck`),
+it): it subscribes to the answers first (``fleet/<f>/uav/*/ack``, :class:`~fleet.wire.messages.CommandAck`),
 then puts the command on its key under ``fleet/<f>/gcs/command/...`` and puts the same bytes
 again every ``resend_s`` while some addressed drone has not answered, until ``deadline_s``.  The
 daemons apply one ``cmd_id`` once and answer every copy, so resending is safe (and a put made
@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.keys import Keys, parse_uav
 
 

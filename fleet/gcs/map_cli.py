@@ -11,7 +11,7 @@ from fleet import config as fconfig
 from fleet import log
 from fleet.errors import ConfigError
 from fleet.gcs.watching import watch_options, watching
-from fleet.mission import sharing_messages as sm
+from fleet.wire import work as sm
 from fleet.peer.intake import Accepted
 from fleet.stopping import on_stop_signals
 

@@ -19,9 +19,10 @@ from typing import Any, Callable
 
 import zenoh
 
-from fleet import log, messages as m
+from fleet import log
+from fleet.wire import messages as m
 from fleet.config import FleetConfig
-from fleet.consensus.messages import clear_of
+from fleet.wire.zone import clear_of
 from fleet.consensus.status import merge_zones
 from fleet.errors import FleetError
 from fleet.gcs.alerts import Alerts

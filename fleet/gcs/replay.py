@@ -31,7 +31,7 @@ import zenoh
 
 from fleet import config as fconfig
 from fleet import log
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.errors import ConfigError
 from fleet.gcs import channels, mcapio
 from fleet.gcs.watching import check_endpoints

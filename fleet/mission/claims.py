@@ -17,14 +17,29 @@ from __future__ import annotations
 
 import math
 
+import msgspec
+
 from fleet.mission.gone import Grant, RecordKey, Records
-from fleet.mission.sharing_messages import (SPOT_BASE, Adopt, Claim, ClaimReply, Effect, Message,
-                                            Progress, Send, Work)
+from fleet.wire.work import SPOT_BASE, Adopt, Claim, ClaimReply, Message, Progress, Xy
 
 __all__ = ["SPOT_BASE", "Adopt", "Claim", "ClaimReply", "Effect", "Message", "Progress", "Send",
            "SharingCore", "Work"]
 
-Xy = tuple[float, float]
+
+class Send(msgspec.Struct, frozen=True):
+    """Publish ``msg`` to every peer (an effect of the core, never itself sent)."""
+
+    msg: Message
+
+
+class Work(msgspec.Struct, frozen=True):
+    """My remaining lanes are now ``lanes`` (in order), then the ``spots`` (spot searches)."""
+
+    lanes: tuple[int, ...]
+    spots: tuple[Xy, ...] = ()
+
+
+Effect = Send | Work
 
 
 class SharingCore:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from fleet.mission.sharing_messages import Adopt, Progress
+from fleet.wire.work import Adopt, Progress
 
 Xy = tuple[float, float]
 Grant = tuple[int, tuple[int, ...]]  # (the victim's version after the grant, the lanes granted)

@@ -1,6 +1,6 @@
 """The daemon's command desk: operator commands in, each answered once per id, applied once.
 
-The ground station puts a :class:`~fleet.messages.Command` on ``fleet/<f>/gcs/command/<verb>``
+The ground station puts a :class:`~fleet.wire.messages.Command` on ``fleet/<f>/gcs/command/<verb>``
 and resends it (same ``cmd_id``) until the addressed drones answer.  For a command addressed to
 this drone the desk:
 
@@ -23,7 +23,8 @@ from __future__ import annotations
 import collections
 from typing import Callable
 
-from fleet import log, messages as m
+from fleet import log
+from fleet.wire import messages as m
 from fleet.errors import DecodeError
 
 _log = log.get("fleet.peer")

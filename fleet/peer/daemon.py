@@ -19,7 +19,8 @@ from typing import Any, Callable
 
 import zenoh
 
-from fleet import log, messages as m
+from fleet import log
+from fleet.wire import messages as m
 from fleet.clock import Clock, SystemClock
 from fleet.config import FleetConfig
 from fleet.errors import DecodeError, LinkError

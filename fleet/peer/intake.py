@@ -5,9 +5,10 @@ time, and returns a decoded message or None.  A drop is counted under ``<family>
 example ``state/bad_signature``, ``telemetry/wrong_schema``, ``event/id_mismatch``) and logged
 once per kind and sender, where the sender is the uav part of the key.  A sample from another
 session on this drone's own keys is counted as ``<family>/spoofed``.  The ``work`` family carries
-the work-sharing messages (:mod:`fleet.mission.sharing_messages`); the drone a message speaks for
-(``Progress.uav``, ``Claim.claimer``, ``ClaimReply.victim``, ``Adopt.uav``) must be the key's, as
-``uav`` must for the other families, else ``work/id_mismatch``.
+the work-sharing messages (:mod:`fleet.wire.work`).  The drone a message speaks for
+(:func:`fleet.wire.checks.speaker`) must be the key's, else ``<family>/id_mismatch``, and a
+message not after the last of its kind from that drone is a ``<family>/replay``
+(:class:`fleet.wire.checks.Freshness`, the same check the lease's messages get).
 """
 
 from __future__ import annotations
@@ -17,18 +18,17 @@ from collections import Counter
 from dataclasses import dataclass
 from typing import Any, Mapping
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.log import OnceLogger
 from fleet.mavlink.state import StateDecoder
-from fleet.mission import sharing_messages as sm
+from fleet.wire import work as sm
+from fleet.wire.checks import Freshness, speaker
 
 # family -> msgspec type of the payload (the state family is MAVLink, handled apart)
 _TYPES: dict[str, Any] = {"telemetry": m.Telemetry, "event": m.Event, "view": m.FleetView,
                           "work": sm.Message, "ack": m.CommandAck}
-# family -> the drone a message speaks for (default: its ``uav`` field)
-_SENDER = {"work": sm.sender}
 # Every counter is ``<family>/<kind>`` from these fixed sets: whatever a stranger puts in a key
 # or payload, the counters (which travel in telemetry) stay this size.  An unknown family counts
 # under ``other``, an unknown kind under ``unknown``.
@@ -36,7 +36,7 @@ FAMILIES = frozenset({"state", "telemetry", "event", "view", "work", "ack", "com
                       "zone_vote", "zone_lease", "local", "other"})
 KINDS = frozenset({"bad_key", "unknown_uav", "spoofed", "id_mismatch", "bad_payload",
                    "wrong_schema", "too_large", "not_mavlink", "bad_crc", "unsigned",
-                   "bad_signature", "replay", "future", "wrong_message", "zone_msg",
+                   "bad_signature", "replay", "future", "wrong_message",
                    "unknown_tag", "bad_lease_request", "wrong_sender", "unknown"})
 MAX_COUNTERS = 64  # a remote drone's counters taken into the view (its telemetry), at most
 
@@ -58,6 +58,7 @@ class Intake:
         self.counts: Counter[str] = Counter()
         self.accepted: Counter[str] = Counter()  # per family: messages that passed
         self._state = StateDecoder(key, max_ahead_s)
+        self._fresh = Freshness(roster, max_ahead_s)
         self._once = OnceLogger(logger)
         self._parsed: dict[str, tuple[str, ...]] = {}
 
@@ -104,9 +105,13 @@ class Intake:
         except DecodeError as exc:
             self.drop(family, exc.kind, part, exc.detail)
             return None
-        who = _SENDER[family](msg) if family in _SENDER else msg.uav
+        who = speaker(msg)
         if who != uav:
             self.drop(family, "id_mismatch", part, f"message says uav {who}")
+            return None
+        stale = self._fresh.check(msg, uav, wall_s)
+        if stale is not None:
+            self.drop(family, stale, part, "not after the last of its kind from this drone")
             return None
         if family in ("telemetry", "view") and len(msg.bad_input) > MAX_COUNTERS:
             self.drop(family, "too_large", part, f"{len(msg.bad_input)} counters")

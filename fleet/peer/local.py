@@ -5,7 +5,7 @@ by default, see :meth:`fleet.config.FleetConfig.local_endpoint`) that the daemon
 the worker connects to; no scouting, no gossip, no TCP listener, and never connected to the fleet
 session, so nothing of it crosses the fleet network.
 
-Keys and messages (msgspec, :mod:`fleet.messages`):
+Keys and messages (msgspec, :mod:`fleet.wire.messages`):
 
 ======================  ==================  =============================================
 ``local/worker/alive``  liveliness token    the worker is attached (the daemon mirrors it
@@ -36,10 +36,10 @@ from typing import Any, TypeVar
 
 import zenoh
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.errors import DecodeError, LinkError
 from fleet.keys import LocalKeys
-from fleet.mission import sharing_messages as sm
+from fleet.wire import work as sm
 from fleet.peer import zconf
 
 T = TypeVar("T")

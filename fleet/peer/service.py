@@ -7,7 +7,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import TYPE_CHECKING, Any, Protocol
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.mavlink.state import CompactState
 from fleet.peer.inbox import Item
 

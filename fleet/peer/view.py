@@ -17,7 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from fleet.mavlink.state import CompactState
-from fleet.messages import MemberView, MissionState, Telemetry
+from fleet.wire.messages import MemberView, MissionState, Telemetry
 
 
 @dataclass

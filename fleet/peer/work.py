@@ -10,10 +10,12 @@ from typing import TYPE_CHECKING, Any
 
 import zenoh
 
-from fleet import log, messages as m
+from fleet import log
+from fleet.wire import messages as m
 from fleet.errors import DecodeError
 from fleet.keys import Keys, LocalKeys
-from fleet.mission import sharing_messages as sm
+from fleet.wire import work as sm
+from fleet.wire.checks import speaker
 from fleet.peer.inbox import Item
 from fleet.peer.intake import Accepted
 
@@ -56,7 +58,7 @@ class WorkRelay:
         except DecodeError as exc:
             self.d.intake.drop("local", exc.kind, "worker", exc.detail)
             return
-        who = sm.sender(msg)
+        who = speaker(msg)
         if who != self.uav:
             self.d.intake.drop("local", "wrong_sender", "worker",
                                f"{type(msg).__name__} speaks for uav {who}, not {self.uav}")

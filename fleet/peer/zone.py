@@ -22,13 +22,14 @@ import msgspec
 import pymap3d
 import zenoh
 
-from fleet import log, messages as m
+from fleet import log
+from fleet.wire import messages as m
 from fleet.config import FleetConfig
 from fleet.consensus import (
     AskReceived, ClearReceived, DroneCore, Entered, LeaseConfig, MustExit, NoteReceived, Now,
     Occupancy, Publish, QueryVoters, Renewed, Reply, VoteReceived,
 )
-from fleet.consensus.messages import clear_of
+from fleet.wire.zone import clear_of
 from fleet.errors import DecodeError
 from fleet.keys import Keys, parse_uav
 from fleet.mavlink.state import CompactState

@@ -173,7 +173,7 @@ def main(args: argparse.Namespace) -> int:
 
 def _started(worker, waiting: bool) -> bool:
     """Answer the operator's commands before the mission runs; True on an accepted start."""
-    from fleet import messages as m
+    from fleet.wire import messages as m
     from fleet.worker.operator import judge
 
     started = False
@@ -189,7 +189,7 @@ def _started(worker, waiting: bool) -> bool:
 
 def _preflight(worker, link, alt_m: float, wait_start: bool, stop: threading.Event) -> bool:
     """Arm, take off to ``alt_m`` and switch to OFFBOARD; False when stopped first."""
-    from fleet import messages as m
+    from fleet.wire import messages as m
 
     tel = link.telemetry()
     if wait_start:

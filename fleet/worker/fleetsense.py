@@ -21,7 +21,7 @@ import math
 
 import pymap3d
 
-from fleet import messages as m
+from fleet.wire import messages as m
 
 RADIUS_M = 2.0
 

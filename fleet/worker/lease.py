@@ -10,7 +10,7 @@ daemon's loss end the lease at once.  Pure: updates and ``now`` in, a
 
 from __future__ import annotations
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.mission.commands import LeaseStatus
 
 FENCE_LEAD_S = 0.25

@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
-from fleet import messages as m
-from fleet.mission.sharing_messages import Progress
+from fleet.wire import messages as m
+from fleet.wire.work import Progress
 
 WORKER_GRACE_S = 5.0  # a peer's worker gone this long (its daemon up) counts as the drone lost
 # a detachment this much shorter than the grace period cannot have been one (a peer's view of

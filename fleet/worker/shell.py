@@ -26,7 +26,8 @@ import threading
 import time
 from typing import Any
 
-from fleet import log, messages as m
+from fleet import log
+from fleet.wire import messages as m
 from fleet.gripper import GripperError
 from fleet.mission import fsm
 from fleet.mission.commands import Inputs

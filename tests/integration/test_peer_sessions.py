@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.keys import Keys
 from fleet.peer.daemon import Daemon
 from fleet.peer.local import LocalClient

@@ -12,7 +12,8 @@ import time
 import pytest
 
 from fleet.keys import Keys
-from fleet.mission import fsm, sharing_messages as sm
+from fleet.mission import fsm
+from fleet.wire import work as sm
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
 from fleet.mission.claims import Send, SharingCore, Work

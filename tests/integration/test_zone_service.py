@@ -11,7 +11,8 @@ import time
 
 import pytest
 
-from fleet import config, messages as m
+from fleet import config
+from fleet.wire import messages as m
 from fleet.peer.zone import ZoneService
 from fleet.keys import LocalKeys
 from fleet.peer.daemon import Daemon

@@ -13,7 +13,7 @@ import pytest
 import zenoh
 
 from fleet import config
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf

@@ -17,11 +17,11 @@ import time
 import pytest
 import zenoh
 
-from fleet import messages as m
-from fleet.consensus.messages import Ask, Clear, ReqRef, Released, encode as zencode
+from fleet.wire import messages as m
+from fleet.wire.zone import Ask, Clear, ReqRef, Released, encode as zencode
 from fleet.keys import Keys, LocalKeys
 from fleet.mavlink.state import CompactState, StateEncoder
-from fleet.mission import sharing_messages as sm
+from fleet.wire import work as sm
 from fleet.peer import zconf
 from tests.fleetfile import make
 from tests.wait import wait_for

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.peer.local import LocalClient
 from tests.fleetfile import make
 from tests.procs import FLEET, snapshot, statuses

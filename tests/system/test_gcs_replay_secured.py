@@ -17,7 +17,7 @@ import time
 
 import pytest
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.gcs import mcapio
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder

@@ -18,8 +18,8 @@ import msgspec
 import pytest
 import zenoh
 
-from fleet import messages as m
-from fleet.consensus.messages import Ask, ReqRef, Released, decode as zdecode, encode as zencode
+from fleet.wire import messages as m
+from fleet.wire.zone import Ask, ReqRef, Released, decode as zdecode, encode as zencode
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.trust import pki

@@ -10,7 +10,7 @@ import time
 import pymap3d
 import pytest
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.config import Zone
 from fleet.peer.local import LocalClient
 from tests.fleetfile import make

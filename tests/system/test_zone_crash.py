@@ -19,7 +19,7 @@ import time
 
 import pytest
 
-from fleet.consensus.messages import Held, Released, decode
+from fleet.wire.zone import Held, Released, decode
 from tests import lease_check as lc
 from tests.fleetfile import make
 from tests.wait import wait_for

@@ -14,7 +14,7 @@ FLEET = Path(__file__).resolve().parents[2] / "fleet"
 # docs/architecture.md draws these; a lower number is a lower layer
 LAYERS: dict[str, int] = {
     "errors": 0,
-    "log": 1, "clock": 1, "keys": 1, "messages": 1, "mavlink": 1, "tomlfile": 1, "wire": 1, "camera_wire": 1,
+    "log": 1, "clock": 1, "keys": 1, "mavlink": 1, "tomlfile": 1, "wire": 1, "camera_wire": 1,
     "sites": 1, "stopping": 1,
     "consensus": 2, "mission": 2, "vision": 2, "px4": 2, "gripper": 2,
     "config": 3,

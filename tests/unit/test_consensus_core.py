@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 from fleet.consensus import DroneCore, LeaseConfig, Now
-from fleet.consensus.messages import Ask, Released, ReqRef, Vote, decode, encode
+from fleet.wire.zone import Ask, Released, ReqRef, Vote, decode, encode
 from fleet.consensus.types import (
     AskReceived, ClearReceived, Entered, MustExit, NoteReceived, Occupancy, Publish, QueryVoters,
     Renewed, Reply, VoteReceived,
 )
-from fleet.consensus.messages import Clear
+from fleet.wire.zone import Clear
 
 ROSTER = (1, 2, 3)
 CFG = LeaseConfig()

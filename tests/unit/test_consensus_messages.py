@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from fleet.consensus.messages import Ask, Clear, Held, Released, ReqRef, Vote, Yielded, decode, encode
+from fleet.wire.zone import Ask, Clear, Held, Released, ReqRef, Vote, Yielded, decode, encode
 from fleet.errors import DecodeError
 
 
@@ -25,12 +25,14 @@ def test_requests_order_by_stamp_then_uav() -> None:
 
 
 def test_garbage_raises_decode_error() -> None:
-    with pytest.raises(DecodeError, match="zone_msg"):
+    with pytest.raises(DecodeError) as exc:
         decode(b"\x01\x02garbage")
+    assert exc.value.kind in ("bad_payload", "wrong_schema")  # the one codec's kinds
 
 
 def test_wrong_schema_raises_decode_error() -> None:
     import msgspec
 
-    with pytest.raises(DecodeError, match="zone_msg"):
+    with pytest.raises(DecodeError) as exc:
         decode(msgspec.msgpack.encode({"type": "ask", "zone": 5}))
+    assert exc.value.kind == "wrong_schema"

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import msgspec
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.mission import fsm
 from fleet.mission.commands import Inputs, StateChanged
 from fleet.mission.coverage import Lane

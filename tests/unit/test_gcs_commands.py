@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import msgspec
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.gcs.alerts import Alerts
 from fleet.mission import fsm
 from fleet.peer.commands import WORKER_ANSWER_S, CommandDesk

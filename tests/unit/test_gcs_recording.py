@@ -9,8 +9,8 @@ import os
 
 import msgspec
 
-from fleet import messages as m
-from fleet.consensus import messages as zm
+from fleet.wire import messages as m
+from fleet.wire import zone as zm
 from fleet.gcs import mcapio, plot
 from fleet.gcs.channels import Classifier, schema_of
 from fleet.gcs.record import McapSink

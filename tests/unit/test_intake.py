@@ -1,6 +1,6 @@
 import logging
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.keys import Keys
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer.intake import Intake

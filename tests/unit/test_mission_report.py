@@ -4,7 +4,7 @@ drone's timeline, zone wait and picks."""
 
 from __future__ import annotations
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.sim import report
 from fleet.sim.sensors import Error3
 from fleet.sim.truth import TruthRecorder, read

@@ -6,12 +6,12 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.fastsim.strategy import Sim
 from fleet.mission import fsm
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
-from fleet.mission.sharing_messages import Progress
+from fleet.wire.work import Progress
 from fleet.worker import sharing, sharing_rules
 from fleet.worker.sharing_rules import (DETACH_MARGIN_S, LOST_CONFIRM_S, MINORITY_WAIT_S,
                                         WORKER_GRACE_S, KeptLanes, Lost, MinorityBegan, Rejoin,

@@ -1,5 +1,5 @@
 from fleet.mavlink.state import CompactState
-from fleet.messages import MemberView
+from fleet.wire.messages import MemberView
 from fleet.peer.view import View
 
 

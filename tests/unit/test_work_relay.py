@@ -6,9 +6,10 @@ from __future__ import annotations
 import logging
 from types import SimpleNamespace
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.keys import Keys
-from fleet.mission import sharing_messages as sm
+from fleet.wire import work as sm
+from fleet.wire.checks import speaker
 from fleet.peer.inbox import Item
 from fleet.peer.intake import Intake
 from fleet.peer.work import WorkRelay
@@ -25,13 +26,13 @@ def intake():
 
 
 def test_sender_is_the_drone_each_message_speaks_for():
-    assert [sm.sender(x) for x in (PROGRESS_2, CLAIM_3, REPLY_2, ADOPT_3)] == [2, 3, 2, 3]
+    assert [speaker(x) for x in (PROGRESS_2, CLAIM_3, REPLY_2, ADOPT_3)] == [2, 3, 2, 3]
 
 
 def test_peer_messages_are_accepted_only_from_their_senders_key(caplog):
     it = intake()
     for msg in (PROGRESS_2, CLAIM_3, REPLY_2, ADOPT_3):
-        acc = it.accept(K.uav(sm.sender(msg), "work"), sm.encode(msg), 1.8e9)
+        acc = it.accept(K.uav(speaker(msg), "work"), sm.encode(msg), 1.8e9)
         assert acc is not None and acc.family == "work" and acc.msg == msg
     assert not it.counts
     cases = [

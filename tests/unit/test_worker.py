@@ -9,7 +9,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.gripper import GripperError
 from fleet.mission import commands as c, fsm
 from fleet.mission.coverage import Lane

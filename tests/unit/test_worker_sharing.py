@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import msgspec
 
-from fleet import messages as m
+from fleet.wire import messages as m
 from fleet.mission import fsm
 from fleet.mission.commands import LaneDone
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
-from fleet.mission.sharing_messages import Adopt, Claim, Progress
+from fleet.wire.work import Adopt, Claim, Progress
 from fleet.worker.sharing import WorkSharing
 from tests.sharing_check import owners
 

@@ -1,15 +1,17 @@
 """The messages of the work-sharing protocol (:class:`~fleet.mission.claims.SharingCore`).
 
-One tagged union, ``Message``, with the encoder and decoder built once.  The transport (through
+One tagged union, ``Message`` (encoded by :mod:`fleet.wire.codec`).  The transport (through
 the peer daemon) must publish every message a core ``Send``s to all peers on the fleet's sharing
 key and hand every message it receives to that drone's core; it may duplicate, delay and reorder
 (the core ignores stale ``seq`` and versions), but must not drop a message for good while both
-drones are up.  ``Send`` and ``Work`` are the core's effects, never sent.
+drones are up.
 """
 
 from __future__ import annotations
 
 import msgspec
+
+from fleet.wire import codec
 
 Xy = tuple[float, float]
 
@@ -66,38 +68,9 @@ Message = Progress | Claim | ClaimReply | Adopt
 SPOT_BASE = 1_000_000  # lane ids from uav * SPOT_BASE up are spot searches of handed-over discs
 
 
-class Send(msgspec.Struct, frozen=True):
-    msg: Message
-
-
-class Work(msgspec.Struct, frozen=True):
-    """My remaining lanes are now ``lanes`` (in order), then the ``spots`` (spot searches)."""
-
-    lanes: tuple[int, ...]
-    spots: tuple[Xy, ...] = ()
-
-
-Effect = Send | Work
-
-
-def sender(msg: Message) -> int:
-    """The drone a message speaks for: the only one allowed to publish it (the transport checks
-    it against the key the message came on)."""
-    if isinstance(msg, Claim):
-        return msg.claimer
-    if isinstance(msg, ClaimReply):
-        return msg.victim
-    return msg.uav
-
-
-def encode(msg: Message) -> bytes:
-    return ENCODER.encode(msg)
+encode = codec.encode
 
 
 def decode(payload: bytes) -> Message:
-    """Raises ``msgspec.DecodeError``/``ValidationError`` on a bad payload (count it, drop it)."""
-    return DECODER.decode(payload)
-
-
-ENCODER = msgspec.msgpack.Encoder()
-DECODER = msgspec.msgpack.Decoder(Message)
+    """Raises :class:`fleet.errors.DecodeError` on a bad payload (count it, drop it)."""
+    return codec.decode(payload, Message)

@@ -1,4 +1,4 @@
-"""Wire messages of the drop-zone lease protocol (msgspec, tagged, one codec built once).
+"""Wire messages of the drop-zone lease protocol (msgspec, tagged; :mod:`fleet.wire.codec`).
 
 Every message names its ``zone``, its sender ``uav`` (0 is the operator / ground station), the
 sender's ``epoch`` and its hybrid-logical-clock ``stamp`` (:meth:`fleet.clock.Hlc.pack`).
@@ -22,6 +22,7 @@ from typing import Union
 import msgspec
 
 from fleet.errors import DecodeError
+from fleet.wire import codec
 
 
 class ReqRef(msgspec.Struct, frozen=True, order=True, array_like=True):
@@ -112,20 +113,13 @@ class Clear(msgspec.Struct, frozen=True, tag="clear"):
 ZoneMsg = Union[Ask, Vote, Held, Released, Yielded, Clear]
 LeaseNote = Union[Held, Released, Yielded]
 
-_ENCODER = msgspec.msgpack.Encoder()
-_DECODER = msgspec.msgpack.Decoder(ZoneMsg)
-
-
-def encode(msg: ZoneMsg) -> bytes:
-    return _ENCODER.encode(msg)
+encode = codec.encode
 
 
 def decode(payload: bytes) -> ZoneMsg:
-    """Decode one zone message; any malformed payload raises :class:`DecodeError`."""
-    try:
-        return _DECODER.decode(payload)
-    except (msgspec.DecodeError, msgspec.ValidationError) as exc:
-        raise DecodeError("zone_msg", str(exc)) from None
+    """Decode one zone message; a malformed payload raises :class:`DecodeError`
+    (``bad_payload``, ``wrong_schema``)."""
+    return codec.decode(payload, ZoneMsg)
 
 
 def clear_of(payload: bytes) -> Clear | None:

@@ -1,20 +1,19 @@
-"""Every msgspec message of the fleet, with one encoder and one decoder per key family.
+"""The messages of daemons, workers and ground stations (msgspec, tagged, frozen).
 
 Messages are tagged, frozen Structs; new fields get defaults so that older peers still decode
-newer messages.  Field names carry units (``alt_m``, ``stamp_s``).  :func:`decode` raises
-:class:`fleet.errors.DecodeError` with kind ``bad_payload`` (not msgpack, truncated) or
-``wrong_schema`` (msgpack of the wrong shape or type).  The compact state message is MAVLink,
+newer messages.  Field names carry units (``alt_m``, ``stamp_s``).  :func:`decode` is
+:func:`fleet.wire.codec.decode` (``bad_payload``, ``wrong_schema``).  The compact state message is MAVLink,
 not msgspec: see :mod:`fleet.mavlink.state`.
 """
 
 from __future__ import annotations
 
 import enum
-from typing import Any, TypeVar
+from typing import Any
 
 import msgspec
 
-from fleet.errors import DecodeError
+from fleet.wire import codec
 
 
 class MissionState(enum.IntEnum):
@@ -231,27 +230,5 @@ class WorkerEvent(Msg, tag="worker_event"):
     data: dict[str, Any] = {}
 
 
-T = TypeVar("T")
-
-_encoder = msgspec.msgpack.Encoder()
-_decoders: dict[Any, msgspec.msgpack.Decoder[Any]] = {}
-
-
-def encode(msg: Msg) -> bytes:
-    return _encoder.encode(msg)
-
-
-def decode(data: bytes, kind: type[T]) -> T:
-    dec = _decoders.get(kind)
-    if dec is None:
-        dec = _decoders[kind] = msgspec.msgpack.Decoder(kind)
-    try:
-        return dec.decode(data)
-    except msgspec.ValidationError as exc:
-        raise DecodeError("wrong_schema", str(exc)) from None
-    except msgspec.DecodeError as exc:
-        raise DecodeError("bad_payload", str(exc)) from None
-
-
-def to_builtins(msg: Any) -> Any:
-    return msgspec.to_builtins(msg)
+# one encoding path for every family (fleet.wire.codec)
+encode, decode, to_builtins = codec.encode, codec.decode, codec.to_builtins
