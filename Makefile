@@ -17,10 +17,14 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/fleet demo --config deploy/local.toml
 
-# the pure unit tests on both cores; then the layers that start processes and time them, alone
+# what the tests need from the machine (apt, as root) while the venv installs; then the pure unit
+# tests on both cores; then the layers that start processes and time them, alone
 # (PYTEST_ARGS=... runs just what it names, in one process)
-test: $(STAMP)
-	$(BIN)/python -m tests.deps
+test:
+	@$(PY) -m tests.deps > .deps.log 2>&1 & deps=$$!; \
+	  $(MAKE) --no-print-directory install; built=$$?; \
+	  wait $$deps; found=$$?; cat .deps.log; rm -f .deps.log; \
+	  test $$built -eq 0 && test $$found -eq 0
 ifdef PYTEST_ARGS
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 else

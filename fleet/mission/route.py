@@ -2,8 +2,9 @@
 
 ``via(pos, target, box)`` is the point to fly to next: the target itself when the straight line
 stays clear of the box (the drop zone grown by a margin), else the corner of a slightly larger box
-that makes the shortest clear detour (one or two corners).  Stateless, so the FSM asks again at
-every step and the drone turns the corners one by one.
+that makes the shortest clear detour (one or two corners; a corner beyond the field's fence turns
+at the fence, so a strip between the zone and the field's edge can be reached).  Stateless, so the
+FSM asks again at every step and the drone turns the corners one by one.
 """
 
 from __future__ import annotations
@@ -41,19 +42,21 @@ def inside(p: Xy, box: Box) -> bool:
 def via(pos: Xy, target: Xy, zone: Box, margin_m: float = 1.5, fence: Box | None = None,
         clear_m: float = 0.3) -> Xy:
     """``zone`` is the drop zone's box; lines must stay ``clear_m`` off it, detours turn at
-    corners ``margin_m`` out.  ``fence`` (the field's bounding box) rules out corners outside it.
+    corners ``margin_m`` out, or at ``fence`` (the field's bounding box) where that is nearer.
     A drone in the zone (or going into it) is let through: that is the ``drop`` state's job."""
     inner = (zone[0] - clear_m, zone[1] - clear_m, zone[2] + clear_m, zone[3] + clear_m)
     if inside(pos, inner) or inside(target, inner) or not crosses(pos, target, inner):
         return target
     x0, y0, x1, y1 = zone[0] - margin_m, zone[1] - margin_m, zone[2] + margin_m, zone[3] + margin_m
     corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-    ok = [fence is None or (fence[0] <= c[0] <= fence[2] and fence[1] <= c[1] <= fence[3])
-          for c in corners]
+    if fence is not None:  # a corner beyond the field turns at the field's edge instead
+        corners = [(min(max(c[0], fence[0]), fence[2]), min(max(c[1], fence[1]), fence[3]))
+                   for c in corners]
+    ok = [not inside(c, inner) for c in corners]
     best: tuple[float, Xy] | None = None
     for i, c in enumerate(corners):
-        if not ok[i] or crosses(pos, c, inner):
-            continue
+        if not ok[i] or crosses(pos, c, inner) or math.dist(pos, c) < 1e-6:
+            continue  # (a corner the drone is at is no next point: it would stay there)
         if not crosses(c, target, inner):
             cost = math.dist(pos, c) + math.dist(c, target)
         else:
