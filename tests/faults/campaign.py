@@ -33,6 +33,9 @@ SHIM_FAULTS = {"delay": Faults(delay_ms=40.0), "duplicate": Faults(dup=0.25, dup
                "reorder": Faults(delay_ms=10.0, reorder=0.15, reorder_ms=40.0)}
 BANDWIDTH_KBIT = 64
 HOLD_S = (0.02, 0.1)
+# a fault aimed at the holder waits this long for one (after a partition or a clock step the
+# fleet may take a few leases to cycle again; 2 s once found none in a whole 90-cycle run)
+HOLDER_WAIT_S = 6.0
 
 
 @dataclass(frozen=True)
@@ -172,7 +175,7 @@ class Campaign:
 
     def _f_kill(self, w: Window, rng: random.Random, end: float) -> bool:
         holder = "holder" in w.kind
-        u = self._wait_holder(2.0) if holder else rng.choice(sorted(self.cfg.roster))
+        u = self._wait_holder(HOLDER_WAIT_S) if holder else rng.choice(sorted(self.cfg.roster))
         if u is None:
             self.note("no_holder", kind=w.kind)
             return False
@@ -192,7 +195,7 @@ class Campaign:
         return True
 
     def _f_stop(self, w: Window, rng: random.Random, end: float) -> bool:
-        u = self._wait_holder(2.0)
+        u = self._wait_holder(HOLDER_WAIT_S)
         if u is None:
             self.note("no_holder", kind=w.kind)
             return False
