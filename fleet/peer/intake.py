@@ -109,12 +109,12 @@ class Intake:
         if who != uav:
             self.drop(family, "id_mismatch", part, f"message says uav {who}")
             return None
-        stale = self._fresh.check(msg, uav, wall_s)
-        if stale is not None:
-            self.drop(family, stale, part, "not after the last of its kind from this drone")
-            return None
         if family in ("telemetry", "view") and len(msg.bad_input) > MAX_COUNTERS:
             self.drop(family, "too_large", part, f"{len(msg.bad_input)} counters")
+            return None
+        stale = self._fresh.check(msg, uav, wall_s)  # last: only what is taken sets the order
+        if stale is not None:
+            self.drop(family, stale, part, "not after the last of its kind from this drone")
             return None
         self.accepted[family] += 1
         return Accepted(family, uav, msg)

@@ -27,6 +27,7 @@ import pytest
 
 from fleet.sim.process import free_udp_block
 from tests.procs import FLEET, Fleet, run_fleet, snapshot
+from tests.replays import NOT_REPLAYED, recorder_stats, sequence, wait_recorded
 from tests.system.mission_files import files
 from tests.wait import wait_for
 
@@ -139,13 +140,6 @@ def test_commands_are_answered_applied_once_and_acted_on(ctx):
     assert rc == 0 and out["answers"]["1"]["result"] == "accepted", out
 
 
-def _stats(proc) -> dict:
-    lines = [ln for ln in Path(proc.log_path).read_text().splitlines()
-             if ln.startswith('{"recording"')]
-    assert lines, proc.log()
-    return json.loads(lines[-1])
-
-
 @pytest.mark.timeout(60)
 def test_recording_opens_with_a_schema_on_every_channel_and_nothing_lost(ctx):
     from mcap.reader import make_reader
@@ -153,7 +147,7 @@ def test_recording_opens_with_a_schema_on_every_channel_and_nothing_lost(ctx):
     from fleet.gcs import mcapio
 
     assert ctx.recorder.stop(10) == 0, ctx.recorder.log()
-    stats = _stats(ctx.recorder)
+    stats = recorder_stats(ctx.recorder)
     assert stats["dropped"] == 0 and stats["undecodable"] == 0, stats
     with open(ctx.recording, "rb") as fh:
         summary = make_reader(fh).get_summary()
@@ -230,19 +224,6 @@ def _replay_fleet_file(ctx, endpoint: str) -> Path:
     return out
 
 
-def _sequence(msgs, topic: str) -> list:
-    out = []
-    for x in msgs:
-        if x.topic == topic:
-            d = x.json()
-            if x.kind == "alive":
-                d = (d["uav"], d["worker"], d["alive"])
-            elif x.kind == "location":
-                d.pop("timestamp")  # when the state arrived: the replay's own time
-            out.append(d)
-    return out
-
-
 @pytest.mark.timeout(120)
 def test_replay_reproduces_each_channel_with_its_timing_and_leaves_the_live_fleet_alone(ctx):
     from fleet.gcs import mcapio
@@ -266,27 +247,17 @@ def test_replay_reproduces_each_channel_with_its_timing_and_leaves_the_live_flee
     assert out["as_fleet"] == "systest-replay"
     assert "command" not in out["published"] and "lease" not in out["published"]
     assert abs(out["replay_s"] - out["expected_s"]) <= 0.1 * out["expected_s"], out
-    kinds = {x.topic: x.kind for x in rec.messages}
-    want_n = {t: n for t, n in rec.topics().items()
-              if kinds[t] not in ("command", "zone_clear", "lease")}
-
-    def recorded_all() -> bool:  # the last puts reached the recorder (its file, flushed each second)
-        try:
-            have = mcapio.read(str(copy)).topics()
-        except Exception:  # nothing flushed yet, or a chunk half written
-            return False
-        return all(have.get(t, 0) >= n for t, n in want_n.items())
-    wait_for(recorded_all, 15, "every replayed message in the replay's recording", 0.2)
+    wait_recorded(str(copy), rec)
     assert watcher.stop(10) == 0, watcher.log()
-    assert _stats(watcher)["dropped"] == 0
+    assert recorder_stats(watcher)["dropped"] == 0
     got = mcapio.read(str(copy))
 
     for topic, n in rec.topics().items():
         kind = next(x.kind for x in rec.messages if x.topic == topic)
-        if kind in ("command", "zone_clear", "lease"):
+        if kind in NOT_REPLAYED:
             assert topic not in got.topics(), topic
             continue
-        want, seen = _sequence(rec.messages, topic), _sequence(got.messages, topic)
+        want, seen = sequence(rec.messages, topic), sequence(got.messages, topic)
         if kind == "alive":  # then the replay's end withdraws the tokens still declared
             assert seen[:len(want)] == want and not any(a for _, _, a in seen[len(want):]), (
                 want, seen)

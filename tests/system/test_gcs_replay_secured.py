@@ -27,30 +27,11 @@ from tests import trust_sessions as ts
 from tests.fleetfile import OPERATOR, make
 from tests.ports import free_port
 from tests.procs import run_fleet
+from tests.replays import NOT_REPLAYED, recorder_stats, sequence, wait_recorded
 from tests.system.test_trust import summary, views
 from tests.wait import wait_for
 
 pytestmark = pytest.mark.system
-NOT_REPLAYED = ("command", "zone_clear", "lease")
-
-
-def _stats(proc) -> dict:
-    lines = [ln for ln in proc.log_path.read_text().splitlines() if ln.startswith('{"recording"')]
-    assert lines, proc.log()
-    return json.loads(lines[-1])
-
-
-def _sequence(msgs, topic: str) -> list:
-    out = []
-    for x in msgs:
-        if x.topic == topic:
-            d = x.json()
-            if x.kind == "alive":
-                d = (d["uav"], d["worker"], d["alive"])
-            elif x.kind == "location":
-                d.pop("timestamp")  # when the state arrived: the replay's own time
-            out.append(d)
-    return out
 
 
 @pytest.mark.timeout(90)
@@ -116,18 +97,9 @@ def test_a_replay_of_a_secured_fleet_is_watched_from_its_own_file_and_the_live_f
                 drones[u], recorded_states[u][-1])
         assert seen["gcs_bad_input"] == {}, seen["gcs_bad_input"]
 
-        kinds = {x.topic: x.kind for x in rec.messages}
-        want_n = {t: n for t, n in rec.topics().items() if kinds[t] not in NOT_REPLAYED}
-
-        def recorded_all() -> bool:  # the last puts reached the watcher (flushed each second)
-            try:
-                have = mcapio.read(str(copy)).topics()
-            except Exception:  # nothing flushed yet, or a chunk half written
-                return False
-            return all(have.get(t, 0) >= n for t, n in want_n.items())
-        wait_for(recorded_all, 15, "every replayed message in the watcher's recording", 0.2)
+        wait_recorded(str(copy), rec)
         assert watcher.stop(10) == 0, watcher.log()
-        stats = _stats(watcher)
+        stats = recorder_stats(watcher)
         assert stats["dropped"] == 0 and stats["undecodable"] == 0, stats
         got = mcapio.read(str(copy))
         assert got.fleet == "s-replay"
@@ -136,7 +108,7 @@ def test_a_replay_of_a_secured_fleet_is_watched_from_its_own_file_and_the_live_f
             if kind in NOT_REPLAYED:
                 assert topic not in got.topics(), topic
                 continue
-            want, have = _sequence(rec.messages, topic), _sequence(got.messages, topic)
+            want, have = sequence(rec.messages, topic), sequence(got.messages, topic)
             if kind == "alive":  # the replay's end withdraws the tokens still declared
                 assert have[:len(want)] == want and not any(
                     a for _, _, a in have[len(want):]), (want, have)
