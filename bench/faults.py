@@ -65,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     signal.signal(signal.SIGTERM, _on_sigterm)
     out_dir = Path(args.out or tempfile.mkdtemp(prefix="fleet-faults-"))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir.chmod(0o700)  # the daemons' local sockets live under it: a folder of ours alone
     share = {"lab3": 0.3, "lab5": 0.3, "shim3": 0.2, "shim5": 0.2}
     runs = [r for r in args.runs.split(",") if r]
     total = sum(share[r] for r in runs)
