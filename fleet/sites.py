@@ -38,6 +38,11 @@ class Router(_Strict):
     connect: list[str] = []
     multicast_scouting: bool = False  # answer the site's drones' scouting (WiFi fields)
     multicast_interface: str = "auto"
+    # The other sites' drones' compact states passed on to this router's side at most this
+    # often per drone (zenoh's downsampling on the router's ingress; 0: every one).  A drone
+    # hears its own site at the full state rate and the far ones at this; it must stay under
+    # the fleet file's `status.stale_after_s` or far drones would flicker to stale.
+    remote_state_hz: float = 0.0
 
 
 class Gcs(_Strict):
@@ -71,6 +76,31 @@ def router_named(cfg, name: str) -> Router:
             return r
     raise ConfigError("--name", f"no router named {name!r} in the fleet file (routers: "
                                 f"{', '.join(r.name for r in cfg.router) or 'none'})")
+
+
+def served_by(cfg, name: str) -> list[int]:
+    """The drones router ``name`` serves: those of every site whose router endpoints are among
+    its ``listen`` (how a site names its router)."""
+    r = router_named(cfg, name)
+    names = {s.name for s in cfg.site if set(s.connect) & set(r.listen)}
+    return [u.id for u in cfg.uav if u.site in names]
+
+
+def downsampling(cfg, name: str, state_key) -> list[dict]:
+    """zenoh ``downsampling`` entries for router ``name``: the compact states of the drones it
+    does not serve (they reach it only over router links) at ``remote_state_hz`` each, one rule
+    per drone (zenoh keeps one rate per rule); ``state_key(uav)`` names a drone's state key.
+    Empty when the router passes every state."""
+    r = router_named(cfg, name)
+    if not r.remote_state_hz:
+        return []
+    mine = set(served_by(cfg, name))
+    rules = [{"key_expr": state_key(u.id), "freq": r.remote_state_hz}
+             for u in cfg.uav if u.id not in mine]
+    if not rules:
+        return []
+    return [{"id": f"far_states_{name}".replace("-", "_"), "messages": ["put"],
+             "flows": ["ingress"], "rules": rules}]
 
 
 def uav_session(cfg, uav: int) -> Session:
@@ -121,6 +151,12 @@ def check(cfg, source: str | None) -> None:
         raise ConfigError("$.gcs.mode", f"expected 'client' or 'peer', got {cfg.gcs.mode!r}",
                           source)
     for i, r in enumerate(cfg.router):
+        if r.remote_state_hz < 0 or (r.remote_state_hz and
+                                     1.0 / r.remote_state_hz >= cfg.status.stale_after_s):
+            raise ConfigError(f"$.router[{i}].remote_state_hz",
+                              f"expected 0 (every state) or a rate above 1 / status."
+                              f"stale_after_s = {1.0 / cfg.status.stale_after_s:g} Hz (far "
+                              f"drones would show stale), got {r.remote_state_hz:g}", source)
         for ep in [*r.listen, *r.connect]:
             if "/" not in ep:
                 raise ConfigError(f"$.router[{i}]", f"endpoint {ep!r} is not proto/address",

@@ -13,6 +13,7 @@ import argparse
 
 from fleet import config as fconfig
 from fleet import log, sites
+from fleet.keys import Keys
 from fleet.errors import ConfigError, LinkError
 from fleet.stopping import on_stop_signals
 
@@ -59,6 +60,9 @@ def router_config(cfg: fconfig.FleetConfig, name: str, listen: list[str] | None 
     zcfg = zconf.fleet_config(opts, list(listen), list(connect), mode="router")
     for key, value in security_entries(cfg, name).items():
         zcfg.insert_json5(key, json.dumps(value))
+    far = sites.downsampling(cfg, name, lambda u: Keys(cfg.fleet).uav(u, "state"))
+    if far:
+        zcfg.insert_json5("downsampling", json.dumps(far))
     return zcfg
 
 
@@ -77,8 +81,11 @@ def main(args: argparse.Namespace) -> int:
         raise LinkError(f"cannot open router {args.name}: {exc}") from None
     r = sites.router_named(cfg, args.name)
     try:
-        _log.info("router %s up (zid %s): fleet %s, listen %s, connect %s", args.name,
-                  session.zid(), cfg.fleet, args.listen or r.listen, args.connect or r.connect)
+        far = len(cfg.uav) - len(sites.served_by(cfg, args.name))
+        _log.info("router %s up (zid %s): fleet %s, listen %s, connect %s, %s", args.name,
+                  session.zid(), cfg.fleet, args.listen or r.listen, args.connect or r.connect,
+                  f"the {far} far drones' states at {r.remote_state_hz:g} Hz"
+                  if r.remote_state_hz and far else "every state passed")
         seen: tuple[int, int] | None = None
         while not stop.wait(LINK_LOG_PERIOD_S if seen is not None else 0.2):
             now = (len(list(session.info.routers_zid())), len(list(session.info.peers_zid())))

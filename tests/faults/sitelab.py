@@ -130,9 +130,11 @@ class SiteLab:
         return NsProc(ns, name, fleet_args, logdir)
 
 
-def two_site_fleet(lab: SiteLab, tmp: Path, fleet: str = "two", **overrides: object):
+def two_site_fleet(lab: SiteLab, tmp: Path, fleet: str = "two", remote_state_hz: float = 2.0,
+                   **overrides: object):
     """The fleet file of ``lab``: drones as clients of their site's router, the routers linked
-    (rb connects to ra over the router link), the ground station a client of ra."""
+    (rb connects to ra over the router link) and passing the far site's states at
+    ``remote_state_hz``, the ground station a client of ra."""
     import msgspec
 
     from fleet import config
@@ -144,9 +146,10 @@ def two_site_fleet(lab: SiteLab, tmp: Path, fleet: str = "two", **overrides: obj
     sites = [config.Site(name=s, connect=[f"tcp/{lab.router_addr(s)}:{port}"]) for s in "ab"]
     routers = [
         config.Router(name="ra", listen=[f"tcp/{lab.router_addr('a')}:{port}",
-                                         f"tcp/{LINK['a']}:{port}"]),
+                                         f"tcp/{LINK['a']}:{port}"],
+                      remote_state_hz=remote_state_hz),
         config.Router(name="rb", listen=[f"tcp/{lab.router_addr('b')}:{port}"],
-                      connect=[f"tcp/{LINK['a']}:{port}"]),
+                      connect=[f"tcp/{LINK['a']}:{port}"], remote_state_hz=remote_state_hz),
     ]
     cfg = msgspec.structs.replace(cfg, uav=uavs, site=sites, router=routers,
                                   gcs=config.Gcs(site="a"), **overrides)

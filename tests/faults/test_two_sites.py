@@ -3,7 +3,8 @@
 routers linked, the ground station a client of site a's router.
 
 - every drone and the ground station see all six alive (during the cut, the ground station
-  sees site a's three);
+  sees site a's three); the ground station hears site a's states at the full rate and site b's
+  at the routers' `remote_state_hz` (zenoh's downsampling on the router link);
 - a lease cycle runs across the sites (every drone enters; 0 overlaps);
 - cutting the router link leaves each site seeing its own three alive and the other three
   lost, and keeps both sites (3 of 6 each: minorities) out of the zone; healing serves
@@ -29,6 +30,7 @@ from tests.wait import wait_for
 
 pytestmark = [pytest.mark.faults, pytest.mark.system]
 L = 1.5
+REMOTE_HZ = 2.0
 
 
 @pytest.fixture
@@ -54,9 +56,19 @@ def gcs_snapshot(lab: SiteLab, path) -> dict[int, str]:
     return {d["uav"]: d["status"] for d in json.loads(r.stdout)["drones"]}
 
 
+def state_rates(lab: SiteLab, path, seconds: float) -> dict[int, float]:
+    """States per second per drone as the ground station (a client of router a) hears them."""
+    r = subprocess.run(["ip", "netns", "exec", lab.gcs_ns(), sys.executable, "-m",
+                        "tests.faults.state_rates", str(path), str(seconds)],
+                       capture_output=True, text=True, timeout=30 + seconds)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return {int(u): hz for u, hz in json.loads(r.stdout.splitlines()[-1]).items()}
+
+
 def test_two_sites_through_routers(tmp_path, fleet, sitelab):
     lab = sitelab
-    cfg, path = two_site_fleet(lab, tmp_path, lease=lc.fast_lease(L))
+    cfg, path = two_site_fleet(lab, tmp_path, remote_state_hz=REMOTE_HZ,
+                               lease=lc.fast_lease(L))
     for site in "ab":
         p = lab.start(lab.router_ns(site), f"router{site}",
                       ["router", "--config", str(path), "--name", f"r{site}"], tmp_path)
@@ -69,6 +81,12 @@ def test_two_sites_through_routers(tmp_path, fleet, sitelab):
                                             tmp_path)
     lc.wait_mesh(cfg, timeout_s=25)
     assert set(gcs_snapshot(lab, path).values()) == {"alive"}  # the GCS on router a: all six
+    rates = state_rates(lab, path, 4.0)
+    print(f"states per second heard by the ground station on router a: {rates}")
+    near = [rates[u] for u in cfg.roster[:3]]
+    far = [rates[u] for u in cfg.roster[3:]]
+    assert all(r > 0.8 * cfg.rates.state_hz for r in near), rates
+    assert all(0.5 * REMOTE_HZ <= r <= 1.25 * REMOTE_HZ for r in far), rates
 
     loops = {u: lc.HoldLoop(fleet, path, u, 0.1) for u in cfg.roster}
     try:

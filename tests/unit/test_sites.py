@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from fleet import config
+from fleet import config, sites
 from fleet.errors import ConfigError
 from fleet.peer.router import router_config
 
@@ -85,3 +85,24 @@ def test_router_config_is_router_mode_with_the_fleet_lease():
     assert json.loads(z.get_json("transport/link/tx/lease")) == cfg.zenoh.lease_ms
     with pytest.raises(ConfigError, match="no router named 'rw'"):
         router_config(cfg, "rw")
+
+
+def test_a_router_passes_the_far_sites_states_at_its_remote_rate():
+    import json
+
+    cfg = config.parse(TWO_SITES.replace('name = "rs"', 'name = "rs"\nremote_state_hz = 2.0'))
+    assert sites.served_by(cfg, "rn") == [1] and sites.served_by(cfg, "rs") == [2]
+    assert sites.downsampling(cfg, "rn", lambda u: f"s/{u}") == []  # rn passes every state
+    z = router_config(cfg, "rs")
+    (item,) = json.loads(z.get_json("downsampling"))
+    assert item["flows"] == ["ingress"] and item["messages"] == ["put"]
+    # one rule per far drone (zenoh keeps one rate per rule), the drone it serves left alone
+    assert item["rules"] == [{"key_expr": "fleet/two/uav/1/state", "freq": 2.0},
+                             {"key_expr": "fleet/two/uav/3/state", "freq": 2.0}]
+
+
+@pytest.mark.parametrize("hz", ["-1.0", "0.5", "1.0"])
+def test_a_remote_state_rate_that_would_show_far_drones_stale_is_refused(hz):
+    text = TWO_SITES.replace('name = "rs"', f'name = "rs"\nremote_state_hz = {hz}')
+    with pytest.raises(ConfigError, match=r"\$.router\[1\].remote_state_hz"):
+        config.parse(text)
