@@ -113,6 +113,25 @@ def uav_session(cfg, uav: int) -> Session:
     return Session(site.mode, listen, [*site.connect, *u.connect])
 
 
+def uav_links(cfg, uav: int) -> int:
+    """How many fleet links drone ``uav``'s session can hold at once: the other drones in a
+    mesh, its site's routers as a client, and as a peer on a site also that site's drones."""
+    u = cfg.member(uav)
+    if not u.site:
+        return len(cfg.roster) - 1
+    s = uav_session(cfg, uav)
+    if s.mode == "client":
+        return len(s.connect)
+    return len(s.connect) + sum(v.site == u.site for v in cfg.uav) - 1
+
+
+def gcs_links(cfg) -> int:
+    """How many fleet links the ground station's session can hold: every drone as a peer of
+    the mesh, its router(s) as a client."""
+    s = gcs_session(cfg)
+    return len(s.connect) if s.mode == "client" else len(cfg.roster)
+
+
 def gcs_session(cfg) -> Session:
     """The ground station's fleet session (it listens on nothing)."""
     g = cfg.gcs

@@ -19,6 +19,7 @@ from collections import Counter
 from typing import Any
 
 from fleet import config as fconfig
+from fleet import sites
 from fleet import log
 from fleet.gcs.channels import Record, schema_of
 from fleet.stopping import on_stop_signals
@@ -66,7 +67,7 @@ def main(args: argparse.Namespace) -> int:
     from fleet.peer import zconf
 
     cfg = fconfig.load(args.config)
-    zconf.use_runtime_env(len(cfg.roster))
+    zconf.use_runtime_env(sites.gcs_links(cfg))
     stop = on_stop_signals("bridge")
     sink = FoxgloveSink(args.host, args.port)
     bridge = Recorder(cfg, sink).start()

@@ -11,6 +11,7 @@ import sys
 import time
 
 from fleet import config as fconfig
+from fleet import sites
 from fleet.gcs import map_cli
 from fleet.gcs.watching import watch_options
 from fleet.stopping import on_stop_signals
@@ -126,7 +127,7 @@ def watch_main(args: argparse.Namespace) -> int:
     from fleet.peer import zconf
 
     cfg, fleet = watching(fconfig.load(args.config), args.fleet, args.connect)
-    zconf.use_runtime_env(len(cfg.roster))  # links to every drone (see runtime_env)
+    zconf.use_runtime_env(sites.gcs_links(cfg))  # its links (see runtime_env)
     stop = on_stop_signals("gcs")
     end = None if args.seconds is None else time.monotonic() + args.seconds
     period = 1.0 / max(0.5, args.refresh_hz)

@@ -8,6 +8,7 @@ import threading
 import time
 
 from fleet import config as fconfig
+from fleet import sites
 from fleet import log
 from fleet.errors import ConfigError
 from fleet.gcs.watching import watch_options, watching
@@ -80,7 +81,7 @@ def serve_main(args: argparse.Namespace) -> int:
             elif acc.family == "work" and isinstance(acc.msg, sm.Progress):
                 picture.on_work(acc.msg.uav, acc.msg.lanes, acc.msg.flown)
 
-    zconf.use_runtime_env(len(cfg.roster))
+    zconf.use_runtime_env(sites.gcs_links(cfg))
     stop = on_stop_signals("map")
     lay = layout(field, plan) if field is not None else {"name": "", "area": [], "drop_zones": [],
                                                          "uavs": []}

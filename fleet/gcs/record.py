@@ -24,6 +24,7 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from fleet import config as fconfig
+from fleet import sites
 from fleet import log
 from fleet.config import FleetConfig
 from fleet.errors import FleetError
@@ -182,7 +183,7 @@ def main(args: argparse.Namespace) -> int:
     from fleet.gcs.watching import watching
 
     cfg, fleet = watching(fconfig.load(args.config), args.fleet, args.connect)
-    zconf.use_runtime_env(len(cfg.roster))
+    zconf.use_runtime_env(sites.gcs_links(cfg))
     stop = on_stop_signals("recorder", grace_s=10.0)
     field_text = None
     if args.field:

@@ -7,6 +7,7 @@ import argparse
 import msgspec
 
 from fleet import config as fconfig
+from fleet import sites
 from fleet.stopping import on_stop_signals
 
 
@@ -42,7 +43,7 @@ def main(args: argparse.Namespace) -> int:
             cfg, uav=[member if u.id == member.id else u for u in cfg.uav])
     from fleet.peer import zconf
 
-    zconf.use_runtime_env(len(cfg.roster) - 1)
+    zconf.use_runtime_env(sites.uav_links(cfg, args.uav))  # its links (see runtime_env)
     clock = (SteppedClock(args.wall_offset_file, args.wall_offset_s) if args.wall_offset_file
              else SystemClock(args.wall_offset_s))
     daemon = Daemon(cfg, args.uav, clock=clock,

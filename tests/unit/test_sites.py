@@ -106,3 +106,14 @@ def test_a_remote_state_rate_that_would_show_far_drones_stale_is_refused(hz):
     text = TWO_SITES.replace('name = "rs"', f'name = "rs"\nremote_state_hz = {hz}')
     with pytest.raises(ConfigError, match=r"\$.router\[1\].remote_state_hz"):
         config.parse(text)
+
+
+def test_each_session_counts_the_links_it_can_hold():
+    """zenoh's receiving threads are sized by these (fleet.peer.zconf.runtime_env): a client
+    drone holds one link to its router, not one per drone of the fleet."""
+    cfg = config.parse(TWO_SITES)
+    assert sites.uav_links(cfg, 1) == 1  # a client of the north router
+    assert sites.uav_links(cfg, 2) == 1  # a peer of the south site: its router, no other drone
+    assert sites.uav_links(cfg, 3) == 2  # no site: the mesh, the two others
+    assert sites.gcs_links(cfg) == 1
+    assert sites.gcs_links(config.local_fleet(5, 17000)) == 5
