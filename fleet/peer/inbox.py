@@ -9,6 +9,7 @@ from __future__ import annotations
 import queue
 import threading
 import time
+from collections import deque
 from typing import Any, NamedTuple
 
 
@@ -33,18 +34,44 @@ class Inbox:
         self.dropped = 0
         self._bytes = 0
         self._lock = threading.Lock()
+        self._lazy: deque[Item] = deque()  # offered without a wake-up; see offer_lazy
 
-    def offer(self, tag: str, key: str, payload: Any) -> bool:
-        """Enqueue without waiting; False (and one more drop) when full."""
-        size = len(payload) + len(key) if isinstance(payload, bytes) else len(key)
+    def _admit(self, size: int) -> bool:
         with self._lock:
-            if self._q.qsize() >= self.maxsize or self._bytes + size > self.max_bytes:
+            if (self._q.qsize() + len(self._lazy) >= self.maxsize
+                    or self._bytes + size > self.max_bytes):
                 self.dropped += 1
                 return False
             self._bytes += size
             self.received += 1
+            return True
+
+    def offer(self, tag: str, key: str, payload: Any) -> bool:
+        """Enqueue without waiting; False (and one more drop) when full."""
+        if not self._admit(_size(key, payload)):
+            return False
         self._q.put_nowait(Item(tag, key, payload, time.monotonic()))
         return True
+
+    def offer_lazy(self, tag: str, key: str, payload: Any) -> bool:
+        """As :meth:`offer`, but without waking the owner: the item waits for the owner's next
+        :meth:`take_lazy` (its periodic tick).  For streams whose latency does not matter (the
+        peers' 2 Hz telemetry): one owner wake-up fewer per sample, which is what a daemon of a
+        big fleet pays most for.  Same bounds as :meth:`offer`."""
+        if not self._admit(_size(key, payload)):
+            return False
+        self._lazy.append(Item(tag, key, payload, time.monotonic()))
+        return True
+
+    def take_lazy(self) -> list[Item]:
+        """The lazily offered items, oldest first (owner only)."""
+        out = []
+        while self._lazy:
+            item = self._lazy.popleft()
+            with self._lock:
+                self._bytes -= _size(item.key, item.payload)
+            out.append(item)
+        return out
 
     def offer_stop(self) -> None:
         self._q.put_nowait(None)
@@ -56,10 +83,14 @@ class Inbox:
         except queue.Empty:
             return None
         if item is not None:
-            size = len(item.key) + (len(item.payload) if isinstance(item.payload, bytes) else 0)
             with self._lock:
-                self._bytes -= size
+                self._bytes -= _size(item.key, item.payload)
         return item
 
     def statistics(self) -> dict[str, int]:
-        return {"received": self.received, "dropped": self.dropped, "queued": self._q.qsize()}
+        return {"received": self.received, "dropped": self.dropped,
+                "queued": self._q.qsize() + len(self._lazy)}
+
+
+def _size(key: str, payload: Any) -> int:
+    return len(key) + (len(payload) if isinstance(payload, bytes) else 0)

@@ -21,13 +21,16 @@ def sample_offer(inbox: Inbox, tag: str):
 
 
 def uav_offer(inbox: Inbox, latest: LatestStates):
-    """The fleet's ``uav/*/*`` samples: compact states to their latest-value slot, the rest to
-    the inbox."""
+    """The fleet's ``uav/*/*`` samples: compact states to their latest-value slot, telemetry to
+    the inbox without waking the owner (it takes them at its next tick), the rest to the
+    inbox."""
 
     def cb(sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
         if key.endswith("/state"):
             latest.offer(key, sample.payload.to_bytes())
+        elif key.endswith("/telemetry"):
+            inbox.offer_lazy("uav", key, sample.payload.to_bytes())
         else:
             inbox.offer("uav", key, sample.payload.to_bytes())
 
