@@ -222,11 +222,21 @@ class Requester:
         return [QueryVoters(self.zone, ask, self.cfg.round_s)]
 
     def _edge(self, t: float) -> float | None:
-        """When a quorum of voters will be free by their answers to my last ask, if that is
-        after I sent it; else None.  A voter that has not answered it (dead, perhaps the
-        crashed holder's own) does not count as ever free."""
-        times = sorted(self.free_at[u] if self.latest.get(u) == self.round and u in self.free_at
-                       else float("inf") for u in self.roster)
+        """When a quorum of voters will be free by their answers, if that is after my last ask;
+        else None.  A voter counts by its answer to my last ask, or, when that one is missing
+        (lost, or late on a loaded machine), by an earlier answer of the last lease that said it
+        would be free only after my last ask (so one lost vote does not put a takeover off to
+        the next retry).  A voter that did not answer an ask it should have been free for (dead,
+        perhaps the crashed holder's own) does not count as ever free."""
+        def free_at(u: int) -> float:
+            r = self.latest.get(u)
+            if u not in self.free_at or r not in self.sent:
+                return float("inf")
+            if r == self.round or self.free_at[u] > self.last_sent:
+                return self.free_at[u]
+            return float("inf")
+
+        times = sorted(free_at(u) for u in self.roster)
         edge = times[self.quorum - 1]
         return edge if self.last_sent < edge < float("inf") else None
 

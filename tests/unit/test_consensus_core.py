@@ -234,3 +234,27 @@ def test_the_edge_waits_for_the_voters_that_answer_not_for_a_dead_one() -> None:
             break
     assert entered_at is not None and expiry_3 <= entered_at < expiry_3 + 0.06, \
         (entered_at, expiry_3)
+
+
+def test_the_edge_keeps_a_voters_last_answer_when_one_ask_went_unanswered() -> None:
+    """A voter whose answer to the latest ask is missing (lost, or slow on a loaded machine)
+    still counts by its previous answer: the waiter asks on the expiry edge, not at the retry
+    after it (the campaign saw one takeover of 2.38 s for a 1.5 s lease)."""
+    net = Net()
+    net.run(1, net.cores[1].request("z", at(net.t)))
+    expiry = net.t + CFG.lease_s
+    net.step(0.1)
+    net.run(2, net.cores[2].request("z", at(net.t)))
+    del net.cores[1]  # the holder's daemon, and with it its voter, is gone
+    req, dropped, entered_at = net.cores[2].requesters["z"], False, None
+    for _ in range(200):
+        due = req.next_ask
+        if not dropped and net.t < due <= net.t + 0.05 and due < expiry < due + CFG.retry_s - 0.1:
+            net.down, dropped = {3}, True  # voter 3 misses this one ask, the last before expiry
+        net.step(0.05)
+        net.down = set()
+        if net.cores[2].status("z", at(net.t)).holding:
+            entered_at = net.t
+            break
+    assert dropped and entered_at is not None
+    assert expiry <= entered_at < expiry + 0.06, (entered_at, expiry)
