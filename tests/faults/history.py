@@ -14,7 +14,8 @@ machine: every namespace shares its clock, whatever wall offset a daemon was giv
 :func:`check` turns it into inside-intervals and reports: overlaps (printed with the events
 around them), entries by a drone cut off from a majority for more than 1.2 leases, FCFS
 inversions (an enter while a drone that asked earlier still waits), entries per minute under
-each fault kind, and the takeover after each holder kill.  A drone that leaves by ``exit`` is
+each fault kind, and the takeover after each holder kill (apart: a *compound* takeover, one
+where another drone's clock kept it out of the lease too, see :func:`clock_out`).  A drone that leaves by ``exit`` is
 out at that moment; one that aborts, is killed inside or whose stream ends inside is taken to
 be out only at its fence (the latest it may physically stay), a stricter check than the abort.
 """
@@ -74,6 +75,8 @@ class Result:
     entries: int = 0
     inversions: int = 0
     takeovers: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    # holder kills while too few other voters could vote (a clock out of bounds): kind -> times
+    compound: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     by_fault: dict[str, dict] = field(default_factory=dict)
 
     def problems(self) -> list[str]:
@@ -161,6 +164,42 @@ def _cut_since(records: list[dict], n: int) -> list[tuple[float, dict[int, float
     return out
 
 
+def clock_out(records: list[dict], max_ahead_s: float = 0.5):
+    """``out(uav, t)``: whether drone ``uav``'s clock keeps it out of the lease at ``t`` (the
+    machine clock).  Its lease messages carry its hybrid logical clock, which never goes back:
+    the most its wall clock read since its daemon started.  When that is more than
+    ``max_ahead_s`` ahead of the others' clocks, they refuse its asks and votes as from the
+    future (``LeaseConfig.max_ahead_s``); when its wall clock is that far behind, it refuses
+    theirs.  So a drone whose clock was stepped forward stays out after the step is undone,
+    until real time catches up with the furthest its clock went (a clock_step window of the
+    campaign leaves one out for up to tens of seconds)."""
+    offsets: dict[int, list[tuple[float, float]]] = defaultdict(list)
+    starts: dict[int, list[float]] = defaultdict(list)
+    for r in sorted(records, key=lambda r: r["t"]):
+        if r["ev"] == "clock":
+            offsets[r["uav"]].append((r["t"], r["offset_s"]))
+        elif r["ev"] == "restart":
+            starts[r["uav"]].append(r["t"])
+
+    def out(uav: int, t: float) -> bool:
+        changes = [(c, o) for c, o in offsets.get(uav, []) if c <= t]
+        off = changes[-1][1] if changes else 0.0
+        if off < -max_ahead_s:
+            return True
+        start = max((s for s in starts.get(uav, []) if s <= t), default=-INF)
+        furthest, prev = t + off, None
+        for c, o in changes:  # the clock read most just before each change (or at start)
+            if prev is not None and c > start:
+                furthest = max(furthest, c + prev)
+            prev = o
+        if start > -INF:
+            before = [o for c, o in changes if c <= start]
+            furthest = max(furthest, start + (before[-1] if before else 0.0))
+        return furthest - t > max_ahead_s
+
+    return out
+
+
 def check(records: list[dict], n: int, lease_s: float) -> Result:
     records = sorted(records, key=lambda r: r["t"])
     res = Result(intervals=intervals(records))
@@ -193,12 +232,18 @@ def check(records: list[dict], n: int, lease_s: float) -> Result:
                                     f"cut off from a majority since {s:.3f}")
         elif ev in ("exit", "abort", "timeout"):
             waiting.pop(r["uav"], None)
+    out = clock_out(records)
+    quorum = n // 2 + 1
     for r in records:
         if r["ev"] in ("kill", "stop") and r.get("holder"):
             kind = r.get("kind", r["ev"])
             nxt = next((t for t, u in enters if t > r["t"] and u != r["uav"]), None)
             if nxt is not None:
-                res.takeovers[kind].append(nxt - r["t"])
+                # at the promises' expiry, the voters other than the (recovering) holder's
+                edge = r["t"] + lease_s
+                voters = sum(not out(u, edge) for u in range(1, n + 1)
+                             if u != r["uav"] or r.get("what") == "worker")  # its daemon lives
+                (res.takeovers if voters >= quorum else res.compound)[kind].append(nxt - r["t"])
     for r in records:
         if r["ev"] != "fault":
             continue
@@ -227,5 +272,9 @@ def summary(res: Result) -> dict:
         "takeovers": len(crash),
         "takeover_by_fault": {k: {"n": len(v), "p50_s": pct(v, 50), "p99_s": pct(v, 99),
                                   "max_s": pct(v, 100)} for k, v in sorted(res.takeovers.items())},
+        # kills with too few other voters able to vote at the expiry (a clock out of bounds):
+        # the takeover waits for the restarted holder's voter to recover, a double fault
+        "takeover_compound": {k: {"n": len(v), "p50_s": pct(v, 50), "max_s": pct(v, 100)}
+                              for k, v in sorted(res.compound.items())},
         "by_fault": dict(sorted(res.by_fault.items())),
     }

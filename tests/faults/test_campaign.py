@@ -47,7 +47,8 @@ def run_campaign(tmp_path, mode: str, cycles: int) -> tuple[history.Result, dict
 def test_campaign_lab(tmp_path, netlab):  # netlab: skips without root, cleans leftovers
     res, summary = run_campaign(tmp_path, "lab", 90)  # bench/faults.py runs thousands
     assert res.entries >= 90
-    assert summary["takeovers"] >= 1
+    compound = sum(v["n"] for v in summary["takeover_compound"].values())
+    assert summary["takeovers"] + compound >= 1  # a holder's daemon was killed, and taken over
 
 
 def test_campaign_shim(tmp_path):

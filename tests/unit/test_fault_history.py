@@ -73,3 +73,39 @@ def test_history_file_round_trip(tmp_path):
     history.write(tmp_path / "h.jsonl", recs)
     back = history.read(tmp_path / "h.jsonl")
     assert [r["t"] for r in back] == sorted(r["t"] for r in recs)
+
+
+def takeover_history(step_s: float | None) -> list[dict]:
+    """Drone 1 holds from 10.0 and its daemon is killed at 10.1; drone 2 waits and enters at
+    13.2 (after the restarted voter 1 recovered); drone 3's clock was stepped ``step_s`` ahead
+    from 5.0 to 9.0 (or never)."""
+    recs = cycle(1, 9.9, 10.0, 10.1, fence_t=11.3, how="abort") + cycle(2, 9.95, 13.2, 13.3)
+    recs += [{"t": 10.1, "ev": "kill", "what": "daemon", "uav": 1, "proc": "peer1_1",
+              "holder": True, "kind": "kill_holder_daemon"},
+             {"t": 10.12, "ev": "restart", "uav": 1, "proc": "peer1_2"}]
+    if step_s is not None:
+        recs += [{"t": 5.0, "ev": "clock", "uav": 3, "offset_s": step_s},
+                 {"t": 9.0, "ev": "clock", "uav": 3, "offset_s": 0.0}]
+    return recs
+
+
+def test_a_takeover_while_another_clock_is_out_of_bounds_is_compound():
+    """Drone 3's clock went 20 s ahead and back: its hybrid clock stays ahead until real time
+    catches up (29.0, less the 0.5 s bound), so at the promises' expiry (11.6) only drone 2 of the three could
+    vote: that takeover waits for the holder's restarted voter and is reported apart."""
+    out = history.clock_out(takeover_history(20.0))
+    assert out(3, 11.6) and out(3, 28.4) and not out(3, 28.6) and not out(2, 11.6)
+    s = history.summary(history.check(takeover_history(20.0), 3, 1.5))
+    assert s["takeovers"] == 0 and s["takeover_p99_s"] is None
+    assert s["takeover_compound"]["kill_holder_daemon"] == {"n": 1, "p50_s": 3.1, "max_s": 3.1}
+    # a step of 0.3 s is within the bound: the same slow takeover counts, and misses the bound
+    s = history.summary(history.check(takeover_history(0.3), 3, 1.5))
+    assert s["takeovers"] == 1 and s["takeover_p99_s"] == 3.1 and s["takeover_compound"] == {}
+    assert history.summary(history.check(takeover_history(None), 3, 1.5))["takeovers"] == 1
+
+
+def test_a_clock_far_behind_is_out_while_it_lasts():
+    recs = [{"t": 1.0, "ev": "clock", "uav": 2, "offset_s": -3.0},
+            {"t": 4.0, "ev": "clock", "uav": 2, "offset_s": 0.0}]
+    out = history.clock_out(recs)
+    assert not out(2, 0.5) and out(2, 2.0) and not out(2, 4.1)
