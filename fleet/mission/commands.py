@@ -25,6 +25,8 @@ class GotoEnu(_Cmd):
     y_m: float
     z_m: float
     speed_m_s: float = 2.0
+    vx_m_s: float = 0.0  # the target's own velocity, fed forward (picking: the disc's drift)
+    vy_m_s: float = 0.0
 
 
 class VelocityEnu(_Cmd):
@@ -127,6 +129,7 @@ class Inputs(msgspec.Struct, frozen=True):
     battery_frac: float = 1.0
     seen: bool = False  # this camera frame saw an object
     object_xy: Xy | None = None  # its estimated ENU position, when seen
+    fix_s: float | None = None  # the capture instant of the frame it was seen in (None: now)
     gripper_picked: bool = False  # the push-button: 1 = object held
     lease: LeaseStatus = LeaseStatus()
     operator: str | None = None  # "hold", "resume", "abort", "go_home", "land"

@@ -223,7 +223,7 @@ def _search(s, inp, now, cfg, out):
             out.append(HandOver(obj[0], obj[1]))
             s = msgspec.structs.replace(s, handed=s.handed + (obj,))
         elif s.pick_on_sight and s.mode == "search" and (on_spot or not handed):
-            pk = picking.start(obj, inp.pos, cfg.pick)
+            pk = picking.start(obj, inp.pos, cfg.pick, inp.fix_s)
             out.append(Grip())  # ready the magnet again: the last drop fired the release
             s = _to(s, "picking", "object seen", now, out, pick=pk, resume_xy=(inp.pos[0], inp.pos[1]))
             return _picking(s, inp, now, cfg, out)
@@ -265,7 +265,8 @@ def _await_work(s, inp, now, cfg, out):
 
 
 def _picking(s, inp, now, cfg, out):
-    frame = picking.Frame(now, inp.pos, inp.vel, inp.seen, inp.object_xy, inp.gripper_picked)
+    frame = picking.Frame(now, inp.pos, inp.vel, inp.seen, inp.object_xy, inp.gripper_picked,
+                          inp.fix_s)
     pk, cmd = picking.step(s.pick, frame, cfg.pick)
     s = msgspec.structs.replace(s, pick=pk)
     if pk.phase == "picked":

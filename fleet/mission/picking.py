@@ -16,16 +16,21 @@ confidence reset to ``c_reset`` (0.5, so about 18 frames unseen, 0.9 s at 20 Hz,
 threshold); after ``max_attempts`` failed attempts the pick has failed.  The worker's set-points
 lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
 
-Each frame's fix moves the object's place ``fix_gain`` of the way (a running mean: the disc
-stays put, the estimate's and the lens's noise do not); a fix farther than ``fix_jump_m`` is
-taken whole.  Pure: ``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one camera frame's worth of
-input, ``now`` comes in with it.
+The disc stays put but its place in the estimate's frame does not: the estimate's bias drifts
+(centimetres a second) and each fix is from a frame captured 0.2 s ago.  A small Kalman filter
+(:mod:`fleet.mission.drift`) tracks that apparent place and its velocity, each fix at its
+capture instant (``Frame.fix_s``; a repeated fix counts once); the drone aims at the place
+propagated to ``now`` and is given its velocity as a feed-forward (``GotoEnu.vx_m_s``).  A fix
+farther than ``fix_jump_m`` starts the filter anew.  The press starts only when the offset plus
+the filter's uncertainty is within ``press_reach_m``.  Pure: ``step(state, frame, cfg) ->
+(state, GotoEnu)``; ``frame`` is one tick's worth of input, ``now`` comes in with it.
 """
 
 from __future__ import annotations
 
 import msgspec
 
+from fleet.mission import drift
 from fleet.mission.commands import GotoEnu, Xy, Xyz
 
 
@@ -51,7 +56,10 @@ class PickConfig(msgspec.Struct, frozen=True):
     contact_m: float = 0.035  # below bottom + this the pad may be touching the disc
     max_attempts: int = 5
     speed_m_s: float = 1.0
-    fix_gain: float = 0.3  # a frame's fix moves the object this far: the disc stays put, noise not
+    drift: drift.DriftConfig = drift.DriftConfig()  # the apparent place's filter
+    press_reach_m: float = 0.06  # press only with offset + press_sigmas x uncertainty within this
+    press_sigmas: float = 1.0
+    press_lead_s: float = 0.5  # about how long the pad takes from the hover to the disc's top
     reacquire_s: float = 3.0  # back at the top without the object: look this long before failing
     fix_jump_m: float = 0.5  # a fix farther than this from the object is taken whole
 
@@ -66,6 +74,7 @@ class PickState(msgspec.Struct, frozen=True):
     since_s: float = 0.0  # when the button started reading "picked" / when pressing started
     pressed: bool = False
     top_since_s: float | None = None  # back at the top without the object since
+    seen_xy: drift.Drift | None = None  # the object's apparent place and velocity (None: object_xy)
 
 
 class Frame(msgspec.Struct, frozen=True):
@@ -75,11 +84,22 @@ class Frame(msgspec.Struct, frozen=True):
     seen: bool
     object_xy: Xy | None
     gripper_picked: bool
+    fix_s: float | None = None  # the capture instant of the fix (None: taken at ``now``)
 
 
-def start(object_xy: Xy, pos: Xyz, cfg: PickConfig = PickConfig()) -> PickState:
+def start(object_xy: Xy, pos: Xyz, cfg: PickConfig = PickConfig(),
+          fix_s: float | None = None) -> PickState:
     z = min(cfg.top_alt_m, max(pos[2], cfg.bottom_alt_m))
-    return PickState("track", cfg.c_reset, z, object_xy, (object_xy[0], object_xy[1], z))
+    return PickState("track", cfg.c_reset, z, object_xy, (object_xy[0], object_xy[1], z),
+                     seen_xy=drift.begin(object_xy, cfg.drift, fix_s))
+
+
+def aim(s: PickState, now: float, cfg: PickConfig = PickConfig()) -> tuple[Xy, Xy, float]:
+    """Where the object seems to be at ``now``, its apparent velocity (the feed-forward) and the
+    place's uncertainty per axis."""
+    if s.seen_xy is None:
+        return s.object_xy, (0.0, 0.0), 0.0
+    return drift.at(s.seen_xy, now, cfg.drift)
 
 
 def cone_radius(z_m: float, top: float, bottom: float, cfg: PickConfig) -> float:
@@ -88,23 +108,36 @@ def cone_radius(z_m: float, top: float, bottom: float, cfg: PickConfig) -> float
     return bottom + (top - bottom) * f
 
 
-def in_cone(pos: Xyz, vel: Xyz, obj: Xy, cfg: PickConfig) -> bool:
+def in_cone(pos: Xyz, vel: Xyz, obj: Xy, cfg: PickConfig, obj_v: Xy = (0.0, 0.0)) -> bool:
+    """Inside the cone: near the object and slow relative to it (it seems to drift)."""
     err = ((pos[0] - obj[0]) ** 2 + (pos[1] - obj[1]) ** 2) ** 0.5
-    speed = (vel[0] ** 2 + vel[1] ** 2) ** 0.5
+    speed = ((vel[0] - obj_v[0]) ** 2 + (vel[1] - obj_v[1]) ** 2) ** 0.5
     return (err <= cone_radius(pos[2], cfg.pos_radius_top_m, cfg.pos_radius_bottom_m, cfg)
             and speed <= cone_radius(pos[2], cfg.vel_radius_top_m_s, cfg.vel_radius_bottom_m_s, cfg))
 
 
-def _goto(x: float, y: float, z: float, cfg: PickConfig) -> GotoEnu:
-    return GotoEnu(x, y, z, cfg.speed_m_s)
+def _goto(x: float, y: float, z: float, cfg: PickConfig, v: Xy = (0.0, 0.0)) -> GotoEnu:
+    return GotoEnu(x, y, z, cfg.speed_m_s, v[0], v[1])
+
+
+def _over(s: PickState, f: Frame, z: float, cfg: PickConfig) -> GotoEnu:
+    """Over the object where it seems to be now, moving with it."""
+    (x, y), v, _sd = aim(s, f.now, cfg)
+    return _goto(x, y, z, cfg, v)
+
+
+def _inside(s: PickState, f: Frame, cfg: PickConfig) -> bool:
+    xy, v, _sd = aim(s, f.now, cfg)
+    return in_cone(f.pos, f.vel, xy, cfg, v)
 
 
 def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickState, GotoEnu]:
     if s.phase in ("picked", "failed"):
         return s, _goto(f.pos[0], f.pos[1], f.pos[2], cfg)
     c = 0.95 * s.confidence + (0.05 if f.seen else 0.0)
-    obj = _blend(s.object_xy, f.object_xy, cfg) if f.seen else s.object_xy
-    s = msgspec.structs.replace(s, confidence=c, object_xy=obj)
+    s = msgspec.structs.replace(s, confidence=c)
+    if f.seen and f.object_xy is not None:
+        s = _fold(s, f.object_xy, f.now if f.fix_s is None else f.fix_s, cfg)
     if s.phase == "press":
         return _press(s, f, cfg)
     if c < cfg.threshold and s.phase == "track":
@@ -116,15 +149,25 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     return _track(s, f, cfg)
 
 
-def _blend(old: Xy, fix: Xy | None, cfg: PickConfig) -> Xy:
-    """The object's place after one more fix: a running mean, since the disc does not move and
-    each fix carries the estimate's and the lens's noise; a far fix is a new sighting."""
-    if fix is None:
-        return old
-    dx, dy = fix[0] - old[0], fix[1] - old[1]
-    if (dx * dx + dy * dy) ** 0.5 > cfg.fix_jump_m:
-        return fix
-    return (old[0] + cfg.fix_gain * dx, old[1] + cfg.fix_gain * dy)
+def _fold(s: PickState, fix: Xy, fix_s: float, cfg: PickConfig) -> PickState:
+    """One more fix into the object's apparent place; a far fix is a new sighting."""
+    d = s.seen_xy or drift.begin(s.object_xy, cfg.drift)
+    here, _v, _sd = drift.at(d, fix_s, cfg.drift)
+    if ((fix[0] - here[0]) ** 2 + (fix[1] - here[1]) ** 2) ** 0.5 > cfg.fix_jump_m:
+        d = drift.begin(fix, cfg.drift, fix_s)
+    else:
+        d = drift.fold(d, fix, fix_s, cfg.drift)
+    return msgspec.structs.replace(s, seen_xy=d, object_xy=d.xy)
+
+
+def _press_ready(s: PickState, f: Frame, cfg: PickConfig) -> bool:
+    """Will the pad, as far as the drone knows, come down within what the magnet catches: the
+    offset now and where the relative velocity takes it by the touch, plus the uncertainty."""
+    (x, y), v, sd = aim(s, f.now, cfg)
+    ex, ey = f.pos[0] - x, f.pos[1] - y
+    lx, ly = ex + (f.vel[0] - v[0]) * cfg.press_lead_s, ey + (f.vel[1] - v[1]) * cfg.press_lead_s
+    worst = max((ex * ex + ey * ey) ** 0.5, (lx * lx + ly * ly) ** 0.5)
+    return worst + cfg.press_sigmas * sd <= cfg.press_reach_m
 
 
 def _reached(s: PickState, f: Frame, cfg: PickConfig) -> bool:
@@ -132,17 +175,18 @@ def _reached(s: PickState, f: Frame, cfg: PickConfig) -> bool:
 
 
 def _track(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
-    ox, oy = s.object_xy
-    if in_cone(f.pos, f.vel, s.object_xy, cfg):
+    (ox, oy), _v, _sd = aim(s, f.now, cfg)
+    if _inside(s, f, cfg):
         s = msgspec.structs.replace(s, good=(ox, oy, max(f.pos[2], s.target_z_m)))
         if _reached(s, f, cfg):
             k = cfg.step_low if s.target_z_m < cfg.low_alt_m else cfg.step_high
-            z = s.target_z_m * k
-            if z <= cfg.bottom_alt_m:
-                z = cfg.bottom_alt_m - cfg.press_m
-                s = msgspec.structs.replace(s, phase="press", since_s=f.now, pressed=False)
-            s = msgspec.structs.replace(s, target_z_m=z)
-    return s, _goto(ox, oy, s.target_z_m, cfg)
+            z, low = s.target_z_m * k, cfg.bottom_alt_m + cfg.hover_above_m
+            if z > low or s.target_z_m > low:  # the last step stops clear of the disc's top
+                s = msgspec.structs.replace(s, target_z_m=max(z, low))
+            elif _press_ready(s, f, cfg):  # else hold there and centre first
+                s = msgspec.structs.replace(s, phase="press", since_s=f.now, pressed=False,
+                                            target_z_m=cfg.bottom_alt_m - cfg.press_m)
+    return s, _over(s, f, s.target_z_m, cfg)
 
 
 def _fallback(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
@@ -180,26 +224,26 @@ def _retreat_z(cfg: PickConfig) -> float:
 
 
 def _press(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:
-    ox, oy = s.object_xy
+    (ox, oy), _v, _sd = aim(s, f.now, cfg)
     if f.gripper_picked:
         if not s.pressed:
             s = msgspec.structs.replace(s, pressed=True, since_s=f.now)
         elif f.now - s.since_s >= cfg.confirm_s - 1e-9:
             return msgspec.structs.replace(s, phase="picked"), _goto(f.pos[0], f.pos[1], f.pos[2], cfg)
-        return s, _goto(ox, oy, s.target_z_m, cfg)
+        return s, _over(s, f, s.target_z_m, cfg)
     if s.pressed:  # the button let go: start timing the press again
         s = msgspec.structs.replace(s, pressed=False, since_s=f.now)
     above = f.pos[2] - cfg.bottom_alt_m
-    if above > cfg.contact_m and not in_cone(f.pos, f.vel, s.object_xy, cfg):
+    if above > cfg.contact_m and not (_inside(s, f, cfg) and _press_ready(s, f, cfg)):
         # blown off centre before the pad touched: hover just above the disc, re-centre, and
         # only then come down (the press timer starts again)
         s = msgspec.structs.replace(s, since_s=f.now)
-        return s, _goto(ox, oy, cfg.bottom_alt_m + cfg.hover_above_m, cfg)
+        return s, _over(s, f, cfg.bottom_alt_m + cfg.hover_above_m, cfg)
     if f.now - s.since_s > cfg.press_timeout_s:
         z = _retreat_z(cfg)
         s = msgspec.structs.replace(s, phase="retreat", target_z_m=z, good=(ox, oy, z))
-        return s, _goto(ox, oy, s.target_z_m, cfg)
-    return s, _goto(ox, oy, s.target_z_m, cfg)
+        return s, _over(s, f, s.target_z_m, cfg)
+    return s, _over(s, f, s.target_z_m, cfg)
 
 
 def _retreat(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]:

@@ -265,11 +265,14 @@ class Px4Link:
                      "taking off")
 
     def set_position_enu(self, e_m: float, n_m: float, u_m: float,
-                         yaw_rad: float | None = None) -> None:
-        """The next position setpoint (ENU, metres from home); never blocks."""
+                         yaw_rad: float | None = None,
+                         vel_enu_m_s: tuple[float, float, float] | None = None) -> None:
+        """The next position setpoint (ENU, metres from home; with the target's velocity to feed
+        forward, m/s); never blocks."""
         ts = self.target_system
         with self._lock:
-            self._setpoint = lambda ms: packets.position_target_enu(ts, ms, e_m, n_m, u_m, yaw_rad)
+            self._setpoint = lambda ms: packets.position_target_enu(ts, ms, e_m, n_m, u_m, yaw_rad,
+                                                                    vel_enu_m_s)
 
     def set_velocity_enu(self, ve_m_s: float, vn_m_s: float, vu_m_s: float,
                          yaw_rate_rad_s: float | None = None) -> None:

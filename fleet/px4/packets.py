@@ -58,14 +58,18 @@ def message_interval_params(msg_id: int, rate_hz: float) -> tuple[float, ...]:
 
 
 def position_target_enu(target_system: int, time_boot_ms: int, e_m: float, n_m: float,
-                        u_m: float, yaw_rad: float | None = None):
-    """A position setpoint (ENU metres, ENU yaw) as SET_POSITION_TARGET_LOCAL_NED."""
+                        u_m: float, yaw_rad: float | None = None,
+                        vel_enu_m_s: tuple[float, float, float] | None = None):
+    """A position setpoint (ENU metres, ENU yaw) as SET_POSITION_TARGET_LOCAL_NED; with
+    ``vel_enu_m_s`` the target's velocity too, which PX4 feeds forward."""
     ned = frames.enu_to_ned(e_m, n_m, u_m)
-    mask = _IGN_VEL | _IGN_ACC | _IGN_YAW_RATE | (_IGN_YAW if yaw_rad is None else 0)
+    mask = (_IGN_VEL if vel_enu_m_s is None else 0) | _IGN_ACC | _IGN_YAW_RATE | \
+        (_IGN_YAW if yaw_rad is None else 0)
     yaw = 0.0 if yaw_rad is None else frames.yaw_enu_to_ned(yaw_rad)
+    v = frames.enu_to_ned(*(vel_enu_m_s or (0.0, 0.0, 0.0)))
     return mav.MAVLink_set_position_target_local_ned_message(
         time_boot_ms, target_system, 1, mav.MAV_FRAME_LOCAL_NED, mask, ned.n, ned.e, ned.d,
-        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0)
+        v.n, v.e, v.d, 0.0, 0.0, 0.0, yaw, 0.0)
 
 
 def velocity_target_enu(target_system: int, time_boot_ms: int, ve_m_s: float, vn_m_s: float,

@@ -72,7 +72,11 @@ class Executor:
         airborne = pos[2] > 0.2
         oe, on = self.trim.update((cmd.x_m, cmd.y_m), pos[:2], vel[:2], dt if airborne else 0.0)
         e, n, u = self.frame.to_local((sp[0] + oe, sp[1] + on, sp[2]))
-        self.link.set_position_enu(e, n, u + self.z_offset_m)
+        if cmd.vx_m_s or cmd.vy_m_s:  # the target moves (a disc's apparent drift): feed it forward
+            self.link.set_position_enu(e, n, u + self.z_offset_m,
+                                       vel_enu_m_s=(cmd.vx_m_s, cmd.vy_m_s, 0.0))
+        else:
+            self.link.set_position_enu(e, n, u + self.z_offset_m)
 
     def _land(self, mode: str, now: float) -> None:
         if mode == modes.LAND or now - self._land_sent_s < LAND_RETRY_S:

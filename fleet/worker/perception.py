@@ -35,6 +35,7 @@ class Sight(msgspec.Struct, frozen=True):
     object_xy: tuple[float, float] | None = None
     color: str = ""
     ignored: int = 0  # discs seen in the drop zone or in a neighbour's partition
+    capture_s: float | None = None  # when the frame was exposed (the fix is the pose's then)
 
 
 class Lens(msgspec.Struct, frozen=True):

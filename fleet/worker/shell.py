@@ -26,6 +26,8 @@ import threading
 import time
 from typing import Any
 
+import msgspec
+
 from fleet import log
 from fleet.wire import messages as m
 from fleet.gripper import GripperError
@@ -158,6 +160,7 @@ class Worker:
                                 else (None, False, False))
         inp = Inputs(pos, vel, offboard=tel.mode == modes.OFFBOARD, landed=tel.landed,
                      battery_frac=battery, seen=sight.seen, object_xy=sight.object_xy,
+                     fix_s=sight.capture_s,
                      gripper_picked=self._held, lease=self.lease.status(now), operator=op,
                      work=work, more_work_expected=more, delegate=delegate,
                      fleet_done=self._fleet_done())
@@ -217,7 +220,9 @@ class Worker:
         look = self.vision.latest_nowait()
         if look is None or now - look.done_s > LOOK_FRESH_S:
             return perception.Sight(False)
-        sight = perception.choose(look.fixes, self.zone_box, mine=self.mine)
+        sight = msgspec.structs.replace(perception.choose(look.fixes, self.zone_box,
+                                                          mine=self.mine),
+                                        capture_s=look.capture_s)
         if look.seq != self._look_seq:
             self._look_seq = look.seq
             self.stats["frames"] += 1

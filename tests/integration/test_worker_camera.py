@@ -150,9 +150,9 @@ class TimedLink(LoopLink):
         super().__init__(pos)
         self.times: list[float] = []
 
-    def set_position_enu(self, e, n, u, yaw_rad=None):
+    def set_position_enu(self, e, n, u, yaw_rad=None, vel_enu_m_s=None):
         self.times.append(time.monotonic())
-        super().set_position_enu(e, n, u, yaw_rad)
+        super().set_position_enu(e, n, u, yaw_rad, vel_enu_m_s)
 
 
 class SlowDetector:

@@ -27,6 +27,13 @@ def test_position_setpoint_is_ned_on_the_wire():
     assert not m.type_mask & (1 << 10) and abs(m.yaw) < 1e-6  # ENU north = NED 0
 
 
+def test_a_position_setpoint_may_carry_the_targets_velocity_to_feed_forward():
+    m = _wire(packets.position_target_enu(1, 10, 3.0, 4.0, 2.5, vel_enu_m_s=(0.05, -0.02, 0.0)))
+    assert (m.x, m.y, m.z) == (4.0, 3.0, -2.5)
+    assert (round(m.vx, 6), round(m.vy, 6)) == (-0.02, 0.05), "NED: north first"
+    assert m.type_mask & 0b111 == 0 and m.type_mask & 0b111000 == 0, "position and velocity"
+
+
 def test_velocity_setpoint_is_ned_on_the_wire():
     m = _wire(packets.velocity_target_enu(1, 10, 1.0, -2.0, 0.5, yaw_rate_rad_s=0.2))
     assert (m.vx, m.vy, round(m.vz, 6)) == (-2.0, 1.0, -0.5)

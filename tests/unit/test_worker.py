@@ -101,8 +101,9 @@ class FakeLink:
     def __init__(self):
         self.setpoints, self.lands, self.mode = [], 0, modes.OFFBOARD
 
-    def set_position_enu(self, e, n, u, yaw_rad=None):
+    def set_position_enu(self, e, n, u, yaw_rad=None, vel_enu_m_s=None):
         self.setpoints.append((e, n, u))
+        self.feed_forward = vel_enu_m_s
 
     def set_velocity_enu(self, *a):
         self.setpoints.append(("v", *a))
@@ -173,6 +174,16 @@ def test_executor_turns_commands_into_setpoints_gripper_lease_and_events():
     ex.run([c.Land()], (10.0, -5.0, 3.0), modes.OFFBOARD, 100.5)
     ex.run([c.Land()], (10.0, -5.0, 3.0), modes.LAND, 103.0)
     assert link.lands == 1  # once, and never again while PX4 is landing
+
+
+def test_a_moving_target_goes_to_px4_with_its_velocity_fed_forward():
+    link, client = FakeLink(), FakeClient()
+    ex = Executor(1, link, FakeGripper(), client, HomeFrame(10.0, -5.0, 0.0, 0.0), "drop",
+                  lambda *a: None)
+    ex.run([c.GotoEnu(10.1, -5.0, 0.5, 1.0, 0.04, -0.01)], (10.0, -5.0, 0.5), modes.OFFBOARD, 1.0)
+    assert link.feed_forward == (0.04, -0.01, 0.0)
+    ex.run([c.GotoEnu(10.1, -5.0, 0.5, 1.0)], (10.0, -5.0, 0.5), modes.OFFBOARD, 1.05)
+    assert link.feed_forward is None, "a still target: a plain position set-point"
 
 
 # -- the owner loop with fakes --------------------------------------------------------------------
