@@ -5,13 +5,15 @@ estimated object position laterally.  It steps its target altitude down (15 % pe
 1 m, 7 % below; the paper's 10 % above is ``step_high=0.9``) only while ``c >= 0.2`` and it is
 inside the cone: horizontal error and speed under radii that shrink linearly from 0.30 m /
 0.5 m/s at 3 m to 0.05 m / 0.15 m/s at the bottom.  Each step waits until the drone is within
-8 % (at least 8 cm) of the current target.  When the confidence drops below the threshold it
+8 % (at least 12 cm) of the current target.  When the confidence drops below the threshold it
 goes back to the last position where it was inside the cone and climbs; back up at 3 m it looks
-for ``reacquire_s`` more, and only then counts a failed attempt.  At the bottom it presses down until the gripper's push-button has
-read "picked" for 0.5 s.  A gust that blows it out of the cone before the pad touches makes it
-hover ``hover_above_m`` over the disc until it is centred again (that is no failed press); a
-press that holds nothing for ``press_timeout_s`` climbs ``retreat_m`` clear of the disc
-(``retreat``), a failed attempt, and descends again from there.  Each attempt starts with the
+for ``reacquire_s`` more, and only then counts a failed attempt.  The last step stops
+``hover_above_m`` over the disc's top (a step lower would touch: one touch is one try); the
+press follows there, and holds until the gripper's push-button has read "picked" for 0.5 s.
+A gust that blows it out of the cone before the pad touches makes it hover ``hover_above_m``
+over the disc until it is centred again (that is no failed press); a press that holds nothing
+for ``press_timeout_s`` climbs ``retreat_m`` clear of the disc (``retreat``), a failed attempt,
+and descends again from there.  Each attempt starts with the
 confidence reset to ``c_reset`` (0.5, so about 18 frames unseen, 0.9 s at 20 Hz, fall below the
 threshold); after ``max_attempts`` failed attempts the pick has failed.  The worker's set-points
 lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
@@ -21,9 +23,10 @@ The disc stays put but its place in the estimate's frame does not: the estimate'
 (:mod:`fleet.mission.drift`) tracks that apparent place and its velocity, each fix at its
 capture instant (``Frame.fix_s``; a repeated fix counts once); the drone aims at the place
 propagated to ``now`` and is given its velocity as a feed-forward (``GotoEnu.vx_m_s``).  A fix
-farther than ``fix_jump_m`` starts the filter anew.  The press starts only when the offset plus
-the filter's uncertainty is within ``press_reach_m``.  Pure: ``step(state, frame, cfg) ->
-(state, GotoEnu)``; ``frame`` is one tick's worth of input, ``now`` comes in with it.
+farther than ``fix_jump_m`` starts the filter anew.  The press starts only when the offset, and
+where the velocity relative to the disc takes it in ``press_lead_s``, plus the filter's
+uncertainty are within ``press_reach_m``: else it hovers and centres first.  Pure:
+``step(state, frame, cfg) -> (state, GotoEnu)``; ``frame`` is one tick's input, ``now`` with it.
 """
 
 from __future__ import annotations
@@ -37,7 +40,7 @@ from fleet.mission.commands import GotoEnu, Xy, Xyz
 class PickConfig(msgspec.Struct, frozen=True):
     top_alt_m: float = 3.0  # where an attempt starts and where climbing back means failure
     bottom_alt_m: float = 0.3  # the object's top (the paper's discs sit on 0.3 m stands)
-    press_m: float = 0.05  # how far below the bottom the last set-point goes
+    press_m: float = 0.12  # the press aims this far below the top: down in 0.3 s, not 1 s
     threshold: float = 0.2
     c_reset: float = 0.5
     pos_radius_top_m: float = 0.30
@@ -47,7 +50,7 @@ class PickConfig(msgspec.Struct, frozen=True):
     step_high: float = 0.85  # the paper's 10 %; 15 % above 1 m keeps a pick in wind short
     step_low: float = 0.93
     low_alt_m: float = 1.0
-    reach_tol_m: float = 0.08
+    reach_tol_m: float = 0.12  # below 1.5 m: 8 cm held the descent to about 0.1 m/s
     reach_frac: float = 0.08  # of the target altitude
     confirm_s: float = 0.5
     press_timeout_s: float = 2.0
