@@ -13,10 +13,10 @@ press follows there, and holds until the gripper's push-button has read "picked"
 A gust that blows it out of the cone before the pad touches makes it hover ``hover_above_m``
 over the disc until it is centred again (that is no failed press); a press that holds nothing
 for ``press_timeout_s`` climbs ``retreat_m`` clear of the disc (``retreat``), a failed attempt,
-and descends again from there.  Each attempt starts with the
-confidence reset to ``c_reset`` (0.5, so about 18 frames unseen, 0.9 s at 20 Hz, fall below the
-threshold); after ``max_attempts`` failed attempts the pick has failed.  The worker's set-points
-lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
+and descends again from there.  Each attempt starts with the confidence reset to ``c_reset``
+(0.5: about 18 frames unseen fall below the threshold); after ``max_attempts`` failed attempts,
+or one with the object unseen for ``unseen_give_up_s``, the pick has failed.  The worker's
+set-points lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
 
 The disc stays put but its place in the estimate's frame does not: the estimate's bias drifts
 (centimetres a second) and each fix is from a frame captured 0.2 s ago.  A small Kalman filter
@@ -64,6 +64,7 @@ class PickConfig(msgspec.Struct, frozen=True):
     press_sigmas: float = 1.0
     press_lead_s: float = 0.5  # about how long the pad takes from the hover to the disc's top
     reacquire_s: float = 3.0  # back at the top without the object: look this long before failing
+    unseen_give_up_s: float = 10.0  # a failed attempt with the object unseen this long: give up
     fix_jump_m: float = 0.5  # a fix farther than this from the object is taken whole
 
 
@@ -78,6 +79,7 @@ class PickState(msgspec.Struct, frozen=True):
     pressed: bool = False
     top_since_s: float | None = None  # back at the top without the object since
     seen_xy: drift.Drift | None = None  # the object's apparent place and velocity (None: object_xy)
+    seen_s: float | None = None  # when the object was last seen (None: not stepped yet)
 
 
 class Frame(msgspec.Struct, frozen=True):
@@ -138,7 +140,8 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     if s.phase in ("picked", "failed"):
         return s, _goto(f.pos[0], f.pos[1], f.pos[2], cfg)
     c = 0.95 * s.confidence + (0.05 if f.seen else 0.0)
-    s = msgspec.structs.replace(s, confidence=c)
+    s = msgspec.structs.replace(s, confidence=c, seen_s=f.now if f.seen or s.seen_s is None
+                                else s.seen_s)
     if f.seen and f.object_xy is not None:
         s = _fold(s, f.object_xy, f.now if f.fix_s is None else f.fix_s, cfg)
     if s.phase == "press":
@@ -214,7 +217,10 @@ def _failed_attempt(s: PickState, f: Frame, cfg: PickConfig,
     attempts = s.attempts + 1
     gx, gy, _ = s.good
     z = cfg.top_alt_m if restart_z is None else restart_z
-    if attempts >= cfg.max_attempts:
+    unseen_s = f.now - (f.now if s.seen_s is None else s.seen_s)
+    if attempts >= cfg.max_attempts or unseen_s >= cfg.unseen_give_up_s:
+        # the object gone from view this long is not there (or another drone took it): more
+        # attempts would hover over nothing
         return (msgspec.structs.replace(s, phase="failed", attempts=attempts),
                 _goto(f.pos[0], f.pos[1], cfg.top_alt_m, cfg))
     s = msgspec.structs.replace(s, phase="track", attempts=attempts, confidence=cfg.c_reset,

@@ -218,3 +218,20 @@ def test_back_at_the_top_unseen_it_looks_a_while_and_a_sighting_then_is_no_failu
     for k in range(12):  # seen again: the confidence climbs back over the threshold
         s, _ = picking.step(s, frame(1.05 + 0.05 * k, over(3.0)), CFG)
     assert s.phase == "track" and s.attempts == 0 and s.top_since_s is None
+
+
+def test_an_object_never_seen_again_is_given_up_after_ten_seconds_not_five_attempts():
+    # seen once (another drone then took it, or it was a false sighting): each attempt is a
+    # look of reacquire_s at the top and a second of reset confidence; 5 of them hovered 25 s
+    s = picking.start(OBJ, over(3.0))
+    t, phases = 0.0, []
+    s, _ = picking.step(s, frame(t, over(3.0)), CFG)
+    while s.phase not in ("failed", "picked") and t < 60.0:
+        t += 0.05
+        s, cmd = picking.step(s, frame(t, (s.good[0], s.good[1], 3.0), seen=False), CFG)
+    assert s.phase == "failed" and s.attempts < CFG.max_attempts
+    assert CFG.unseen_give_up_s <= t <= CFG.unseen_give_up_s + CFG.reacquire_s + 2.0
+    lost = msgspec_replace(picking.start(OBJ, over(1.5)), phase="fallback", confidence=0.1,
+                           good=(OBJ[0], OBJ[1], 1.5), target_z_m=1.5)
+    lost, _t = climb_to_failure(lost, 0.0)
+    assert lost.phase == "track" and lost.attempts == 1, "lost a moment ago: it tries again"
