@@ -188,9 +188,8 @@ class Daemon:
         elif name == "telemetry":
             self._telemetry_pub.put(m.encode(self.telemetry(now)))
             self.sent["telemetry"] += 1
-            # the last signing timestamp, for a restart whose clock went back (no margin ahead:
-            # it would be refused as from the future; at most 0.5 s of frames after a crash
-            # fall behind it and are taken for replays until the new stream passes it)
+            # the last signing stamp, for a restart whose clock went back (no margin ahead: it
+            # would be refused as future; after a crash at most 0.5 s of frames fall behind it)
             self._stamps.save(self._encoder.timestamp)
         elif name == "local_view":
             assert self.local is not None
