@@ -196,8 +196,7 @@ class Daemon:
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
         else:
             self.take_states()
-            for item in self.inbox.take_lazy():  # the peers' telemetry (offered lazily)
-                self.dispatch(item)
+            list(map(self.dispatch, self.inbox.take_lazy()))  # the peers' telemetry (lazy)
             for svc in self.services:
                 svc.tick(now)
             self.commands.tick(now, self.compact_state().state)
