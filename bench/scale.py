@@ -1,7 +1,7 @@
 """Fleets of 3, 12, 24 and 48 real `fleet peer` daemons on this machine, in a full mesh of
 peers and through zenoh routers (`fleet router`, sites of at most 12 drones, the routers
-linked to each other, each passing the far sites' states at ``--remote-state-hz``, 2 by
-default as in deploy/two-sites.toml; ``--all-states`` adds routers passing every state),
+linked to each other, each passing the far sites' states at ``--remote-state-hz`` and their
+telemetry at ``--remote-telemetry-hz``, 2 and 0.5 by default as in deploy/two-sites.toml; ``--all-states`` adds routers passing every state),
 measured in the same run.  Prints one JSON object::
 
     {"mesh": {"3": {"cpu_pct", "cpu_max_pct", "rss_mb", "fanin_p50_ms", "fanin_p99_ms",
@@ -78,8 +78,8 @@ def stop(procs: list[subprocess.Popen]) -> None:
             p.wait(5)
 
 
-def fleet_file(n: int, topo: str, tmp: Path, remote_hz: float = 0.0
-               ) -> tuple[config.FleetConfig, Path]:
+def fleet_file(n: int, topo: str, tmp: Path, remote_hz: float = 0.0,
+               remote_tel_hz: float = 0.0) -> tuple[config.FleetConfig, Path]:
     from tests.ports import free_ports
 
     name = f"{topo[0]}{n}"
@@ -101,7 +101,8 @@ def fleet_file(n: int, topo: str, tmp: Path, remote_hz: float = 0.0
             cfg, uav=uavs, gcs=config.Gcs(site="s0"),
             site=[config.Site(name=f"s{j}", connect=[ep[j]]) for j in range(k)],
             router=[config.Router(name=f"r{j}", listen=[ep[j]], connect=ep[:j],
-                                  remote_state_hz=remote_hz) for j in range(k)])
+                                  remote_state_hz=remote_hz,
+                                  remote_telemetry_hz=remote_tel_hz) for j in range(k)])
     path = tmp / f"{name}.toml"
     path.write_text(config.dumps(cfg))
     return config.load(path), path
@@ -209,8 +210,8 @@ def expected_hz(cfg: config.FleetConfig) -> float:
 
 
 def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int,
-            remote_hz: float = 0.0) -> dict[str, object]:
-    cfg, path = fleet_file(n, topo, tmp, remote_hz)
+            remote_hz: float = 0.0, remote_tel_hz: float = 0.0) -> dict[str, object]:
+    cfg, path = fleet_file(n, topo, tmp, remote_hz, remote_tel_hz)
     routers, daemons = [], []
     probe = None
     try:
@@ -256,6 +257,7 @@ def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int,
             "fanin_rate_hz": round(len(probe.lat_ms) / dt, 1),
             "fanin_expected_hz": expected_hz(cfg),
             "remote_state_hz": remote_hz if topo == "routers" else None,
+            "remote_telemetry_hz": remote_tel_hz if topo == "routers" else None,
             "acquire_p50_ms": pct(acq, 0.5), "acquire_samples": len(acq),
             "busiest_msgs_s": round(calls[busiest]), "busiest": names[busiest],
             "routers_cpu_pct": round(sum(cpu[p] for p in r_pids) / len(r_pids), 2)
@@ -283,25 +285,30 @@ def main() -> int:
     ap.add_argument("--cycles", type=int, default=12)
     ap.add_argument("--remote-state-hz", type=float, default=2.0,
                     help="the routers' remote_state_hz (the far sites' states; 0: all)")
+    ap.add_argument("--remote-telemetry-hz", type=float, default=0.5,
+                    help="the routers' remote_telemetry_hz (the far sites' telemetry; 0: all)")
     ap.add_argument("--all-states", action="store_true",
                     help="also through routers passing every state (routers_all_states)")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
-    topos = {"mesh": ("mesh", 0.0), "routers": ("routers", args.remote_state_hz)}
+    topos = {"mesh": ("mesh", 0.0, 0.0),
+             "routers": ("routers", args.remote_state_hz, args.remote_telemetry_hz)}
     if args.all_states:
-        topos["routers_all_states"] = ("routers", 0.0)
+        topos["routers_all_states"] = ("routers", 0.0, 0.0)
     out: dict[str, dict[str, object]] = {t: {} for t in topos}
     with tempfile.TemporaryDirectory(prefix="fleet-scale-") as d:
         for n in sizes:  # every shape in turn at each size: all meet the same load
-            for name, (topo, hz) in topos.items():
-                out[name][str(n)] = run_one(n, topo, Path(d), args.window_s, args.cycles, hz)
+            for name, (topo, hz, tel_hz) in topos.items():
+                out[name][str(n)] = run_one(n, topo, Path(d), args.window_s, args.cycles, hz,
+                                            tel_hz)
                 print(f"{name} {n}: {json.dumps(out[name][str(n)])}", file=sys.stderr,
                       flush=True)
     lo, hi = str(sizes[0]), str(sizes[-1])
     out[f"cpu_growth_{lo}_to_{hi}"] = {
         t: round(out[t][hi]["cpu_pct"] / max(out[t][lo]["cpu_pct"], 1e-6), 2) for t in topos}
     out["target"] = {"routers_cpu_growth_max": 3.0, "load_avg_1m": os.getloadavg()[0],
-                     "cpus": os.cpu_count(), "remote_state_hz": args.remote_state_hz}
+                     "cpus": os.cpu_count(), "remote_state_hz": args.remote_state_hz,
+                     "remote_telemetry_hz": args.remote_telemetry_hz}
     print(json.dumps(out))
     return 0
 

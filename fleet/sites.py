@@ -43,6 +43,8 @@ class Router(_Strict):
     # hears its own site at the full state rate and the far ones at this; it must stay under
     # the fleet file's `status.stale_after_s` or far drones would flicker to stale.
     remote_state_hz: float = 0.0
+    # the same for their telemetry (battery, mode, deliveries; 2 Hz at the source); 0: all
+    remote_telemetry_hz: float = 0.0
 
 
 class Gcs(_Strict):
@@ -86,17 +88,16 @@ def served_by(cfg, name: str) -> list[int]:
     return [u.id for u in cfg.uav if u.site in names]
 
 
-def downsampling(cfg, name: str, state_key) -> list[dict]:
-    """zenoh ``downsampling`` entries for router ``name``: the compact states of the drones it
-    does not serve (they reach it only over router links) at ``remote_state_hz`` each, one rule
-    per drone (zenoh keeps one rate per rule); ``state_key(uav)`` names a drone's state key.
-    Empty when the router passes every state."""
+def downsampling(cfg, name: str, key) -> list[dict]:
+    """zenoh ``downsampling`` entries for router ``name``: the compact states and telemetry of
+    the drones it does not serve (they reach it only over router links) at ``remote_state_hz``
+    and ``remote_telemetry_hz`` each, one rule per drone and stream (zenoh keeps one rate per
+    rule); ``key(uav, topic)`` names a drone's key.  Empty when the router passes everything."""
     r = router_named(cfg, name)
-    if not r.remote_state_hz:
-        return []
     mine = set(served_by(cfg, name))
-    rules = [{"key_expr": state_key(u.id), "freq": r.remote_state_hz}
-             for u in cfg.uav if u.id not in mine]
+    rules = [{"key_expr": key(u.id, topic), "freq": hz}
+             for topic, hz in (("state", r.remote_state_hz), ("telemetry", r.remote_telemetry_hz))
+             if hz for u in cfg.uav if u.id not in mine]
     if not rules:
         return []
     return [{"id": f"far_states_{name}".replace("-", "_"), "messages": ["put"],
@@ -176,6 +177,9 @@ def check(cfg, source: str | None) -> None:
                               f"expected 0 (every state) or a rate above 1 / status."
                               f"stale_after_s = {1.0 / cfg.status.stale_after_s:g} Hz (far "
                               f"drones would show stale), got {r.remote_state_hz:g}", source)
+        if r.remote_telemetry_hz < 0:
+            raise ConfigError(f"$.router[{i}].remote_telemetry_hz",
+                              f"expected 0 (all) or a rate, got {r.remote_telemetry_hz:g}", source)
         for ep in [*r.listen, *r.connect]:
             if "/" not in ep:
                 raise ConfigError(f"$.router[{i}]", f"endpoint {ep!r} is not proto/address",

@@ -60,10 +60,14 @@ def router_config(cfg: fconfig.FleetConfig, name: str, listen: list[str] | None 
     zcfg = zconf.fleet_config(opts, list(listen), list(connect), mode="router")
     for key, value in security_entries(cfg, name).items():
         zcfg.insert_json5(key, json.dumps(value))
-    far = sites.downsampling(cfg, name, lambda u: Keys(cfg.fleet).uav(u, "state"))
+    far = sites.downsampling(cfg, name, Keys(cfg.fleet).uav)
     if far:
         zcfg.insert_json5("downsampling", json.dumps(far))
     return zcfg
+
+
+def _rate(hz: float) -> str:
+    return f"{hz:g} Hz" if hz else "the full rate"
 
 
 def main(args: argparse.Namespace) -> int:
@@ -84,8 +88,8 @@ def main(args: argparse.Namespace) -> int:
         far = len(cfg.uav) - len(sites.served_by(cfg, args.name))
         _log.info("router %s up (zid %s): fleet %s, listen %s, connect %s, %s", args.name,
                   session.zid(), cfg.fleet, args.listen or r.listen, args.connect or r.connect,
-                  f"the {far} far drones' states at {r.remote_state_hz:g} Hz"
-                  if r.remote_state_hz and far else "every state passed")
+                  f"the {far} far drones' states at {_rate(r.remote_state_hz)}, telemetry at "
+                  f"{_rate(r.remote_telemetry_hz)}" if far else "no far drones")
         seen: tuple[int, int] | None = None
         while not stop.wait(LINK_LOG_PERIOD_S if seen is not None else 0.2):
             now = (len(list(session.info.routers_zid())), len(list(session.info.peers_zid())))

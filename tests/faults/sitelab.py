@@ -134,7 +134,8 @@ def two_site_fleet(lab: SiteLab, tmp: Path, fleet: str = "two", remote_state_hz:
                    **overrides: object):
     """The fleet file of ``lab``: drones as clients of their site's router, the routers linked
     (rb connects to ra over the router link) and passing the far site's states at
-    ``remote_state_hz``, the ground station a client of ra."""
+    ``remote_state_hz`` (their telemetry at a quarter of it), the ground station a client of
+    ra."""
     import msgspec
 
     from fleet import config
@@ -147,9 +148,10 @@ def two_site_fleet(lab: SiteLab, tmp: Path, fleet: str = "two", remote_state_hz:
     routers = [
         config.Router(name="ra", listen=[f"tcp/{lab.router_addr('a')}:{port}",
                                          f"tcp/{LINK['a']}:{port}"],
-                      remote_state_hz=remote_state_hz),
+                      remote_state_hz=remote_state_hz, remote_telemetry_hz=remote_state_hz / 4),
         config.Router(name="rb", listen=[f"tcp/{lab.router_addr('b')}:{port}"],
-                      connect=[f"tcp/{LINK['a']}:{port}"], remote_state_hz=remote_state_hz),
+                      connect=[f"tcp/{LINK['a']}:{port}"], remote_state_hz=remote_state_hz,
+                      remote_telemetry_hz=remote_state_hz / 4),
     ]
     cfg = msgspec.structs.replace(cfg, uav=uavs, site=sites, router=routers,
                                   gcs=config.Gcs(site="a"), **overrides)

@@ -90,15 +90,18 @@ def test_router_config_is_router_mode_with_the_fleet_lease():
 def test_a_router_passes_the_far_sites_states_at_its_remote_rate():
     import json
 
-    cfg = config.parse(TWO_SITES.replace('name = "rs"', 'name = "rs"\nremote_state_hz = 2.0'))
+    cfg = config.parse(TWO_SITES.replace(
+        'name = "rs"', 'name = "rs"\nremote_state_hz = 2.0\nremote_telemetry_hz = 0.5'))
     assert sites.served_by(cfg, "rn") == [1] and sites.served_by(cfg, "rs") == [2]
-    assert sites.downsampling(cfg, "rn", lambda u: f"s/{u}") == []  # rn passes every state
+    assert sites.downsampling(cfg, "rn", lambda u, t: f"{u}/{t}") == []  # rn passes all
     z = router_config(cfg, "rs")
     (item,) = json.loads(z.get_json("downsampling"))
     assert item["flows"] == ["ingress"] and item["messages"] == ["put"]
-    # one rule per far drone (zenoh keeps one rate per rule), the drone it serves left alone
+    # one rule per far drone and stream (zenoh keeps one rate per rule), its own drone alone
     assert item["rules"] == [{"key_expr": "fleet/two/uav/1/state", "freq": 2.0},
-                             {"key_expr": "fleet/two/uav/3/state", "freq": 2.0}]
+                             {"key_expr": "fleet/two/uav/3/state", "freq": 2.0},
+                             {"key_expr": "fleet/two/uav/1/telemetry", "freq": 0.5},
+                             {"key_expr": "fleet/two/uav/3/telemetry", "freq": 0.5}]
 
 
 @pytest.mark.parametrize("hz", ["-1.0", "0.5", "1.0"])
