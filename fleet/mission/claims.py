@@ -19,6 +19,7 @@ import math
 
 import msgspec
 
+from fleet.mission import spots as spot_plan
 from fleet.mission.gone import Grant, RecordKey, Records
 from fleet.wire.work import SPOT_BASE, Adopt, Claim, ClaimReply, Message, Progress, Xy
 
@@ -48,7 +49,7 @@ class SharingCore:
     def __init__(self, me: int, lanes_of: dict[int, tuple[int, ...]],
                  lane_ends: dict[int, tuple[Xy, Xy]], epoch: int = 0,
                  claim_timeout_s: float = 3.0, speed_m_s: float = 2.0,
-                 rejoin: bool = False) -> None:
+                 rejoin: bool = False, drop_xy: Xy = (0.0, 0.0)) -> None:
         self.me = me
         self.epoch = epoch
         self.version = 0
@@ -69,8 +70,10 @@ class SharingCore:
         self.done: set[int] = set()
         self.given_to: dict[int, int] = {}  # lane -> the drone I last granted it to
         self.pending: tuple[Claim, float] | None = None
+        self._spot_wish: tuple[int, tuple[int, ...]] | None = None  # the assignment's claim
         self.claim_timeout_s = claim_timeout_s
         self.speed_m_s = speed_m_s
+        self.drop_xy = drop_xy  # where every spot is delivered (the plan's drop_xy)
         self.busy_s = 0.0
         self.spot_seq = 0
         self.pos: Xy = (0.0, 0.0)
@@ -96,10 +99,13 @@ class SharingCore:
     def lane_done(self, lane_id: int, now: float) -> list[Effect]:
         """The mission FSM reported ``LaneDone``."""
         self.done.add(lane_id)
+        out: list[Effect] = []
         if lane_id in self.own and not self.retired:
             self.own.remove(lane_id)
             self.version += 1
-        return [self._progress()] + self.tick(now)
+            if lane_id < SPOT_BASE and self.own and all(ln >= SPOT_BASE for ln in self.own):
+                out = self._spots_in_order(True)  # the search is over: which spot first
+        return out + [self._progress()] + self.tick(now)
 
     def report(self, pos: Xy, carrying: bool, now: float, busy_s: float = 0.0) -> list[Effect]:
         """Where the drone is, whether it carries a disc and how long it expects to be busy off its
@@ -167,34 +173,46 @@ class SharingCore:
     def tick(self, now: float) -> list[Effect]:
         if self.pending is not None and now - self.pending[1] > self.claim_timeout_s:
             self.pending = None
-        if self.own or self.spots or self.pending is not None or self.retired:
+        if self.spots or self.pending is not None or self.retired \
+                or any(ln < SPOT_BASE for ln in self.own[1:]):  # still searching
             return []
+        out = self._spots_in_order(False)
         claim = self._choose_claim()
         if claim is None:
-            return []
+            return out
         self.pending = (claim, now)
         self.stats["claims"] += 1
-        return [Send(claim)]
+        return out + [Send(claim)]
+
+    def _spots_in_order(self, first_open: bool) -> list[Effect]:
+        """Order my open spots by the common assignment (:func:`spot_plan.plan`): mine first,
+        the peers' last; keep the claim it gives me for :meth:`_choose_claim`."""
+        me = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
+                      self.pos[1], self.carrying, self.busy_s)
+        peers = [self.views[u] for u in sorted(self.active() - {self.me})]
+        self._spot_wish, order = spot_plan.plan(me, peers, self.lane_ends, self.drop_xy,
+                                                self.speed_m_s, self.spot_cost_s, first_open,
+                                                idle=not self.own)
+        if not order or tuple(ln for ln in self.own if ln in order) == order:
+            return []
+        k = 0 if first_open else 1
+        self.own = self.own[:k] + [ln for ln in self.own[k:] if ln not in order] + list(order)
+        return [self._progress(), Work(tuple(self.own), tuple(self.spots))]
 
     def _finish_s(self, v: Progress) -> float:
         return v.busy_s + self.length_m(v.lanes) / self.speed_m_s + self.spot_cost_s * len(v.spots)
 
     def _choose_claim(self) -> Claim | None:
-        spot = None
         peers = sorted(self.active() - {self.me})
-        for u in peers:
-            v = self.views[u]
-            for sid, x, y in v.spots:
-                if sid in v.lanes[1:]:
-                    d = math.dist(self.pos, (x, y))
-                    if spot is None or d < spot[0] - 1e-9:
-                        spot = (d, v, sid)
-        if spot is not None:
-            return Claim(self.me, self.epoch, spot[1].uav, spot[1].version, (spot[2],))
+        if self._spot_wish is not None:  # the spots the common assignment gives me
+            victim, take = self._spot_wish
+            return Claim(self.me, self.epoch, victim, self.views[victim].version, take)
+        if self.own:
+            return None
         best = None
         for u in peers:
             v = self.views[u]
-            if len(v.lanes) < 2:
+            if len([ln for ln in v.lanes[1:] if ln < SPOT_BASE]) < 1:
                 continue
             left = self._finish_s(v)
             if best is None or left > best[0] + 1e-9:
@@ -202,7 +220,7 @@ class SharingCore:
         if best is None:
             return None
         total, v = best
-        tail = list(v.lanes[1:])
+        tail = [ln for ln in v.lanes[1:] if ln < SPOT_BASE]  # spots: the assignment's
         take: list[int] = []
         v_s = total
         while tail:

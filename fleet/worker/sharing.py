@@ -52,7 +52,8 @@ class WorkSharing:
         self._lanes_of, self._ends = sharing_inputs(plan, sorted(roster))
         self.uav, self.client, self.cfg, self.plan = uav, client, cfg, plan
         self.core = SharingCore(uav, self._lanes_of, self._ends, epoch=epoch,
-                                speed_m_s=plan.field.mission.speed_m_s, rejoin=rejoin)
+                                speed_m_s=plan.field.mission.speed_m_s, rejoin=rejoin,
+                                drop_xy=plan.drop_xy)
         # started_mono_s: time.monotonic() before the local session (None: no detach check)
         self.rules = SharingRules(uav, roster, worker_grace_s, started_mono_s)
         self.shared = SharedWork(plan, self.core)
@@ -128,7 +129,8 @@ class WorkSharing:
         once), its previous epoch's lanes a record for the others."""
         old = self.core
         self.core = SharingCore(self.uav, self._lanes_of, self._ends, epoch=old.epoch + 1,
-                                speed_m_s=self.plan.field.mission.speed_m_s, rejoin=True)
+                                speed_m_s=self.plan.field.mission.speed_m_s, rejoin=True,
+                                drop_xy=self.plan.drop_xy)
         self.shared = SharedWork(self.plan, self.core)
         self.rules.rejoined(now)  # the new core learns the losses again from the view
         self._next_report = -1e9  # say "rejoined" at once

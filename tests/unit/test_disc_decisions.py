@@ -79,10 +79,9 @@ def test_a_handed_on_disc_is_collected_by_exactly_one_drone(seed):
     for sid in ids:
         owners = [u for u in LANES if sid in cs[u].own]
         assert len(owners) == 1, f"{where}: spot {sid} owned by {owners}"
-        if not idle:
-            assert owners == [1], f"{where}: nobody idle, the finder keeps it"
-            assert cs[1].own.index(sid) > cs[1].own.index(0), \
-                f"{where}: the finder collects it after its lanes"
+        own = cs[owners[0]].own
+        assert all(own.index(ln) < own.index(sid) for ln in own if ln < SPOT_BASE), \
+            f"{where}: uav {owners[0]} collects spot {sid} after its lanes: {own}"
     if idle:
         assert any(sid in cs[u].own for sid in ids for u in idle), f"{where}: no idle peer took one"
         assert all(cs[u].own for u in idle) or all(sid not in cs[1].own for sid in ids[1:]), \

@@ -1,0 +1,111 @@
+"""Who collects which handed-on disc: one assignment that every drone computes alike; pure.
+
+A spot lane (a disc seen and left for later, :mod:`fleet.mission.discs`) is owned by one drone
+at a time, and only its owner gives it away (:mod:`fleet.mission.claims`).  *Which* drone should
+fly it is decided here, from what every drone's ``Progress`` says (its lanes, spots, position
+and ``busy_s``), the way the records' lanes are split (:mod:`fleet.mission.gone`): every drone
+that knows the same computes the same answer, and a drone with nothing left claims from their
+owners the spots the assignment gives it, all of one owner in one claim.  Before, an idle drone
+claimed the spot nearest to it, one claim at a time, and a drone flying its last spot far away
+kept the fleet waiting (docs/mission.md, "Where scan-first beats the paper").
+
+:func:`assign`: the spots farthest from the drop zone first (ties: lower spot id), each to the
+drone that would deliver it soonest (ties: lower uav): when it is free of its own lanes and of
+the spot it is flying (never claimable), plus the flight there and to the zone, plus
+``spot_cost_s`` for the pick and the drop; that drone is then free at the zone.  The same greedy
+rule as ``scan-first``'s central assignment, here computed by each drone from shared data.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import msgspec
+
+from fleet.wire.work import SPOT_BASE, Progress, Xy
+
+
+def free_at(pos: Xy, lanes_left_m: float, lane_end: Xy | None, busy_s: float,
+            flying_spot: Xy | None, drop_xy: Xy, speed_m_s: float,
+            spot_cost_s: float) -> tuple[float, Xy]:
+    """(seconds from now, where) a drone is free for spots: after ``busy_s`` off its lanes, its
+    lanes (``lanes_left_m`` long, the last ending at ``lane_end``), then the spot it is flying
+    (committed: never claimable) delivered at the drop zone."""
+    t = busy_s + lanes_left_m / speed_m_s
+    at = lane_end if lane_end is not None else pos
+    if flying_spot is not None:
+        t += (math.dist(at, flying_spot) + math.dist(flying_spot, drop_xy)) / speed_m_s + spot_cost_s
+        at = drop_xy
+    return t, at
+
+
+def assign(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_xy: Xy,
+           speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
+    """Spot id -> the drone that collects it.  ``free[uav]`` is :func:`free_at`'s answer for each
+    drone that may collect spots.  Deterministic in its inputs (no order of the mappings
+    matters)."""
+    if not free:
+        return {}
+    load = {u: free[u] for u in sorted(free)}
+    out: dict[int, int] = {}
+    order: Sequence[int] = sorted(spots, key=lambda s: (-math.dist(spots[s], drop_xy), s))
+    for sid in order:
+        xy = spots[sid]
+
+        def done_s(u: int) -> float:
+            t, at = load[u]
+            return t + (math.dist(at, xy) + math.dist(xy, drop_xy)) / speed_m_s + spot_cost_s
+
+        best = min(load, key=lambda u: (round(done_s(u), 6), u))
+        out[sid] = best
+        load[best] = (done_s(best), drop_xy)
+    return out
+
+
+def free_of(v: Progress, lane_ends: Mapping[int, tuple[Xy, Xy]], drop_xy: Xy, speed_m_s: float,
+            spot_cost_s: float) -> tuple[float, Xy]:
+    """:func:`free_at` for the drone whose last ``Progress`` is ``v`` (its plan lanes, then its
+    spots; a spot first in its list is the one it is flying)."""
+    plan = [ln for ln in v.lanes if ln < SPOT_BASE and ln in lane_ends]
+    flying = lane_ends[v.lanes[0]][0] if v.lanes and v.lanes[0] >= SPOT_BASE \
+        and v.lanes[0] in lane_ends else None
+    length = sum(math.dist(*lane_ends[ln]) for ln in plan)
+    end = lane_ends[plan[-1]][1] if plan else None
+    return free_at((v.x_m, v.y_m), length, end, v.busy_s, flying, drop_xy, speed_m_s, spot_cost_s)
+
+
+def plan(me: Progress, peers: Sequence[Progress], lane_ends: Mapping[int, tuple[Xy, Xy]],
+         drop_xy: Xy, speed_m_s: float, spot_cost_s: float, first_open: bool = False,
+         idle: bool = True) -> tuple[tuple[int, tuple[int, ...]] | None, tuple[int, ...]]:
+    """One drone's part of the common assignment: (claim, order).  ``claim`` is (owner, spot
+    lanes) of the peers' open spots :func:`assign` gives ``me``, all from the owner holding most
+    of them (ties: lower uav), nearest first, or None.  ``order`` is my own open spots, the ones
+    given to me first (nearest first), then the ones given to peers (left for them to claim).
+    Open: a spot past the first of a list (the first is being flown), or my first too when
+    ``first_open`` (my last plan lane just ended: I am not flying it yet).  A drone that is not
+    ``idle`` (it holds spots of its own) claims only spots still held by their finder, so a spot
+    changes hands at most once before an idle drone takes it: no two drones trade one back and
+    forth as their views change."""
+    holder = {sid: v.uav for v in peers for sid in v.lanes[1:]
+              if sid >= SPOT_BASE and sid in lane_ends}
+    k = 0 if first_open else 1
+    own = [sid for sid in me.lanes[k:] if sid >= SPOT_BASE and sid in lane_ends]
+    holder.update(dict.fromkeys(own, me.uav))
+    if not holder:
+        return None, ()
+    where = {sid: lane_ends[sid][0] for sid in holder}
+    free = {v.uav: free_of(v, lane_ends, drop_xy, speed_m_s, spot_cost_s) for v in peers}
+    rest = tuple(ln for ln in me.lanes if ln not in own)
+    free[me.uav] = free_of(msgspec.structs.replace(me, lanes=rest), lane_ends, drop_xy, speed_m_s,
+                           spot_cost_s)
+    at = free[me.uav][1]
+    to = assign(where, free, drop_xy, speed_m_s, spot_cost_s)
+    got = [sid for sid, u in to.items() if u == me.uav and holder[sid] != me.uav
+           and (idle or sid // SPOT_BASE == holder[sid])]
+    order = tuple(sorted(own, key=lambda s: (to[s] != me.uav, math.dist(at, where[s]), s)))
+    if not got:
+        return None, order
+    victim = min({holder[s] for s in got}, key=lambda u: (-sum(holder[s] == u for s in got), u))
+    take = sorted((s for s in got if holder[s] == victim), key=lambda s: (math.dist(at, where[s]), s))
+    return (victim, tuple(take)), order
