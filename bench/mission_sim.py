@@ -13,7 +13,9 @@ pick step p90, and per kind the mean CPU and the largest peak RSS.  The baseline
 the same run: the same first ``--baseline-runs`` seeds in calm air (``--wind-m-s 0``); the
 ratios wind / calm are what count (the machine is shared).  Beside them, the fast strategy
 simulator's prediction for the same layouts (:func:`fleet.fastsim.predict.predict`) and its
-ratio to the full stack's median.
+ratio to the full stack's median, and ``calibration``: the figures the fast simulator's table
+(:mod:`fleet.fastsim.calibration`) holds, measured in these runs (pick times by descents,
+success per descent, time to search altitude, drops).
 
     .venv/bin/python bench/mission_sim.py [--runs 5] [--baseline-runs 1] [--seed0 0]
 """
@@ -124,11 +126,16 @@ def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float) -> dict:
                  "peak_rss_mb": round(r["hwm"] / 1024, 1)} for n, r in seen.items()}
     picks = rep.get("picks", {})
     layout, frames = _layout_and_frames(rep)
+    drones = rep.get("drones", {}).values()
     return {"layout": layout, "frames_per_s": frames, "seed": seed, "wind_m_s": wind_m_s, "exit": proc.returncode,
             "stopped_because": rep.get("stopped_because"),
             "mission_time_s": rep.get("mission_time_s"), "objects": rep.get("objects"),
             "delivered": rep.get("delivered"), "attempts": picks.get("attempts", 0),
             "held": picks.get("held", 0), "step_s": picks.get("step_s", []),
+            "step_descents": [x for d in drones for x in d.get("pick_step_descents", [])],
+            "to_search_alt_s": [d["timeline"][0][0] for d in drones if d.get("timeline")],
+            "drop_s": [round(b[0] - a[0], 2) for d in drones for a, b in
+                       zip(d.get("timeline", []), d.get("timeline", [])[1:]) if a[1] == "drop"],
             "max_in_drop_zone": rep.get("max_in_drop_zone"),
             "min_separation_m": rep.get("min_separation_m"), "procs": procs}
 
@@ -168,16 +175,28 @@ def _frames_by_kind(runs: list[dict]) -> dict[str, list[float]]:
     return out
 
 
+def calibration(runs: list[dict]) -> dict:
+    """The runs' figures in the shape of :data:`fleet.fastsim.calibration.MEASURED`, to compare
+    with the fast simulator's table (and to update it from)."""
+    descents = [x for r in runs for x in r.get("step_descents", [])]
+    held, attempts = sum(r["held"] for r in runs), sum(r["attempts"] for r in runs)
+    return {"pick_success_per_descent": round(held / attempts, 3) if attempts else None,
+            "pick_first_descent_s": sorted(s for s, k in descents if k == 1),
+            "pick_one_failure_s": sorted(s for s, k in descents if k == 2),
+            "to_search_alt_s": sorted(t for r in runs for t in r.get("to_search_alt_s", [])),
+            "drop_s": sorted(t for r in runs for t in r.get("drop_s", []))}
+
+
 def prediction(runs: list[dict], wind_m_s: float) -> dict:
-    """The fast simulator on each run's own layout (same field, roster, discs), medians."""
+    """The fast simulator on each run's own layout (same field, roster, discs, weather), medians."""
     from fleet import config as fconfig
     from fleet.fastsim.predict import predict
     from fleet.mission import field as mfield
 
     field = mfield.load(str(ROOT / "deploy/field-paper.toml"))
     n = len(fconfig.load(str(ROOT / "deploy/local.toml")).uav)
-    rows = [predict(field, r["layout"], n, seed=r["seed"], runs=3,
-                    gust_m_s2=0.4 if wind_m_s > 0 else 0.0, home_when_delivered=False)
+    rows = [predict(field, r["layout"], n, seed=r["seed"], runs=3, wind_m_s=wind_m_s,
+                    wind_gust_m_s=1.0, home_when_delivered=False)  # fleet sim mission's default
             for r in runs if r["layout"]]
     times = [x["mission_s"] for x in rows]
     return {"mission_time_s_median": statistics.median(times) if times else None,
@@ -236,6 +255,7 @@ def main() -> int:
         return round(w[key] / c[key], 3) if w.get(key) and c.get(key) else None
     print(json.dumps({
         "bench": "mission_sim", "wind": w, "baseline_calm": c, "fast_simulator": pred,
+        "calibration": {"wind": calibration(wind), "calm": calibration(calm)},
         "ratio_wind_over_calm": {k: ratio(k) for k in ("mission_time_s_median",
                                                        "pick_success_per_attempt",
                                                        "pick_step_p90_s")},

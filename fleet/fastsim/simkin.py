@@ -16,6 +16,7 @@ import random
 from dataclasses import dataclass, field
 
 from fleet.mission.commands import Xy
+from fleet.worker.trim import WindTrim
 
 
 @dataclass(frozen=True)
@@ -28,9 +29,24 @@ class SimParams:
     grip_radius_m: float = 0.12
     disc_top_m: float = 0.3
     gust_m_s: float = 0.08
-    lag_s: float = 0.3
-    gain_1_s: float = 1.5
+    lag_s: float = 0.3  # the velocity loop's response
+    gain_1_s: float = 1.5  # horizontal position gain
     vz_max_m_s: float = 1.0
+    # the worker's carrot (fleet.worker.frames.carrot): a set-point at most speed x this ahead,
+    # in 3-D, so the position loop flies at about gain x speed; 0: no carrot, speed clipped
+    carrot_s: float = 0.0
+    z_gain_1_s: float | None = None  # vertical position gain (None: gain_1_s)
+    vz_down_m_s: float | None = None  # descent limit (None: vz_max_m_s)
+    acc_hor_m_s2: float = math.inf  # horizontal acceleration limit
+    # the full stack's weather (fleet.sim.physics.wind): a mean wind (direction from the seed)
+    # with gusts of wind speed dragging the airframe, and an unmodelled gust acceleration
+    wind_m_s: float = 0.0
+    wind_gust_m_s: float = 0.0
+    wind_gust_tau_s: float = 3.0
+    drag_per_s: float = 0.0
+    accel_gust_m_s2: float = 0.0
+    accel_gust_tau_s: float = 2.0
+    trim: bool = False  # the worker's lean into the wind (fleet.worker.trim.WindTrim)
     land_m_s: float = 0.7
     battery_s: float = 1500.0  # full to empty
 
@@ -56,6 +72,9 @@ class Drone:
     touching: bool = False
     alive: bool = True
     flown_s: float = 0.0
+    wind: tuple[float, float] = (0.0, 0.0)  # the mean wind, ENU m/s (the air's velocity)
+    gusts: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])  # wind e n, acc e n
+    trim: WindTrim | None = None
 
     @property
     def landed(self) -> bool:
@@ -69,17 +88,38 @@ def move(d: Drone, dt: float, p: SimParams, rng: random.Random) -> None:
         want = [0.0, 0.0, 0.0]
     else:
         ex, ey, ez = (d.target[0] - d.pos[0], d.target[1] - d.pos[1], d.target[2] - d.pos[2])
+        if p.carrot_s > 0.0:
+            reach = max(0.05, d.speed_m_s * p.carrot_s)
+            dist = math.sqrt(ex * ex + ey * ey + ez * ez)
+            if dist > reach:
+                ex, ey, ez = ex * reach / dist, ey * reach / dist, ez * reach / dist
+        if d.trim is not None:
+            oe, on = d.trim.update(d.target[:2], d.pos[:2], d.vel[:2], dt if d.pos[2] > 0.2 else 0.0)
+            ex, ey = ex + oe, ey + on
         vx, vy = ex * p.gain_1_s, ey * p.gain_1_s
         v = math.hypot(vx, vy)
-        if v > d.speed_m_s:
+        if p.carrot_s <= 0.0 and v > d.speed_m_s:
             vx, vy = vx * d.speed_m_s / v, vy * d.speed_m_s / v
-        vz = max(-p.vz_max_m_s, min(p.vz_max_m_s, ez * p.gain_1_s))
-        want = [vx, vy, vz]
+        down = p.vz_max_m_s if p.vz_down_m_s is None else p.vz_down_m_s
+        zg = p.gain_1_s if p.z_gain_1_s is None else p.z_gain_1_s
+        want = [vx, vy, max(-down, min(p.vz_max_m_s, ez * zg))]
     k = min(1.0, dt / p.lag_s)
     airborne = d.pos[2] > 0.01 or want[2] > 0
+    dv = [(want[i] - d.vel[i]) * k for i in range(3)]
+    dh = math.hypot(dv[0], dv[1])
+    if dh > p.acc_hor_m_s2 * dt:
+        dv[0], dv[1] = dv[0] * p.acc_hor_m_s2 * dt / dh, dv[1] * p.acc_hor_m_s2 * dt / dh
+    if airborne and (p.drag_per_s > 0.0 or p.accel_gust_m_s2 > 0.0):
+        g = d.gusts
+        for j, (sigma, tau) in enumerate(((p.wind_gust_m_s, p.wind_gust_tau_s),) * 2
+                                         + ((p.accel_gust_m_s2, p.accel_gust_tau_s),) * 2):
+            a = math.exp(-dt / tau)  # Ornstein-Uhlenbeck, exact discretisation
+            g[j] = a * g[j] + sigma * math.sqrt(1.0 - a * a) * rng.gauss(0.0, 1.0)
+        for i in range(2):
+            dv[i] += (g[2 + i] + p.drag_per_s * (d.wind[i] + g[i] - d.vel[i])) * dt
     for i in range(3):
-        gust = rng.gauss(0.0, p.gust_m_s) if airborne and i < 2 else 0.0
-        d.vel[i] += (want[i] - d.vel[i]) * k + gust * k
+        gust = rng.gauss(0.0, p.gust_m_s) if airborne and i < 2 and p.gust_m_s > 0.0 else 0.0
+        d.vel[i] += dv[i] + gust * k
         d.pos[i] += d.vel[i] * dt
     if d.pos[2] < 0.0:
         d.pos[2], d.vel = 0.0, [0.0, 0.0, 0.0]

@@ -33,8 +33,8 @@ from shapely.prepared import prep
 from fleet.config import Lease
 from fleet.fastsim import simkin
 from fleet.mission import discs, fsm, oracle
-from fleet.mission.commands import (GotoEnu, Inputs, Land, Release, ReleaseLease, RenewLease,
-                                    RequestLease, Sighting, WorkUpdate)
+from fleet.mission.commands import (GotoEnu, Inputs, Land, Picked, Release, ReleaseLease,
+                                    RenewLease, RequestLease, Sighting, StateChanged, WorkUpdate)
 from fleet.mission.errors import MissionError
 from fleet.fastsim.lease_net import CoreLease, zone_inside
 from fleet.mission.plan import Plan, mission_config
@@ -42,6 +42,7 @@ from fleet.mission.shared_work import spot_lane
 from fleet.mission.claims import Send, SharingCore
 from fleet.fastsim.simworker import Fleet, LinkTiming, SimLink
 from fleet.worker.sharing import WorkSharing
+from fleet.worker.trim import WindTrim
 
 STRATEGIES = ("riscuer", "scan-first", "shared", "oracle")
 FINE = {"picking", "drop", "waiting", "hold"}
@@ -77,15 +78,20 @@ class Result:
     lease_grants: int
     steps: int
     all_delivered_s: float | None = None  # when the last disc was released in the zone
+    # (seconds from "object seen" to the grasp, descents) of every pick that held
+    pick_steps: tuple[tuple[float, int], ...] = ()
+    descents: int = 0  # every descent, of picks held and failed
 
     @property
     def all_delivered(self) -> bool:
         return self.delivered == self.discs
 
 
-def worker_config(plan: Plan, uav: int, lc: Lease = Lease()) -> fsm.MissionConfig:
-    """The mission FSM's configuration as ``fleet worker`` builds it (the fleet file's lease)."""
-    return msgspec.structs.replace(mission_config(plan, uav), enter_margin_s=lc.enter_margin_s,
+def worker_config(plan: Plan, uav: int, lc: Lease = Lease(), layered: bool = False
+                  ) -> fsm.MissionConfig:
+    """The mission FSM's configuration as ``fleet worker`` builds it (the fleet file's lease;
+    ``layered``: each drone at its own altitude, as the worker flies)."""
+    return msgspec.structs.replace(mission_config(plan, uav, layered), enter_margin_s=lc.enter_margin_s,
                                    renew_below_s=lc.renew_before_s, exit_margin_s=0.3)
 
 
@@ -96,7 +102,8 @@ class Sim:
                  timing: LinkTiming = LinkTiming(), go_home_at_s: float | None = None,
                  go_home_uav: int | None = None, layout: list[tuple[float, float]] | None = None,
                  pick_now_within_m: float = discs.PICK_NOW_WITHIN_M,
-                 home_when_delivered: bool = False) -> None:
+                 home_when_delivered: bool = False, layered: bool = False,
+                 start_s: float = 0.0) -> None:
         if strategy not in STRATEGIES:
             raise MissionError(f"unknown strategy {strategy!r}; expected one of {', '.join(STRATEGIES)}")
         self.plan, self.strategy, self.p = plan, strategy, params
@@ -122,21 +129,27 @@ class Sim:
         self.assigned = False
         self.now = 0.0
         self.steps = 0
+        self.pick_since: dict[int, float] = {}
+        self.pick_steps: list[tuple[float, int]] = []
+        self.descents = 0
         self.overlap_s = 0.0
         self.ungranted_s = 0.0
         self.agents: list[Agent] = []
+        to = random.Random(seed * 7 + 5).uniform(0.0, 2.0 * math.pi)  # where the wind blows
+        wind = (params.wind_m_s * math.sin(to), params.wind_m_s * math.cos(to))
         assign = {}
         if strategy == "oracle":  # it knows the loss too: the lost drone is given nothing
             assign = oracle.assign(plan, [(d.x_m, d.y_m) for d in self.discs],
                                    without=lose_uav if lose_at_s is not None else None)
         for k, u in enumerate(plan.uavs):
-            cfg = worker_config(plan, u.uav)
+            cfg = worker_config(plan, u.uav, layered=layered)
             lanes = u.lanes
             if strategy == "oracle":
                 lanes = tuple(spot_lane(-1000 - j, xy) for j, xy in enumerate(assign.get(u.uav, [])))
             st = fsm.initial(lanes, pick_on_sight=strategy != "scan-first")
-            drone = simkin.Drone(u.uav, [u.home_xy[0], u.home_xy[1], 0.0])
-            a = Agent(u.uav, cfg, st, drone)
+            drone = simkin.Drone(u.uav, [u.home_xy[0], u.home_xy[1], 0.0], wind=wind,
+                                 trim=WindTrim() if params.trim else None)
+            a = Agent(u.uav, cfg, st, drone, t_next=start_s)  # on the ground until start_s
             if strategy == "shared":
                 a.link = SimLink(u.uav, self.fleet, view_phase_s=0.17 * k)
                 a.ws = WorkSharing(u.uav, plan, ids, a.link, cfg, hand_over_beyond_m=pick_now_within_m)
@@ -166,7 +179,7 @@ class Sim:
         delivered = sum(d.delivered for d in self.discs)
         return Result(min(self.now, self.max_time_s), delivered, len(self.discs), done,
                       self.overlap_s, self.ungranted_s, self.lease.grants, self.steps,
-                      self.all_delivered_s)
+                      self.all_delivered_s, tuple(self.pick_steps), self.descents)
 
     def settle(self) -> None:
         """Deliver everything still on the bus, in time order, to every drone still up (its
@@ -257,6 +270,15 @@ class Sim:
             self.lease.release(a.uav, self.now)
         elif isinstance(c, Sighting) and self.strategy == "scan-first" and not self.assigned:
             self._sighted(c.x_m, c.y_m)
+        elif isinstance(c, StateChanged):
+            if c.new == "picking":
+                self.pick_since[a.uav] = self.now
+            elif c.old == "picking" and c.reason.startswith("pick failed after "):
+                self.descents += int(c.reason.split()[3])
+        elif isinstance(c, Picked):
+            self.pick_steps.append((round(self.now - self.pick_since.get(a.uav, self.now), 2),
+                                    c.attempts))
+            self.descents += c.attempts
 
     def _in_zone(self, d: simkin.Drone) -> bool:
         x0, y0, x1, y1 = self.zone

@@ -39,6 +39,7 @@ def drone_summary(events: list, t0: float, end_s: float) -> dict:
     timeline, wait_s, waiting_since = [], 0.0, None
     tried = held = failed = descents = 0
     steps: list[float] = []
+    step_descents: list[list] = []  # [step_s, descents] per pick held
     pick_since = None
     for ev in events:
         t = round(ev.stamp_s - t0, 2)
@@ -63,12 +64,13 @@ def drone_summary(events: list, t0: float, end_s: float) -> dict:
             descents += int(ev.data.get("attempts", 1))
             if pick_since is not None:
                 steps.append(round(t - pick_since, 2))
+                step_descents.append([round(t - pick_since, 2), int(ev.data.get("attempts", 1))])
             pick_since = None
     if waiting_since is not None:
         wait_s += end_s - waiting_since
     return {"timeline": timeline, "zone_wait_s": round(wait_s, 1), "picks_tried": tried,
             "picks_held": held, "picks_failed": failed, "pick_attempts": descents,
-            "pick_step_s": steps}
+            "pick_step_s": steps, "pick_step_descents": step_descents}
 
 
 def est_error(samples: list[float]) -> dict:
