@@ -7,9 +7,10 @@ import heapq
 import math
 import random
 
+import msgspec
 import pytest
 
-from fleet.mission import discs, oracle
+from fleet.mission import discs, oracle, spots
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan
 from fleet.mission.claims import SPOT_BASE, Send, SharingCore
@@ -149,3 +150,65 @@ def test_the_oracle_balances_discs_and_orders_each_drone_from_home():
     first = oracle.order(home, wait, [(11.0, 1.0), (1.0, 1.0)])[0]
     assert first == (1.0, 1.0), "the disc that saves most from home goes first"
     assert math.isclose(oracle.makespan(plan, {}), 0.0)
+
+
+# ---- the common assignment of handed-on discs (fleet.mission.spots) ----------------------------
+
+def test_the_assignment_sends_the_farthest_disc_to_the_drone_free_first_and_ignores_input_order():
+    drop = (0.0, 0.0)
+    where = {SPOT_BASE + 1: (40.0, 0.0), SPOT_BASE + 2: (10.0, 0.0), SPOT_BASE + 3: (0.0, 30.0)}
+    free = {1: (0.0, (0.0, 0.0)), 2: (50.0, (0.0, 0.0)), 3: (200.0, (0.0, 0.0))}
+    got = spots.assign(where, free, drop, 2.0, 20.0)
+    assert got[SPOT_BASE + 1] == 1, got  # 40 m: 40 s there and back + 20, done at 60
+    assert got[SPOT_BASE + 3] == 2, got  # 30 m: drone 1 done at 110, drone 2 at 100
+    assert got[SPOT_BASE + 2] == 1, got  # 10 m: drone 1 at 90, drone 2 at 130
+    rng = random.Random(4)
+    for _ in range(5):  # the same answer whatever order the mappings come in
+        w = dict(rng.sample(list(where.items()), len(where)))
+        f = dict(rng.sample(list(free.items()), len(free)))
+        assert spots.assign(w, f, drop, 2.0, 20.0) == got
+
+
+def test_a_busy_drone_takes_only_discs_still_with_their_finder_an_idle_one_any():
+    ends = {**ENDS, 2 * SPOT_BASE + 1: ((25.0, 5.0),) * 2, 2 * SPOT_BASE + 2: ((25.0, 6.0),) * 2,
+            3 * SPOT_BASE + 1: ((26.0, 5.0),) * 2}
+    from fleet.wire.work import Progress
+    # drone 2 is searching on (long lanes left), holding its own spot and one it took from 3
+    peer = Progress(2, 0, 5, 9, (*range(10, 30), 2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1), 10.0, 0.0)
+    me = Progress(1, 0, 2, 4, (9, 2 * SPOT_BASE + 2), 25.0, 20.0)  # on my last lane, a spot left
+    claim, order = spots.plan(me, [peer], ends, (0.0, 0.0), 2.0, 40.0, idle=False)
+    assert claim == (2, (2 * SPOT_BASE + 1,)), f"a busy drone took a spot already moved once: {claim}"
+    assert order == (2 * SPOT_BASE + 2,)
+    idle = msgspec.structs.replace(me, lanes=())
+    claim, _ = spots.plan(idle, [peer], ends, (0.0, 0.0), 2.0, 40.0, idle=True)
+    assert claim == (2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1)), \
+        f"an idle drone takes every spot given it, from one owner, nearest first: {claim}"
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_idle_drones_share_a_busy_finders_discs_by_the_assignment_each_owned_once(seed):
+    rng = random.Random(100 + seed)
+    lanes = {1: (0,), 2: (10,), 3: (20,)}  # the finder's one lane is long, and never claimable
+    ends = {**ENDS, 0: ((0.0, 0.0), (0.0, 200.0))}
+    cs = {u: SharingCore(u, lanes, ends, drop_xy=(15.0, -5.0)) for u in lanes}
+    bus = Bus(cs, rng)
+    for u in (2, 3):  # both finish their one lane: idle
+        bus.post(u, cs[u].lane_done(lanes[u][0], 0.0), 0.0)
+    for u in lanes:
+        bus.post(u, cs[u].report((rng.uniform(0, 30), rng.uniform(0, 20)), False, 0.1), 0.1)
+    bus.run(1.0)
+    n = rng.randint(2, 4)
+    for k in range(n):  # the finder has 100 s of lane left: its discs are the idle drones'
+        bus.post(1, cs[1].hand_over((rng.uniform(0, 30), rng.uniform(0, 20)), 1.0 + 0.1 * k), 1.0 + 0.1 * k)
+    t = bus.run(30.0)
+    for u in lanes:
+        bus.post(u, cs[u].report(cs[u].pos, False, t + 1.0), t + 1.0)
+    bus.run(60.0)
+    ids = [SPOT_BASE + k + 1 for k in range(n)]
+    where = f"seed {seed}: {n} spots"
+    for sid in ids:
+        owners = [u for u in lanes if sid in cs[u].own]
+        assert len(owners) == 1, f"{where}: spot {sid} owned by {owners}"
+    assert all(sid not in cs[1].own[1:] for sid in ids), f"{where}: the busy finder kept {cs[1].own}"
+    taken = {u: [s for s in ids if s in cs[u].own] for u in (2, 3)}
+    assert taken[2] and taken[3], f"{where}: one idle drone got every spot: {taken}"
