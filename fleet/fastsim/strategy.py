@@ -245,7 +245,7 @@ class Sim:
         for c in cmds:
             self._apply(a, c)
         if a.ws is not None:
-            a.ws.commands(cmds, self.now)
+            a.ws.commands(cmds, self.now, a.state)
         if self.strategy == "scan-first" and not self.assigned:
             self._maybe_assign()
         dt = 0.05 if a.state.mode in FINE else 0.25

@@ -226,7 +226,7 @@ class SharingCore:
         while tail:
             cand = [tail[-1]] + take
             far = self.lane_ends[cand[-1]][1]
-            mine = (math.dist(self.pos, far) + self.length_m(cand)) / self.speed_m_s
+            mine = self.busy_s + (math.dist(self.pos, far) + self.length_m(cand)) / self.speed_m_s
             theirs = v_s - self.length_m([tail[-1]]) / self.speed_m_s
             if mine > theirs and take:
                 break

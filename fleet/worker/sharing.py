@@ -62,6 +62,7 @@ class WorkSharing:
         self._plan_lanes = [(ln.id, ln.start, ln.end) for u in plan.uavs for ln in u.lanes]
         self._work: WorkUpdate | None = None
         self._next_report = -1e9
+        self._xy: tuple[float, float] | None = None
         self.counts = {"sent": 0, "received": 0, "send_failed": 0, "work_updates": 0,
                        "rejoins": 0}
 
@@ -92,7 +93,7 @@ class WorkSharing:
             if core.own:
                 self._event("work_handed_back", f"retired: handed back lanes {list(core.own)}",
                             self.uav, core.own)
-        xy = (pos[0], pos[1])
+        xy = self._xy = (pos[0], pos[1])
         if now >= self._next_report:
             self._next_report = now + REPORT_PERIOD_S
             self._run(core.report(xy, state.carrying, now, busy_s(state, xy, self.cfg)))
@@ -101,7 +102,13 @@ class WorkSharing:
         w, self._work = self._work, None
         return w, core.more_work_expected(), discs.hand_on(xy, self.drop_xy, self.hand_over_beyond_m)
 
-    def commands(self, cmds, now: float) -> None:
+    def commands(self, cmds, now: float, state: fsm.MissionState | None = None) -> None:
+        """Feed the FSM's commands of this tick; ``state`` (the FSM's, after the step) tells the
+        core at once whether it now carries a disc and how long it is busy, so a claim made on
+        a ``LaneDone`` (a spot's disc just picked) counts the delivery first."""
+        if state is not None and self._xy is not None:
+            self.core.carrying = state.carrying
+            self.core.busy_s = busy_s(state, self._xy, self.cfg)
         for c in cmds:
             self._run(self.shared.command(c, now))
 

@@ -163,7 +163,7 @@ class Worker:
                      fleet_done=self._fleet_done())
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
         if self.sharing is not None:
-            self.sharing.commands(cmds, now)
+            self.sharing.commands(cmds, now, self.state)
         if self.state.mode == "picking" and now - self._traced_s >= 1.0:
             self._traced_s = now
             pk = self.state.pick
