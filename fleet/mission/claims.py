@@ -191,8 +191,7 @@ class SharingCore:
                       self.pos[1], self.carrying, self.busy_s)
         peers = [self.views[u] for u in sorted(self.active() - {self.me})]
         self._spot_wish, order = spot_plan.plan(me, peers, self.lane_ends, self.drop_xy,
-                                                self.speed_m_s, self.spot_cost_s, first_open,
-                                                idle=not self.own)
+                                                self.speed_m_s, self.spot_cost_s, first_open)
         if not order or tuple(ln for ln in self.own if ln in order) == order:
             return []
         k = 0 if first_open else 1
@@ -203,12 +202,12 @@ class SharingCore:
         return v.busy_s + self.length_m(v.lanes) / self.speed_m_s + self.spot_cost_s * len(v.spots)
 
     def _choose_claim(self) -> Claim | None:
+        if self.own:  # only a drone with nothing left claims: no spot is traded back and forth
+            return None
         peers = sorted(self.active() - {self.me})
         if self._spot_wish is not None:  # the spots the common assignment gives me
             victim, take = self._spot_wish
             return Claim(self.me, self.epoch, victim, self.views[victim].version, take)
-        if self.own:
-            return None
         best = None
         for u in peers:
             v = self.views[u]

@@ -76,17 +76,14 @@ def free_of(v: Progress, lane_ends: Mapping[int, tuple[Xy, Xy]], drop_xy: Xy, sp
 
 
 def plan(me: Progress, peers: Sequence[Progress], lane_ends: Mapping[int, tuple[Xy, Xy]],
-         drop_xy: Xy, speed_m_s: float, spot_cost_s: float, first_open: bool = False,
-         idle: bool = True) -> tuple[tuple[int, tuple[int, ...]] | None, tuple[int, ...]]:
+         drop_xy: Xy, speed_m_s: float, spot_cost_s: float, first_open: bool = False
+         ) -> tuple[tuple[int, tuple[int, ...]] | None, tuple[int, ...]]:
     """One drone's part of the common assignment: (claim, order).  ``claim`` is (owner, spot
     lanes) of the peers' open spots :func:`assign` gives ``me``, all from the owner holding most
     of them (ties: lower uav), nearest first, or None.  ``order`` is my own open spots, the ones
     given to me first (nearest first), then the ones given to peers (left for them to claim).
     Open: a spot past the first of a list (the first is being flown), or my first too when
-    ``first_open`` (my last plan lane just ended: I am not flying it yet).  A drone that is not
-    ``idle`` (it holds spots of its own) claims only spots still held by their finder, so a spot
-    changes hands at most once before an idle drone takes it: no two drones trade one back and
-    forth as their views change."""
+    ``first_open`` (my last plan lane just ended: I am not flying it yet)."""
     holder = {sid: v.uav for v in peers for sid in v.lanes[1:]
               if sid >= SPOT_BASE and sid in lane_ends}
     k = 0 if first_open else 1
@@ -101,8 +98,7 @@ def plan(me: Progress, peers: Sequence[Progress], lane_ends: Mapping[int, tuple[
                            spot_cost_s)
     at = free[me.uav][1]
     to = assign(where, free, drop_xy, speed_m_s, spot_cost_s)
-    got = [sid for sid, u in to.items() if u == me.uav and holder[sid] != me.uav
-           and (idle or sid // SPOT_BASE == holder[sid])]
+    got = [sid for sid, u in to.items() if u == me.uav and holder[sid] != me.uav]
     order = tuple(sorted(own, key=lambda s: (to[s] != me.uav, math.dist(at, where[s]), s)))
     if not got:
         return None, order

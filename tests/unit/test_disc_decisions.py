@@ -169,20 +169,25 @@ def test_the_assignment_sends_the_farthest_disc_to_the_drone_free_first_and_igno
         assert spots.assign(w, f, drop, 2.0, 20.0) == got
 
 
-def test_a_busy_drone_takes_only_discs_still_with_their_finder_an_idle_one_any():
-    ends = {**ENDS, 2 * SPOT_BASE + 1: ((25.0, 5.0),) * 2, 2 * SPOT_BASE + 2: ((25.0, 6.0),) * 2,
-            3 * SPOT_BASE + 1: ((26.0, 5.0),) * 2}
+def test_an_idle_drone_claims_every_disc_given_it_from_one_owner_a_busy_one_none():
+    ends = {**ENDS, 2 * SPOT_BASE + 1: ((25.0, 5.0),) * 2, 3 * SPOT_BASE + 1: ((26.0, 5.0),) * 2}
     from fleet.wire.work import Progress
     # drone 2 is searching on (long lanes left), holding its own spot and one it took from 3
     peer = Progress(2, 0, 5, 9, (*range(10, 30), 2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1), 10.0, 0.0)
-    me = Progress(1, 0, 2, 4, (9, 2 * SPOT_BASE + 2), 25.0, 20.0)  # on my last lane, a spot left
-    claim, order = spots.plan(me, [peer], ends, (0.0, 0.0), 2.0, 40.0, idle=False)
-    assert claim == (2, (2 * SPOT_BASE + 1,)), f"a busy drone took a spot already moved once: {claim}"
-    assert order == (2 * SPOT_BASE + 2,)
-    idle = msgspec.structs.replace(me, lanes=())
-    claim, _ = spots.plan(idle, [peer], ends, (0.0, 0.0), 2.0, 40.0, idle=True)
-    assert claim == (2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1)), \
+    idle = Progress(1, 0, 2, 4, (), 25.0, 20.0)
+    claim, order = spots.plan(idle, [peer], ends, (0.0, 0.0), 2.0, 40.0)
+    assert claim == (2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1)) and order == (), \
         f"an idle drone takes every spot given it, from one owner, nearest first: {claim}"
+    lanes = {1: (9,), 2: tuple(range(10, 30))}
+    core = SharingCore(1, lanes, ends, drop_xy=(0.0, 0.0))
+    core.receive(peer, 1.0)
+    core.report((25.0, 20.0), False, 1.5)
+    assert not any(isinstance(e, Send) and type(e.msg).__name__ == "Claim" for e in core.tick(2.0)), \
+        "a drone on its last lane claims nothing"
+    out = core.lane_done(9, 3.0)
+    claims = [e.msg for e in out if isinstance(e, Send) and type(e.msg).__name__ == "Claim"]
+    assert [(c.victim, c.lanes) for c in claims] == [(2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1))], \
+        f"idle, it claims both spots in one claim: {claims}"
 
 
 @pytest.mark.parametrize("seed", range(8))
