@@ -217,3 +217,34 @@ def test_idle_drones_share_a_busy_finders_discs_by_the_assignment_each_owned_onc
     assert all(sid not in cs[1].own[1:] for sid in ids), f"{where}: the busy finder kept {cs[1].own}"
     taken = {u: [s for s in ids if s in cs[u].own] for u in (2, 3)}
     assert taken[2] and taken[3], f"{where}: one idle drone got every spot: {taken}"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_discs_an_idle_drone_claimed_go_to_exactly_one_survivor_when_it_is_lost(seed):
+    rng = random.Random(200 + seed)
+    lanes = {1: (0,), 2: (10,), 3: (20,)}
+    ends = {**ENDS, 0: ((0.0, 0.0), (0.0, 200.0))}  # the finder is busy 100 s on its one lane
+    cs = {u: SharingCore(u, lanes, ends, drop_xy=(15.0, -5.0)) for u in lanes}
+    bus = Bus(cs, rng)
+    for u in (2, 3):
+        bus.post(u, cs[u].lane_done(lanes[u][0], 0.0), 0.0)
+    for u in lanes:
+        bus.post(u, cs[u].report((rng.uniform(0, 30), rng.uniform(0, 20)), False, 0.1), 0.1)
+    bus.run(1.0)
+    n = rng.randint(2, 4)
+    for k in range(n):
+        bus.post(1, cs[1].hand_over((rng.uniform(0, 30), rng.uniform(0, 20)), 1.0 + 0.1 * k), 1.0 + 0.1 * k)
+    t = bus.run(30.0)
+    ids = [SPOT_BASE + k + 1 for k in range(n)]
+    gone = next((u for u in (2, 3) if any(s in cs[u].own for s in ids)), None)
+    where = f"seed {seed}: {n} spots, {[(u, cs[u].own) for u in lanes]}"
+    assert gone is not None, f"{where}: no idle drone claimed a spot"
+    bus.up.discard(gone)  # powered off holding spots it claimed; the others notice at different times
+    survivors = sorted(bus.up)
+    for u in survivors:
+        tu = t + rng.uniform(0.0, 2.0)
+        bus.post(u, cs[u].peer_lost(gone, tu), tu)
+    bus.run(90.0)
+    for sid in ids:
+        owners = [u for u in survivors if sid in cs[u].own]
+        assert len(owners) == 1, f"{where}: uav {gone} lost, spot {sid} owned by {owners}"
