@@ -49,10 +49,16 @@ def via(pos: Xy, target: Xy, zone: Box, margin_m: float = 1.5, fence: Box | None
         return target
     x0, y0, x1, y1 = zone[0] - margin_m, zone[1] - margin_m, zone[2] + margin_m, zone[3] + margin_m
     corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    narrow = [False] * 4
     if fence is not None:  # a corner beyond the field turns at the field's edge instead
-        corners = [(min(max(c[0], fence[0]), fence[2]), min(max(c[1], fence[1]), fence[3]))
+        clamped = [(min(max(c[0], fence[0]), fence[2]), min(max(c[1], fence[1]), fence[3]))
                    for c in corners]
-    ok = [not inside(c, inner) for c in corners]
+        narrow = [c != k for c, k in zip(corners, clamped)]
+        corners = clamped
+    # a strip narrower than the margin between the zone and the field's edge is for what lies in
+    # it (or next to the zone): a drone passing through it to go on would brush the zone
+    near = _gap(target, zone) < margin_m
+    ok = [not inside(c, inner) and (near or not narrow[i]) for i, c in enumerate(corners)]
     best: tuple[float, Xy] | None = None
     for i, c in enumerate(corners):
         if not ok[i] or crosses(pos, c, inner) or math.dist(pos, c) < 1e-6:
@@ -68,3 +74,8 @@ def via(pos: Xy, target: Xy, zone: Box, margin_m: float = 1.5, fence: Box | None
         if best is None or cost < best[0]:
             best = (cost, c)
     return target if best is None else best[1]
+
+
+def _gap(p: Xy, box: Box) -> float:
+    """How far ``p`` is from the box (0 inside it)."""
+    return math.hypot(max(box[0] - p[0], 0.0, p[0] - box[2]), max(box[1] - p[1], 0.0, p[1] - box[3]))

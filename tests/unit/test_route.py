@@ -39,3 +39,12 @@ def test_every_target_outside_the_zone_is_reached_without_crossing_it(start, tar
 def test_a_straight_line_clear_of_the_zone_is_flown_straight():
     assert via((5.0, -8.0), (5.0, 8.0), ZONE, fence=FENCE) == (5.0, 8.0)
     assert via((0.0, 0.0), (0.0, -5.0), ZONE, fence=FENCE) == (0.0, -5.0)  # into it: drop's job
+
+
+@pytest.mark.parametrize("target", [(8.0, 0.0), (8.0, -6.0), (6.0, 6.0)])
+def test_a_drone_going_past_the_zone_does_not_squeeze_through_a_narrow_strip_at_the_edge(target):
+    start = (-3.5, -8.0)  # a waiting spot west of the zone, by the field's south edge
+    path = fly(start, target)
+    assert math.dist(path[-1], target) < 1e-9, path
+    assert not any(crosses(a, b, INNER) for a, b in zip(path, path[1:])), path
+    assert all(y > ZONE[3] for _x, y in path[1:-1]), f"through the 0.5 m strip south of the zone: {path}"
