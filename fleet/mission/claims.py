@@ -189,6 +189,7 @@ class SharingCore:
         the peers' last; keep the claim it gives me for :meth:`_choose_claim`."""
         me = Progress(self.me, self.epoch, self.version, self.seq, tuple(self.own), self.pos[0],
                       self.pos[1], self.carrying, self.busy_s)
+        first_open = first_open or spot_plan.open_from(self.own, self.carrying) == 0
         peers = [self.views[u] for u in sorted(self.active() - {self.me})]
         self._spot_wish, order = spot_plan.plan(me, peers, self.lane_ends, self.drop_xy,
                                                 self.speed_m_s, self.spot_cost_s, first_open)
@@ -284,7 +285,7 @@ class SharingCore:
     def _on_claim(self, c: Claim, now: float) -> list[Effect]:
         if c.victim != self.me:
             return []
-        rest = set(self.own[1:])
+        rest = set(self.own[spot_plan.open_from(self.own, self.carrying):])
         ok = (not self.retired and c.victim_version == self.version and c.claimer in self.active()
               and len(c.lanes) > 0 and all(ln in rest for ln in c.lanes))
         if not ok:

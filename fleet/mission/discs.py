@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 Xy = tuple[float, float]
-PICK_NOW_WITHIN_M = 15.0  # measured best of 0 / 15 / 20 / 30 m in bench/mission.py case (a)
+PICK_NOW_WITHIN_M = 10.0  # measured: bench/mission.py (a) and (b), 30 layouts, 8 / 10 / 12 / 15 m (docs/mission.md)
 
 
 def hand_on(pos: Xy, drop_xy: Xy, pick_now_within_m: float = PICK_NOW_WITHIN_M) -> bool:

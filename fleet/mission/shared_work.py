@@ -41,9 +41,11 @@ def sharing_inputs(plan: Plan, ids: Sequence[int] | None = None
 
 
 def busy_s(state: fsm.MissionState, pos: Xy, cfg: fsm.MissionConfig) -> float:
-    """How long a drone expects to be off its lanes: a disc to pick and deliver, then back."""
+    """How long a drone expects to be off its lanes: a disc to pick and deliver, then back (to
+    where it left its plan lanes; with none left, a spot is flown from the zone: no way back)."""
     if state.mode in ("picking", "go_to_drop", "waiting", "drop", "return"):
-        back = state.resume_xy or pos
+        lanes_left = any(0 <= ln.id < SPOT_BASE for ln in state.lanes)
+        back = (state.resume_xy or pos) if lanes_left else cfg.wait_xy
         trip = math.dist(pos, cfg.wait_xy) + math.dist(cfg.wait_xy, back)
         return trip / cfg.speed_m_s + (15.0 if state.mode == "picking" else 5.0)
     return 0.0

@@ -63,15 +63,21 @@ def assign(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_x
     return out
 
 
+def open_from(lanes: Sequence[int], carrying: bool) -> int:
+    """Where a drone's open spots begin in its list: after the first, which it is flying, but a
+    drone carrying a disc to the zone flies none yet, so a spot first in its list is open too."""
+    return 0 if carrying and lanes and lanes[0] >= SPOT_BASE else 1
+
+
 def free_of(v: Progress, lane_ends: Mapping[int, tuple[Xy, Xy]], drop_xy: Xy, speed_m_s: float,
             spot_cost_s: float) -> tuple[float, Xy]:
     """:func:`free_at` for the drone whose last ``Progress`` is ``v`` (its plan lanes, then its
     spots; a spot first in its list is the one it is flying)."""
     plan = [ln for ln in v.lanes if ln < SPOT_BASE and ln in lane_ends]
-    flying = lane_ends[v.lanes[0]][0] if v.lanes and v.lanes[0] >= SPOT_BASE \
-        and v.lanes[0] in lane_ends else None
+    flying = lane_ends[v.lanes[0]][0] if open_from(v.lanes, v.carrying) == 1 and v.lanes \
+        and v.lanes[0] >= SPOT_BASE and v.lanes[0] in lane_ends else None
     length = sum(math.dist(*lane_ends[ln]) for ln in plan)
-    end = lane_ends[plan[-1]][1] if plan else None
+    end = lane_ends[plan[-1]][1] if plan else (drop_xy if v.carrying else None)
     return free_at((v.x_m, v.y_m), length, end, v.busy_s, flying, drop_xy, speed_m_s, spot_cost_s)
 
 
@@ -84,7 +90,7 @@ def plan(me: Progress, peers: Sequence[Progress], lane_ends: Mapping[int, tuple[
     given to me first (nearest first), then the ones given to peers (left for them to claim).
     Open: a spot past the first of a list (the first is being flown), or my first too when
     ``first_open`` (my last plan lane just ended: I am not flying it yet)."""
-    holder = {sid: v.uav for v in peers for sid in v.lanes[1:]
+    holder = {sid: v.uav for v in peers for sid in v.lanes[open_from(v.lanes, v.carrying):]
               if sid >= SPOT_BASE and sid in lane_ends}
     k = 0 if first_open else 1
     own = [sid for sid in me.lanes[k:] if sid >= SPOT_BASE and sid in lane_ends]

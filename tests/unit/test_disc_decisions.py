@@ -248,3 +248,18 @@ def test_discs_an_idle_drone_claimed_go_to_exactly_one_survivor_when_it_is_lost(
     for sid in ids:
         owners = [u for u in survivors if sid in cs[u].own]
         assert len(owners) == 1, f"{where}: uav {gone} lost, spot {sid} owned by {owners}"
+
+
+def test_a_drone_carrying_a_disc_to_the_zone_lets_the_spot_it_would_fly_next_go():
+    lanes = {1: (0,), 2: (10,)}
+    core = SharingCore(1, lanes, ENDS, drop_xy=(15.0, -5.0))
+    core.lane_done(0, 0.0)
+    core.hand_over((20.0, 10.0), 1.0)  # its only lane now: the spot it would fly next
+    sid = core.own[0]
+    assert spots.open_from(core.own, carrying=False) == 1 and spots.open_from(core.own, True) == 0
+    from fleet.wire.work import Claim
+    out = core.receive(Claim(2, 0, 1, core.version, (sid,)), 2.0)
+    assert sid in core.own and not out[0].msg.accepted, "searching for it: never given away"
+    core.report((5.0, 5.0), True, 3.0, busy_s=20.0)  # picked another disc: delivering it first
+    out = core.receive(Claim(2, 0, 1, core.version, (sid,)), 4.0)
+    assert out[0].msg.accepted and sid not in core.own, "carrying: the spot is open to a claim"

@@ -60,7 +60,10 @@ def test_a_failed_descent_costs_what_it_costs_in_the_full_stack(picks):
 
 
 def test_success_per_descent_is_the_full_stacks(picks):
-    _, held, descents = picks
+    # over the picks that held, as the full stack's figure (none of its 30 picks was given up;
+    # here a pick is given up when a peer took the disc from under the drone, a strategy matter)
+    steps, held, _ = picks
+    descents = sum(k for _, k in steps)
     got = held / descents
     assert abs(got - M["pick_success_per_descent"]) <= 0.1, f"{held} held in {descents} descents"
 
