@@ -6,10 +6,10 @@ where the scan stopped, and the drone still flies home from the far end of its a
 a disc left for later is collected on the way in, after the scan, so the trip back and most of
 the way home are saved.  So the fleet's rule (:func:`hand_on`): a disc seen farther than
 ``pick_now_within_m`` from the drop zone is *handed on*: the finder leaves it as a spot lane at
-the end of its own list (``SharingCore.hand_over``), collects it after its lanes, nearest to
-where it then is first, unless a drone with nothing left claims it first (the core's claims:
-the idle drone nearest to the spot, and the victim grants the first claim only, so one drone
-picks it).  A disc this close to the zone is picked at once: the trip is short, and it spreads
+the end of its own list (``SharingCore.hand_over``), and the drone that collects it is the one
+the assignment every drone computes alike names (:mod:`fleet.mission.spots`): the finder after
+its lanes, or a drone with nothing left that claims it (the victim grants the first claim only,
+so one drone picks it).  A disc this close to the zone is picked at once: the trip is short, and it spreads
 the drops over the mission instead of queueing them all at the end.
 
 Safety when a drone is lost: a handed-on spot is one of the finder's lanes, so it is in the
