@@ -7,7 +7,6 @@ import heapq
 import math
 import random
 
-import msgspec
 import pytest
 
 from fleet.mission import discs, oracle, spots
