@@ -9,7 +9,7 @@ import random
 
 import pytest
 
-from fleet.mission import discs, oracle
+from fleet.mission import discs, oracle, spots
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan
 from fleet.mission.claims import SPOT_BASE, Send, SharingCore
@@ -79,10 +79,9 @@ def test_a_handed_on_disc_is_collected_by_exactly_one_drone(seed):
     for sid in ids:
         owners = [u for u in LANES if sid in cs[u].own]
         assert len(owners) == 1, f"{where}: spot {sid} owned by {owners}"
-        if not idle:
-            assert owners == [1], f"{where}: nobody idle, the finder keeps it"
-            assert cs[1].own.index(sid) > cs[1].own.index(0), \
-                f"{where}: the finder collects it after its lanes"
+        own = cs[owners[0]].own
+        assert all(own.index(ln) < own.index(sid) for ln in own if ln < SPOT_BASE), \
+            f"{where}: uav {owners[0]} collects spot {sid} after its lanes: {own}"
     if idle:
         assert any(sid in cs[u].own for sid in ids for u in idle), f"{where}: no idle peer took one"
         assert all(cs[u].own for u in idle) or all(sid not in cs[1].own for sid in ids[1:]), \
@@ -150,3 +149,116 @@ def test_the_oracle_balances_discs_and_orders_each_drone_from_home():
     first = oracle.order(home, wait, [(11.0, 1.0), (1.0, 1.0)])[0]
     assert first == (1.0, 1.0), "the disc that saves most from home goes first"
     assert math.isclose(oracle.makespan(plan, {}), 0.0)
+
+
+# ---- the common assignment of handed-on discs (fleet.mission.spots) ----------------------------
+
+def test_the_assignment_sends_the_farthest_disc_to_the_drone_free_first_and_ignores_input_order():
+    drop = (0.0, 0.0)
+    where = {SPOT_BASE + 1: (40.0, 0.0), SPOT_BASE + 2: (10.0, 0.0), SPOT_BASE + 3: (0.0, 30.0)}
+    free = {1: (0.0, (0.0, 0.0)), 2: (50.0, (0.0, 0.0)), 3: (200.0, (0.0, 0.0))}
+    got = spots.assign(where, free, drop, 2.0, 20.0)
+    assert got[SPOT_BASE + 1] == 1, got  # 40 m: 40 s there and back + 20, done at 60
+    assert got[SPOT_BASE + 3] == 2, got  # 30 m: drone 1 done at 110, drone 2 at 100
+    assert got[SPOT_BASE + 2] == 1, got  # 10 m: drone 1 at 90, drone 2 at 130
+    rng = random.Random(4)
+    for _ in range(5):  # the same answer whatever order the mappings come in
+        w = dict(rng.sample(list(where.items()), len(where)))
+        f = dict(rng.sample(list(free.items()), len(free)))
+        assert spots.assign(w, f, drop, 2.0, 20.0) == got
+
+
+def test_an_idle_drone_claims_every_disc_given_it_from_one_owner_a_busy_one_none():
+    ends = {**ENDS, 2 * SPOT_BASE + 1: ((25.0, 5.0),) * 2, 3 * SPOT_BASE + 1: ((26.0, 5.0),) * 2}
+    from fleet.wire.work import Progress
+    # drone 2 is searching on (long lanes left), holding its own spot and one it took from 3
+    peer = Progress(2, 0, 5, 9, (*range(10, 30), 2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1), 10.0, 0.0)
+    idle = Progress(1, 0, 2, 4, (), 25.0, 20.0)
+    claim, order = spots.plan(idle, [peer], ends, (0.0, 0.0), 2.0, 40.0)
+    assert claim == (2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1)) and order == (), \
+        f"an idle drone takes every spot given it, from one owner, nearest first: {claim}"
+    lanes = {1: (9,), 2: tuple(range(10, 30))}
+    core = SharingCore(1, lanes, ends, drop_xy=(0.0, 0.0))
+    core.receive(peer, 1.0)
+    core.report((25.0, 20.0), False, 1.5)
+    assert not any(isinstance(e, Send) and type(e.msg).__name__ == "Claim" for e in core.tick(2.0)), \
+        "a drone on its last lane claims nothing"
+    out = core.lane_done(9, 3.0)
+    claims = [e.msg for e in out if isinstance(e, Send) and type(e.msg).__name__ == "Claim"]
+    assert [(c.victim, c.lanes) for c in claims] == [(2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1))], \
+        f"idle, it claims both spots in one claim: {claims}"
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_idle_drones_share_a_busy_finders_discs_by_the_assignment_each_owned_once(seed):
+    rng = random.Random(100 + seed)
+    lanes = {1: (0,), 2: (10,), 3: (20,)}  # the finder's one lane is long, and never claimable
+    ends = {**ENDS, 0: ((0.0, 0.0), (0.0, 200.0))}
+    cs = {u: SharingCore(u, lanes, ends, drop_xy=(15.0, -5.0)) for u in lanes}
+    bus = Bus(cs, rng)
+    for u in (2, 3):  # both finish their one lane: idle
+        bus.post(u, cs[u].lane_done(lanes[u][0], 0.0), 0.0)
+    for u in lanes:
+        bus.post(u, cs[u].report((rng.uniform(0, 30), rng.uniform(0, 20)), False, 0.1), 0.1)
+    bus.run(1.0)
+    n = rng.randint(2, 4)
+    for k in range(n):  # the finder has 100 s of lane left: its discs are the idle drones'
+        bus.post(1, cs[1].hand_over((rng.uniform(0, 30), rng.uniform(0, 20)), 1.0 + 0.1 * k), 1.0 + 0.1 * k)
+    t = bus.run(30.0)
+    for u in lanes:
+        bus.post(u, cs[u].report(cs[u].pos, False, t + 1.0), t + 1.0)
+    bus.run(60.0)
+    ids = [SPOT_BASE + k + 1 for k in range(n)]
+    where = f"seed {seed}: {n} spots"
+    for sid in ids:
+        owners = [u for u in lanes if sid in cs[u].own]
+        assert len(owners) == 1, f"{where}: spot {sid} owned by {owners}"
+    assert all(sid not in cs[1].own[1:] for sid in ids), f"{where}: the busy finder kept {cs[1].own}"
+    taken = {u: [s for s in ids if s in cs[u].own] for u in (2, 3)}
+    assert taken[2] and taken[3], f"{where}: one idle drone got every spot: {taken}"
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_discs_an_idle_drone_claimed_go_to_exactly_one_survivor_when_it_is_lost(seed):
+    rng = random.Random(200 + seed)
+    lanes = {1: (0,), 2: (10,), 3: (20,)}
+    ends = {**ENDS, 0: ((0.0, 0.0), (0.0, 200.0))}  # the finder is busy 100 s on its one lane
+    cs = {u: SharingCore(u, lanes, ends, drop_xy=(15.0, -5.0)) for u in lanes}
+    bus = Bus(cs, rng)
+    for u in (2, 3):
+        bus.post(u, cs[u].lane_done(lanes[u][0], 0.0), 0.0)
+    for u in lanes:
+        bus.post(u, cs[u].report((rng.uniform(0, 30), rng.uniform(0, 20)), False, 0.1), 0.1)
+    bus.run(1.0)
+    n = rng.randint(2, 4)
+    for k in range(n):
+        bus.post(1, cs[1].hand_over((rng.uniform(0, 30), rng.uniform(0, 20)), 1.0 + 0.1 * k), 1.0 + 0.1 * k)
+    t = bus.run(30.0)
+    ids = [SPOT_BASE + k + 1 for k in range(n)]
+    gone = next((u for u in (2, 3) if any(s in cs[u].own for s in ids)), None)
+    where = f"seed {seed}: {n} spots, {[(u, cs[u].own) for u in lanes]}"
+    assert gone is not None, f"{where}: no idle drone claimed a spot"
+    bus.up.discard(gone)  # powered off holding spots it claimed; the others notice at different times
+    survivors = sorted(bus.up)
+    for u in survivors:
+        tu = t + rng.uniform(0.0, 2.0)
+        bus.post(u, cs[u].peer_lost(gone, tu), tu)
+    bus.run(90.0)
+    for sid in ids:
+        owners = [u for u in survivors if sid in cs[u].own]
+        assert len(owners) == 1, f"{where}: uav {gone} lost, spot {sid} owned by {owners}"
+
+
+def test_a_drone_carrying_a_disc_to_the_zone_lets_the_spot_it_would_fly_next_go():
+    lanes = {1: (0,), 2: (10,)}
+    core = SharingCore(1, lanes, ENDS, drop_xy=(15.0, -5.0))
+    core.lane_done(0, 0.0)
+    core.hand_over((20.0, 10.0), 1.0)  # its only lane now: the spot it would fly next
+    sid = core.own[0]
+    assert spots.open_from(core.own, carrying=False) == 1 and spots.open_from(core.own, True) == 0
+    from fleet.wire.work import Claim
+    out = core.receive(Claim(2, 0, 1, core.version, (sid,)), 2.0)
+    assert sid in core.own and not out[0].msg.accepted, "searching for it: never given away"
+    core.report((5.0, 5.0), True, 3.0, busy_s=20.0)  # picked another disc: delivering it first
+    out = core.receive(Claim(2, 0, 1, core.version, (sid,)), 4.0)
+    assert out[0].msg.accepted and sid not in core.own, "carrying: the spot is open to a claim"
