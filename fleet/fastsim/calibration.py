@@ -26,17 +26,18 @@ from fleet.fastsim.simkin import SimParams
 from fleet.sim.physics import Limits, wind
 from fleet.worker.frames import carrot
 
-# bench/mission_sim.py --runs 5 (session 6, wind 3 m/s, gusts 1 m/s): 30 of 36
-# descents held; picks that held at the first descent took 15.9-21.6 s from "object seen" to
-# the grasp (24 picks), each failed descent added about 8-9 s (27.2, 25.4-25.9, 26.8-27.0 s
-# for one failure); the diagnosis run of seed 4 (report.json timelines): 10.3-11.4 s from the
-# mission's start to "at search altitude", drops 6.4-7.0 s.
+# bench/mission_sim.py --runs 5 (session 7, the picking of issue 11's drift filter; wind 3 m/s,
+# gusts 1 m/s): 30 of 34 descents held; every pick that failed a descent failed one, and
+# took longest in its run (24.94, 25.89, 26.5, 27.75 s), so the others held at the first
+# descent: 14.71-21.45 s from "object seen" to the grasp (26 picks); the diagnosis run of
+# seed 4 (session 6, report.json timelines): 10.3-11.4 s from the mission's start to "at search
+# altitude", drops 6.4-7.0 s.
 MEASURED = {
-    "pick_success_per_descent": 30 / 36,
-    "pick_first_descent_s": (15.85, 16.55, 16.6, 16.65, 16.7, 16.8, 16.85, 16.94, 16.94, 17.14,
-                             17.15, 17.2, 17.4, 17.4, 17.49, 17.6, 17.75, 17.85, 17.95, 17.99,
-                             18.85, 19.35, 19.7, 21.55),
-    "pick_one_failure_s": (25.35, 25.4, 25.9, 26.8, 27.0, 27.24),
+    "pick_success_per_descent": 30 / 34,
+    "pick_first_descent_s": (14.71, 14.85, 14.85, 15.04, 15.05, 15.09, 15.19, 15.35, 15.44,
+                             15.49, 15.6, 15.65, 15.85, 15.89, 15.9, 16.2, 16.34, 16.39, 16.45,
+                             16.8, 17.04, 17.59, 17.75, 18.14, 19.0, 21.45),
+    "pick_one_failure_s": (24.94, 25.89, 26.5, 27.75),
     "to_search_alt_s": (10.34, 10.36, 11.35),
     "drop_s": (6.4, 6.55, 6.75, 6.85, 6.95, 7.01),
 }

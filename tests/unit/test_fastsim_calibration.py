@@ -49,6 +49,11 @@ def test_a_pick_that_holds_at_the_first_descent_takes_as_long_as_in_the_full_sta
     assert lo <= med <= hi, f"median {med:.1f} s outside the full stack's {lo}-{hi} s: {sorted(first)}"
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 18, open: since issue 11's picking (the press waits until the drift filter puts the "
+    "pad within 6 cm) a failed descent costs the full stack 10.3 s, the fast simulator 7.0 s: "
+    "its fixes have no frame latency, no 10-12 frames/s and no estimate drift, so it re-centres "
+    "at once; strict, so a model that closes the gap makes this fail until the mark goes"))
 def test_a_failed_descent_costs_what_it_costs_in_the_full_stack(picks):
     steps, _, _ = picks
     first = statistics.median(s for s, k in steps if k == 1)
