@@ -100,7 +100,7 @@ def downsampling(cfg, name: str, key) -> list[dict]:
              if hz for u in cfg.uav if u.id not in mine]
     if not rules:
         return []
-    return [{"id": f"far_states_{name}".replace("-", "_"), "messages": ["put"],
+    return [{"id": f"far_drones_{name}".replace("-", "_"), "messages": ["put"],
              "flows": ["ingress"], "rules": rules}]
 
 

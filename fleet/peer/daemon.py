@@ -188,15 +188,15 @@ class Daemon:
         elif name == "telemetry":
             self._telemetry_pub.put(m.encode(self.telemetry(now)))
             self.sent["telemetry"] += 1
-            # the last signing stamp, for a restart whose clock went back (no margin ahead: it
-            # would be refused as future; after a crash at most 0.5 s of frames fall behind it)
+            # the last signing stamp: a restart whose clock went back starts past it (StampFile)
             self._stamps.save(self._encoder.timestamp)
         elif name == "local_view":
             assert self.local is not None
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
         else:
             self.take_states()
-            list(map(self.dispatch, self.inbox.take_lazy()))  # the peers' telemetry (lazy)
+            for item in self.inbox.take_lazy():  # the peers' telemetry (offered lazily)
+                self.dispatch(item)
             for svc in self.services:
                 svc.tick(now)
             self.commands.tick(now, self.compact_state().state)

@@ -67,10 +67,10 @@ class Inbox:
         """The lazily offered items, oldest first (owner only)."""
         out = []
         while self._lazy:
-            item = self._lazy.popleft()
+            out.append(self._lazy.popleft())
+        if out:
             with self._lock:
-                self._bytes -= _size(item.key, item.payload)
-            out.append(item)
+                self._bytes -= sum(_size(i.key, i.payload) for i in out)
         return out
 
     def offer_stop(self) -> None:
