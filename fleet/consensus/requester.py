@@ -56,7 +56,8 @@ class Requester:
         self._reset()
 
     def _reset(self) -> None:
-        self.sent: dict[int, float] = {}
+        self.sent: dict[int, float] = {}  # round -> when asked, for the votes that may count
+        self.asked: dict[int, float] = {}  # the same, kept across a Yielded (for the edge)
         self.latest: dict[int, int] = {}
         self.views: dict[int, Vote] = {}
         self.votes: dict[int, tuple[int, float]] = {}  # voter -> (epoch, good until)
@@ -212,6 +213,8 @@ class Requester:
         self.round += 1
         self.sent = {r: s for r, s in self.sent.items() if s > t - self.cfg.lease_s}
         self.sent[self.round] = t
+        self.asked = {r: s for r, s in self.asked.items() if s > t - self.cfg.lease_s}
+        self.asked[self.round] = t
         self.round_until, self.closed, self.answered = t + self.cfg.round_s, False, set()
         self.next_ask = t + self.cfg.retry_s
         self.edge = False
@@ -230,7 +233,7 @@ class Requester:
         perhaps the crashed holder's own) does not count as ever free."""
         def free_at(u: int) -> float:
             r = self.latest.get(u)
-            if u not in self.free_at or r not in self.sent:
+            if u not in self.free_at or r not in self.asked:
                 return float("inf")
             if r == self.round or self.free_at[u] > self.last_sent:
                 return self.free_at[u]

@@ -13,6 +13,7 @@ service in the daemon".
 from __future__ import annotations
 
 import itertools
+import logging
 import os
 import threading
 from collections import Counter, OrderedDict
@@ -24,6 +25,7 @@ import zenoh
 
 from fleet import log
 from fleet.wire import messages as m
+from fleet.wire import zone as zone_wire
 from fleet.config import FleetConfig
 from fleet.consensus import (
     AskReceived, ClearReceived, DroneCore, Entered, LeaseConfig, MustExit, NoteReceived, Now,
@@ -155,7 +157,10 @@ class ZoneService:
             return
         sender = self._sender(str(ok.key_expr), "vote")
         if sender is not None:
-            self._run(self.core.handle(VoteReceived(sender, ok.payload.to_bytes()), self._now()))
+            payload = ok.payload.to_bytes()
+            if _log.isEnabledFor(logging.DEBUG):
+                _trace_vote(sender, payload, self.uav)
+            self._run(self.core.handle(VoteReceived(sender, payload), self._now()))
 
     def _note(self, sample: zenoh.Sample) -> None:
         assert self.core is not None
@@ -293,6 +298,7 @@ class ZoneService:
                       consolidation=zenoh.ConsolidationMode.NONE, timeout=fx.timeout_s,
                       allowed_destination=zenoh.Locality.REMOTE, **URGENT)
                 own_asks.append(fx.payload)
+                _log.debug("zone %s: ask", fx.zone, extra={"uav": self.uav})
             elif isinstance(fx, Reply):
                 if fx.query_id == OWN_QUERY:
                     own_votes.append(fx.payload)
@@ -364,3 +370,14 @@ class ZoneService:
 
 def zone_services(cfg: FleetConfig, uav: int) -> list[ZoneService]:
     return [ZoneService(cfg, uav)] if cfg.zone else []
+
+
+def _trace_vote(sender: int, payload: bytes, uav: int) -> None:
+    """A vote at DEBUG (why a drone waits: ``FLEET_LOG_LEVEL=DEBUG``)."""
+    try:
+        v = zone_wire.decode(payload)
+    except DecodeError:
+        return  # the core counts and logs it
+    if isinstance(v, zone_wire.Vote):
+        _log.debug("zone %s: vote from %d round %d %s free in %.3f s", v.zone, sender, v.round,
+                   v.reason, v.free_in_s, extra={"uav": uav})

@@ -258,3 +258,36 @@ def test_the_edge_keeps_a_voters_last_answer_when_one_ask_went_unanswered() -> N
             break
     assert dropped and entered_at is not None
     assert expiry <= entered_at < expiry + 0.06, (entered_at, expiry)
+
+
+
+def test_the_edge_outlives_a_yield() -> None:
+    """A waiter granted by its own voter while another voter still holds the crashed holder's
+    promise yields its vote when the round closes; that voter's answer said when it is free,
+    and the waiter must still ask right then, not at its next retry (before, the yield forgot
+    every answer, and with them the edge)."""
+    from dataclasses import replace
+
+    from fleet.clock import HybridClock
+    from fleet.consensus.requester import EDGE_S, Requester
+
+    cfg = replace(CFG, retry_s=0.5)  # a retry well after the round's end, so a missed edge shows
+    hlc = HybridClock()
+    req = Requester(2, "z", frozenset(ROSTER), cfg, hlc)
+    (ask_fx,) = req.request(at(0.0))
+    ask = decode(ask_fx.payload)
+    holder = ReqRef(1, 1)  # the crashed holder's request, earlier than ours
+
+    def vote(uav: int, granted: bool, free_in_s: float) -> Vote:
+        return Vote("z", uav, ask.epoch, hlc.now(1.7e9).pack(), 2, ask.round, ask.req, granted,
+                    "granted" if granted else "busy", ask.req if granted else holder,
+                    ask.epoch if granted else ask.epoch - 1, holder, (), free_in_s)
+
+    req.on_vote(2, vote(2, True, CFG.lease_s), at(0.001))  # our own voter: its promise ran out
+    req.on_vote(3, vote(3, False, 0.09), at(0.19))  # voter 3: free at 0.28; voter 1 is dead
+    out = req.tick(at(0.2))  # the round closes: an earlier request is known, so we yield
+    assert any(isinstance(e, Publish) and e.key_suffix == "lease/2" for e in out)
+    assert req.stats["yielded"] == 1
+    asks = [t / 1000 for t in range(201, 500)
+            if any(isinstance(e, QueryVoters) for e in req.tick(at(t / 1000)))]
+    assert asks and 0.28 + EDGE_S <= asks[0] < 0.29, asks[:3]
