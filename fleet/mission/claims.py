@@ -314,8 +314,8 @@ class SharingCore:
         if not r.accepted:
             return []
         lanes = list(r.lanes)
-        if lanes and self.lane_ends:
-            first, last = self.lane_ends[lanes[0]][0], self.lane_ends[lanes[-1]][1]
+        if lanes and self.lane_ends and all(ln < SPOT_BASE for ln in lanes):  # spots: in the
+            first, last = self.lane_ends[lanes[0]][0], self.lane_ends[lanes[-1]][1]  # plan's order
             if math.dist(self.pos, last) < math.dist(self.pos, first):
                 lanes.reverse()  # start from the end nearest to me
         # own is empty when claiming; lanes adopted meanwhile (a loss) stay, first

@@ -60,7 +60,78 @@ def assign(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_x
         best = min(load, key=lambda u: (round(done_s(u), 6), u))
         out[sid] = best
         load[best] = (done_s(best), drop_xy)
+    return improve(out, spots, free, drop_xy, speed_m_s, spot_cost_s)
+
+
+IMPROVE_ROUNDS = 50  # passes of the local search (each one move or swap); ends sooner when none helps
+
+
+def finish_s(sids, spots: Mapping[int, Xy], free_uav: tuple[float, Xy], drop_xy: Xy,
+             speed_m_s: float, spot_cost_s: float) -> float:
+    """When a drone free at ``free_uav`` (seconds, where) has delivered the spots ``sids``: the
+    best first (:func:`first_cost`), the rest round trips from the zone."""
+    t, at = free_uav
+    if not sids:
+        return t
+    trips = sum(2.0 * math.dist(spots[s], drop_xy) for s in sids)
+    first = min(first_cost(at, spots[s], drop_xy) for s in sids)
+    return t + (trips + first) / speed_m_s + spot_cost_s * len(sids)
+
+
+def improve(out: dict[int, int], spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]],
+            drop_xy: Xy, speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
+    """The greedy answer of :func:`assign` improved by moving one spot to another drone or
+    swapping two, while that lowers (the last drone's finish, the sum of the finishes), the
+    same local search as the oracle's (:mod:`fleet.mission.oracle`).  Deterministic: the
+    moves are tried in id order and the first that helps is taken.  The greedy rule alone
+    sent a drone from one side of the field to a spot on the other while a drone there took one
+    on this side (docs/mission.md)."""
+    uavs = sorted(free)
+    out = dict(out)
+
+    def score(o: dict[int, int]) -> tuple[float, float]:
+        f = [finish_s([s for s in sorted(o) if o[s] == u], spots, free[u], drop_xy, speed_m_s,
+                      spot_cost_s) for u in uavs]
+        return round(max(f), 6), round(sum(f), 6)
+
+    best = score(out)
+    sids = sorted(out)
+    for _ in range(IMPROVE_ROUNDS):
+        found = None
+        for s in sids:
+            for u in uavs:
+                if u != out[s]:
+                    cand = {**out, s: u}
+                    sc = score(cand)
+                    if sc < best:
+                        found = (sc, cand)
+                        break
+            if found:
+                break
+        if found is None:
+            for i, s in enumerate(sids):
+                for t in sids[i + 1:]:
+                    if out[s] != out[t]:
+                        cand = {**out, s: out[t], t: out[s]}
+                        sc = score(cand)
+                        if sc < best:
+                            found = (sc, cand)
+                            break
+                if found:
+                    break
+        if found is None:
+            break
+        best, out = found
     return out
+
+
+def first_cost(at: Xy, xy: Xy, drop_xy: Xy) -> float:
+    """What collecting the spot at ``xy`` first, from ``at``, adds over leaving it for a round
+    trip from the zone: the way there and on to the zone, less the round trip it saves.  The
+    spot with the least goes first; after it every spot is a round trip from the zone, in any
+    order.  Before, the spot nearest ``at`` went first, which from the far end of a drone's
+    lanes could be a disc near the zone while the far one was left for the round trip."""
+    return math.dist(at, xy) + math.dist(xy, drop_xy) - 2.0 * math.dist(xy, drop_xy)
 
 
 def open_from(lanes: Sequence[int], carrying: bool) -> int:
@@ -105,9 +176,11 @@ def plan(me: Progress, peers: Sequence[Progress], lane_ends: Mapping[int, tuple[
     at = free[me.uav][1]
     to = assign(where, free, drop_xy, speed_m_s, spot_cost_s)
     got = [sid for sid, u in to.items() if u == me.uav and holder[sid] != me.uav]
-    order = tuple(sorted(own, key=lambda s: (to[s] != me.uav, math.dist(at, where[s]), s)))
+    order = tuple(sorted(own, key=lambda s: (to[s] != me.uav, first_cost(at, where[s], drop_xy), s)))
     if not got:
         return None, order
-    victim = min({holder[s] for s in got}, key=lambda u: (-sum(holder[s] == u for s in got), u))
-    take = sorted((s for s in got if holder[s] == victim), key=lambda s: (math.dist(at, where[s]), s))
+    first = min(got, key=lambda s: (first_cost(at, where[s], drop_xy), s))  # the one I fly first
+    victim = holder[first]
+    take = sorted((s for s in got if holder[s] == victim),
+                  key=lambda s: (first_cost(at, where[s], drop_xy), s))
     return (victim, tuple(take)), order

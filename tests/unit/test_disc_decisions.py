@@ -175,8 +175,8 @@ def test_an_idle_drone_claims_every_disc_given_it_from_one_owner_a_busy_one_none
     peer = Progress(2, 0, 5, 9, (*range(10, 30), 2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1), 10.0, 0.0)
     idle = Progress(1, 0, 2, 4, (), 25.0, 20.0)
     claim, order = spots.plan(idle, [peer], ends, (0.0, 0.0), 2.0, 40.0)
-    assert claim == (2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1)) and order == (), \
-        f"an idle drone takes every spot given it, from one owner, nearest first: {claim}"
+    assert claim == (2, (3 * SPOT_BASE + 1, 2 * SPOT_BASE + 1)) and order == (), \
+        f"an idle drone takes every spot given it, from one owner, the best first first: {claim}"
     lanes = {1: (9,), 2: tuple(range(10, 30))}
     core = SharingCore(1, lanes, ends, drop_xy=(0.0, 0.0))
     core.receive(peer, 1.0)
@@ -185,7 +185,7 @@ def test_an_idle_drone_claims_every_disc_given_it_from_one_owner_a_busy_one_none
         "a drone on its last lane claims nothing"
     out = core.lane_done(9, 3.0)
     claims = [e.msg for e in out if isinstance(e, Send) and type(e.msg).__name__ == "Claim"]
-    assert [(c.victim, c.lanes) for c in claims] == [(2, (2 * SPOT_BASE + 1, 3 * SPOT_BASE + 1))], \
+    assert [(c.victim, c.lanes) for c in claims] == [(2, (3 * SPOT_BASE + 1, 2 * SPOT_BASE + 1))], \
         f"idle, it claims both spots in one claim: {claims}"
 
 
