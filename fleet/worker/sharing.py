@@ -34,6 +34,7 @@ _log = log.get("fleet.worker")
 REPORT_PERIOD_S = 1.0
 HAND_OVER_BEYOND_M = discs.PICK_NOW_WITHIN_M  # closer discs are picked at once (discs.hand_on)
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
+PEERS_SPOT_M = 1.0  # a disc this close to a spot a peer holds is that one (discs lie 2 m apart or more)
 
 
 def _seg_dist(p, a, b) -> float:
@@ -174,8 +175,23 @@ class WorkSharing:
                 return True
         if any(math.dist(p, s) <= SPOT_MINE_M for s in core.spots):
             return True
+        if self.peers_spot(p):
+            return False
         nearest = min(self._plan_lanes, key=lambda t: _seg_dist(p, t[1], t[2]))[0]
         return nearest in core.own or nearest in core.done
+
+    def peers_spot(self, p) -> bool:
+        """Is the disc at ``p`` a spot a live peer holds (its ``Progress.spots``, or one I granted
+        it)?  Then it is that peer's to collect, even in my area: picking it on my way
+        elsewhere sent the peer to an empty spot (docs/mission.md)."""
+        core = self.core
+        for u in core.active() - {self.uav}:
+            if any(math.dist(p, (x, y)) <= PEERS_SPOT_M for _sid, x, y in core.views[u].spots):
+                return True
+        live = core.active()
+        return any(u in live and ln in core.lane_ends and math.dist(p, core.lane_ends[ln][0])
+                   <= PEERS_SPOT_M for ln, u in core.given_to.items() if ln >= SPOT_BASE
+                   and ln not in core.done)
 
     def statistics(self) -> dict:
         return {**self.counts, **self.core.stats, "own": len(self.core.own),
