@@ -13,7 +13,11 @@ kept the fleet waiting (docs/mission.md, "Where scan-first beats the paper").
 drone that would deliver it soonest (ties: lower uav): when it is free of its own lanes and of
 the spot it is flying (never claimable), plus the flight there and to the zone, plus
 ``spot_cost_s`` for the pick and the drop; that drone is then free at the zone.  The same greedy
-rule as ``scan-first``'s central assignment, here computed by each drone from shared data.
+rule as ``scan-first``'s central assignment, here computed by each drone from shared data, then
+improved by single moves and swaps (:func:`improve`) against :func:`finish_s`, which flies each
+drone's spots in the order :func:`plan` gives them: the one with the least :func:`first_cost`
+first, the rest round trips from the zone.  An idle drone claims first from the owner of the
+spot it flies first.
 """
 
 from __future__ import annotations
@@ -43,8 +47,15 @@ def free_at(pos: Xy, lanes_left_m: float, lane_end: Xy | None, busy_s: float,
 def assign(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_xy: Xy,
            speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
     """Spot id -> the drone that collects it.  ``free[uav]`` is :func:`free_at`'s answer for each
-    drone that may collect spots.  Deterministic in its inputs (no order of the mappings
-    matters)."""
+    drone that may collect spots.  :func:`greedy`, then :func:`improve`.  Deterministic in its
+    inputs (no order of the mappings matters)."""
+    return improve(greedy(spots, free, drop_xy, speed_m_s, spot_cost_s), spots, free, drop_xy,
+                   speed_m_s, spot_cost_s)
+
+
+def greedy(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_xy: Xy,
+           speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
+    """The farthest spot first, each to the drone that would deliver it soonest."""
     if not free:
         return {}
     load = {u: free[u] for u in sorted(free)}
@@ -60,7 +71,7 @@ def assign(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_x
         best = min(load, key=lambda u: (round(done_s(u), 6), u))
         out[sid] = best
         load[best] = (done_s(best), drop_xy)
-    return improve(out, spots, free, drop_xy, speed_m_s, spot_cost_s)
+    return out
 
 
 IMPROVE_ROUNDS = 50  # passes of the local search (each one move or swap); ends sooner when none helps
@@ -78,6 +89,14 @@ def finish_s(sids, spots: Mapping[int, Xy], free_uav: tuple[float, Xy], drop_xy:
     return t + (trips + first) / speed_m_s + spot_cost_s * len(sids)
 
 
+def makespan(out: Mapping[int, int], spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]],
+             drop_xy: Xy, speed_m_s: float, spot_cost_s: float) -> tuple[float, float]:
+    """(the last drone's finish, the sum of the finishes) of the assignment ``out``."""
+    f = [finish_s([s for s in sorted(out) if out[s] == u], spots, free[u], drop_xy, speed_m_s,
+                  spot_cost_s) for u in sorted(free)]
+    return round(max(f), 6), round(sum(f), 6)
+
+
 def improve(out: dict[int, int], spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]],
             drop_xy: Xy, speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
     """The greedy answer of :func:`assign` improved by moving one spot to another drone or
@@ -88,11 +107,11 @@ def improve(out: dict[int, int], spots: Mapping[int, Xy], free: Mapping[int, tup
     on this side (docs/mission.md)."""
     uavs = sorted(free)
     out = dict(out)
+    if not out:
+        return out
 
     def score(o: dict[int, int]) -> tuple[float, float]:
-        f = [finish_s([s for s in sorted(o) if o[s] == u], spots, free[u], drop_xy, speed_m_s,
-                      spot_cost_s) for u in uavs]
-        return round(max(f), 6), round(sum(f), 6)
+        return makespan(o, spots, free, drop_xy, speed_m_s, spot_cost_s)
 
     best = score(out)
     sids = sorted(out)

@@ -14,6 +14,7 @@ from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan
 from fleet.mission.claims import SPOT_BASE, Send, SharingCore
 from fleet.fastsim.strategy import Sim
+from fleet.wire.work import Progress
 
 LANES = {1: tuple(range(0, 10)), 2: tuple(range(10, 20)), 3: tuple(range(20, 30))}
 ENDS = {ln: ((float(ln), 0.0), (float(ln), 20.0)) for u in LANES for ln in LANES[u]}
@@ -262,3 +263,69 @@ def test_a_drone_carrying_a_disc_to_the_zone_lets_the_spot_it_would_fly_next_go(
     core.report((5.0, 5.0), True, 3.0, busy_s=20.0)  # picked another disc: delivering it first
     out = core.receive(Claim(2, 0, 1, core.version, (sid,)), 4.0)
     assert out[0].msg.accepted and sid not in core.own, "carrying: the spot is open to a claim"
+
+
+# ---- the order of a drone's spots, the local search, whom an idle drone claims from ------------
+
+def test_from_the_far_end_the_spot_that_saves_its_round_trip_most_goes_first():
+    drop, at = (0.0, 0.0), (40.0, 40.0)
+    near, far = (20.0, 20.0), (25.0, 45.0)  # near: nearer the zone; far: nearer the drone too
+    assert spots.first_cost(at, far, drop) < spots.first_cost(at, near, drop)
+    me = Progress(1, 0, 1, 1, (SPOT_BASE + 1, SPOT_BASE + 2), *at)
+    ends = {SPOT_BASE + 1: (near, near), SPOT_BASE + 2: (far, far)}
+    claim, order = spots.plan(me, [], ends, drop, 2.0, 20.0, first_open=True)
+    assert claim is None and order == (SPOT_BASE + 2, SPOT_BASE + 1), order
+    # flown that way: there, on to the zone, then the near one's round trip
+    t_best = spots.finish_s([SPOT_BASE + 1, SPOT_BASE + 2], {SPOT_BASE + 1: near, SPOT_BASE + 2: far},
+                            (0.0, at), drop, 2.0, 0.0)
+    assert math.isclose(t_best, (math.dist(at, far) + math.dist(far, drop) + 2 * math.dist(near, drop)) / 2.0)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_the_local_search_never_does_worse_than_the_greedy_rule_and_is_a_local_optimum(seed):
+    rng = random.Random(700 + seed)
+    drop = (0.0, -27.0)
+    where = {SPOT_BASE * u + k: (rng.uniform(-45, 45), rng.uniform(-30, 30))
+             for u in (1, 2, 3) for k in range(1, rng.randint(1, 4))}
+    free = {u: (rng.uniform(0, 80), rng.choice([drop, (rng.uniform(-45, 45), 29.0)])) for u in (1, 2, 3)}
+    args = (where, free, drop, 2.0, 20.0)
+    g, got = spots.greedy(*args), spots.assign(*args)
+    assert sorted(got) == sorted(where), f"seed {seed}: every spot once"
+    assert spots.makespan(got, *args) <= spots.makespan(g, *args), f"seed {seed}: worse than greedy"
+    best = spots.makespan(got, *args)
+    for s in where:  # no single move helps any more
+        for u in free:
+            assert spots.makespan({**got, s: u}, *args) >= best, f"seed {seed}: moving {s} to {u}"
+    shuffled = dict(rng.sample(list(where.items()), len(where)))
+    assert spots.assign(shuffled, dict(reversed(list(free.items()))), drop, 2.0, 20.0) == got, \
+        f"seed {seed}: the answer depends on the order of the mappings"
+
+
+def test_the_local_search_undoes_a_crossing_the_greedy_rule_makes():
+    # session 18's case (a) layout 5 as drone 3 saw it when idle: the greedy rule sent drone 1
+    # from the north-east corner to two discs in the west and drone 3 from the north-west to one
+    # in the east
+    drop = (0.0, -27.0)
+    where = {1000002: (26.28, -20.78), 1000001: (22.09, 9.01), 2000004: (-7.73, 17.98),
+             2000001: (-11.42, -4.25), 2000003: (-10.73, 16.14)}
+    free = {1: (11.64, (42.9, 29.1)), 2: (69.39, drop), 3: (11.64, (-42.9, 29.1))}
+    args = (where, free, drop, 2.0, 40.0)
+    g, got = spots.greedy(*args), spots.assign(*args)
+    assert g[2000003] == 1 and g[1000002] == 3, g
+    assert spots.makespan(got, *args) < spots.makespan(g, *args), (g, got)
+
+
+def test_an_idle_drone_claims_first_from_the_owner_of_the_spot_it_flies_first():
+    drop = (0.0, 0.0)
+    east, west = (40.0, 10.0), (-30.0, 30.0)
+    ends = {**ENDS, 2 * SPOT_BASE + 1: (east, east), 3 * SPOT_BASE + 1: (west, west)}
+    busy = tuple(range(0, 30))  # both owners have long lanes left: every spot is given to me
+    p2 = Progress(2, 0, 5, 9, (*busy[:15], 2 * SPOT_BASE + 1), 10.0, 0.0, busy_s=500.0)
+    p3 = Progress(3, 0, 5, 9, (*busy[15:], 3 * SPOT_BASE + 1), -10.0, 0.0, busy_s=500.0)
+    me = Progress(1, 0, 2, 4, (), -40.0, 40.0)  # idle in the north-west
+    claim, _ = spots.plan(me, [p2, p3], ends, drop, 2.0, 20.0)
+    assert claim == (3, (3 * SPOT_BASE + 1,)), \
+        f"one spot from each owner: the claim goes to the owner of the west one, mine first: {claim}"
+    me_e = Progress(1, 0, 2, 4, (), 50.0, 20.0)  # the same, idle in the east
+    claim, _ = spots.plan(me_e, [p2, p3], ends, drop, 2.0, 20.0)
+    assert claim == (2, (2 * SPOT_BASE + 1,)), claim

@@ -364,3 +364,21 @@ def test_three_drones_each_alone_past_the_wait_end_with_one_owner_per_lane():
     own = owners(ws)
     assert all(len(v) == 1 for v in own.values()), f"a lane with two owners: {own}"
     assert set(own) == {ln.id for u in PLAN.uavs for ln in u.lanes}, "a lane nobody owns"
+
+
+def test_a_disc_at_a_spot_a_peer_holds_is_not_mine_to_pick_on_the_way_a_disc_beside_it_is():
+    bus, ws = fleet()
+    lane = PLAN.uavs[0].lanes[2]
+    disc = ((lane.start[0] + lane.end[0]) / 2, (lane.start[1] + lane.end[1]) / 2)
+    assert ws[4].mine(*disc), "in drone 4's area"
+    ws[4].core.hand_over(disc, 1.0)  # drone 4 leaves it for later ...
+    sid = next(ln for ln in ws[4].core.own if ln >= 4 * 1_000_000)
+    claim = Claim(7, 0, 4, ws[4].core.version, (sid,))
+    ws[4].core.receive(claim, 2.0)  # ... and grants it to drone 7
+    assert sid not in ws[4].core.own and ws[4].core.given_to[sid] == 7
+    assert not ws[4].mine(*disc), "granted to a live peer: drone 7 collects it"
+    assert not ws[4].mine(disc[0] + 0.3, disc[1]), "the same disc, a noisy estimate"
+    assert ws[4].mine(disc[0] + 2.0, disc[1]) or ws[4].mine(disc[0] - 2.0, disc[1]), \
+        "a disc 2 m away (discs lie at least 2 m apart) is another one, still mine"
+    ws[4].core.peer_lost(7, 3.0)
+    assert ws[4].mine(*disc), "drone 7 lost: its spots are nobody's to skip"
