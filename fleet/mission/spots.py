@@ -75,6 +75,8 @@ def greedy(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_x
 
 
 IMPROVE_ROUNDS = 50  # passes of the local search (each one move or swap); ends sooner when none helps
+IMPROVE_MAX = 240  # spots x drones above which the greedy answer stands (a big fleet's tick: each
+# pass scores every move and swap, and every drone calls this on its ticks while idle)
 
 
 def finish_s(sids, spots: Mapping[int, Xy], free_uav: tuple[float, Xy], drop_xy: Xy,
@@ -107,7 +109,7 @@ def improve(out: dict[int, int], spots: Mapping[int, Xy], free: Mapping[int, tup
     on this side (docs/mission.md)."""
     uavs = sorted(free)
     out = dict(out)
-    if not out:
+    if not out or len(out) * len(uavs) > IMPROVE_MAX:
         return out
 
     def score(o: dict[int, int]) -> tuple[float, float]:

@@ -329,3 +329,12 @@ def test_an_idle_drone_claims_first_from_the_owner_of_the_spot_it_flies_first():
     me_e = Progress(1, 0, 2, 4, (), 50.0, 20.0)  # the same, idle in the east
     claim, _ = spots.plan(me_e, [p2, p3], ends, drop, 2.0, 20.0)
     assert claim == (2, (2 * SPOT_BASE + 1,)), claim
+
+
+def test_a_big_fleet_keeps_the_greedy_answer_so_a_tick_stays_cheap():
+    rng = random.Random(9)
+    drop = (0.0, 0.0)
+    where = {SPOT_BASE + k: (rng.uniform(-80, 80), rng.uniform(-80, 80)) for k in range(40)}
+    free = {u: (rng.uniform(0, 60), drop) for u in range(1, 25)}
+    assert len(where) * len(free) > spots.IMPROVE_MAX
+    assert spots.assign(where, free, drop, 2.0, 20.0) == spots.greedy(where, free, drop, 2.0, 20.0)
