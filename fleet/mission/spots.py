@@ -13,7 +13,11 @@ kept the fleet waiting (docs/mission.md, "Where scan-first beats the paper").
 drone that would deliver it soonest (ties: lower uav): when it is free of its own lanes and of
 the spot it is flying (never claimable), plus the flight there and to the zone, plus
 ``spot_cost_s`` for the pick and the drop; that drone is then free at the zone.  The same greedy
-rule as ``scan-first``'s central assignment, here computed by each drone from shared data.
+rule as ``scan-first``'s central assignment, here computed by each drone from shared data, then
+improved by single moves and swaps (:func:`improve`) against :func:`finish_s`, which flies each
+drone's spots in the order :func:`plan` gives them: the one with the least :func:`first_cost`
+first, the rest round trips from the zone.  An idle drone claims first from the owner of the
+spot it flies first.
 """
 
 from __future__ import annotations
@@ -43,8 +47,15 @@ def free_at(pos: Xy, lanes_left_m: float, lane_end: Xy | None, busy_s: float,
 def assign(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_xy: Xy,
            speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
     """Spot id -> the drone that collects it.  ``free[uav]`` is :func:`free_at`'s answer for each
-    drone that may collect spots.  Deterministic in its inputs (no order of the mappings
-    matters)."""
+    drone that may collect spots.  :func:`greedy`, then :func:`improve`.  Deterministic in its
+    inputs (no order of the mappings matters)."""
+    return improve(greedy(spots, free, drop_xy, speed_m_s, spot_cost_s), spots, free, drop_xy,
+                   speed_m_s, spot_cost_s)
+
+
+def greedy(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_xy: Xy,
+           speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
+    """The farthest spot first, each to the drone that would deliver it soonest."""
     if not free:
         return {}
     load = {u: free[u] for u in sorted(free)}
@@ -61,6 +72,87 @@ def assign(spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]], drop_x
         out[sid] = best
         load[best] = (done_s(best), drop_xy)
     return out
+
+
+IMPROVE_ROUNDS = 50  # passes of the local search (each one move or swap); ends sooner when none helps
+IMPROVE_MAX = 240  # spots x drones above which the greedy answer stands (a big fleet's tick: each
+# pass scores every move and swap, and every drone calls this on its ticks while idle)
+
+
+def finish_s(sids, spots: Mapping[int, Xy], free_uav: tuple[float, Xy], drop_xy: Xy,
+             speed_m_s: float, spot_cost_s: float) -> float:
+    """When a drone free at ``free_uav`` (seconds, where) has delivered the spots ``sids``: the
+    best first (:func:`first_cost`), the rest round trips from the zone."""
+    t, at = free_uav
+    if not sids:
+        return t
+    trips = sum(2.0 * math.dist(spots[s], drop_xy) for s in sids)
+    first = min(first_cost(at, spots[s], drop_xy) for s in sids)
+    return t + (trips + first) / speed_m_s + spot_cost_s * len(sids)
+
+
+def makespan(out: Mapping[int, int], spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]],
+             drop_xy: Xy, speed_m_s: float, spot_cost_s: float) -> tuple[float, float]:
+    """(the last drone's finish, the sum of the finishes) of the assignment ``out``."""
+    f = [finish_s([s for s in sorted(out) if out[s] == u], spots, free[u], drop_xy, speed_m_s,
+                  spot_cost_s) for u in sorted(free)]
+    return round(max(f), 6), round(sum(f), 6)
+
+
+def improve(out: dict[int, int], spots: Mapping[int, Xy], free: Mapping[int, tuple[float, Xy]],
+            drop_xy: Xy, speed_m_s: float, spot_cost_s: float) -> dict[int, int]:
+    """The greedy answer of :func:`assign` improved by moving one spot to another drone or
+    swapping two, while that lowers (the last drone's finish, the sum of the finishes), the
+    same local search as the oracle's (:mod:`fleet.mission.oracle`).  Deterministic: the
+    moves are tried in id order and the first that helps is taken.  The greedy rule alone
+    sent a drone from one side of the field to a spot on the other while a drone there took one
+    on this side (docs/mission.md)."""
+    uavs = sorted(free)
+    out = dict(out)
+    if not out or len(out) * len(uavs) > IMPROVE_MAX:
+        return out
+
+    def score(o: dict[int, int]) -> tuple[float, float]:
+        return makespan(o, spots, free, drop_xy, speed_m_s, spot_cost_s)
+
+    best = score(out)
+    sids = sorted(out)
+    for _ in range(IMPROVE_ROUNDS):
+        found = None
+        for s in sids:
+            for u in uavs:
+                if u != out[s]:
+                    cand = {**out, s: u}
+                    sc = score(cand)
+                    if sc < best:
+                        found = (sc, cand)
+                        break
+            if found:
+                break
+        if found is None:
+            for i, s in enumerate(sids):
+                for t in sids[i + 1:]:
+                    if out[s] != out[t]:
+                        cand = {**out, s: out[t], t: out[s]}
+                        sc = score(cand)
+                        if sc < best:
+                            found = (sc, cand)
+                            break
+                if found:
+                    break
+        if found is None:
+            break
+        best, out = found
+    return out
+
+
+def first_cost(at: Xy, xy: Xy, drop_xy: Xy) -> float:
+    """What collecting the spot at ``xy`` first, from ``at``, adds over leaving it for a round
+    trip from the zone: the way there and on to the zone, less the round trip it saves.  The
+    spot with the least goes first; after it every spot is a round trip from the zone, in any
+    order.  Before, the spot nearest ``at`` went first, which from the far end of a drone's
+    lanes could be a disc near the zone while the far one was left for the round trip."""
+    return math.dist(at, xy) + math.dist(xy, drop_xy) - 2.0 * math.dist(xy, drop_xy)
 
 
 def open_from(lanes: Sequence[int], carrying: bool) -> int:
@@ -105,9 +197,11 @@ def plan(me: Progress, peers: Sequence[Progress], lane_ends: Mapping[int, tuple[
     at = free[me.uav][1]
     to = assign(where, free, drop_xy, speed_m_s, spot_cost_s)
     got = [sid for sid, u in to.items() if u == me.uav and holder[sid] != me.uav]
-    order = tuple(sorted(own, key=lambda s: (to[s] != me.uav, math.dist(at, where[s]), s)))
+    order = tuple(sorted(own, key=lambda s: (to[s] != me.uav, first_cost(at, where[s], drop_xy), s)))
     if not got:
         return None, order
-    victim = min({holder[s] for s in got}, key=lambda u: (-sum(holder[s] == u for s in got), u))
-    take = sorted((s for s in got if holder[s] == victim), key=lambda s: (math.dist(at, where[s]), s))
+    first = min(got, key=lambda s: (first_cost(at, where[s], drop_xy), s))  # the one I fly first
+    victim = holder[first]
+    take = sorted((s for s in got if holder[s] == victim),
+                  key=lambda s: (first_cost(at, where[s], drop_xy), s))
     return (victim, tuple(take)), order
