@@ -137,3 +137,4 @@ class Inputs(msgspec.Struct, frozen=True):
     more_work_expected: bool = False  # wait for work (shared, scan-first) instead of going home
     delegate: bool = False  # a peer is idle: hand over objects seen instead of picking them
     fleet_done: bool = False  # the fleet's own deliveries reached the discs the operator expects
+    drop_xy: Xy | None = None  # the drop zone's centre as the camera sees it (None: the plan's)

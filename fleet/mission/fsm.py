@@ -8,6 +8,9 @@ and ``await_work`` (area done, but the sharing protocol or the strategy may stil
 A drone goes home when its area and the fleet's shared work are done, or, searching and empty-
 handed, as soon as ``fleet_done`` says the fleet delivered every disc the operator expects.
 
+The drop aims at the zone's centre as the camera sees it (``Inputs.drop_xy``, in the estimate's
+frame: :mod:`fleet.mission.zone_sight`) when the worker has a fresh fix of it, else at the
+plan's ``drop_xy``: the estimate's bias would put the drop that far off.
 The drop zone is entered only with a lease granted with at least ``enter_margin_s`` left; inside,
 the lease is renewed below ``renew_below_s`` and the zone is left at once when less than
 ``exit_margin_s`` is left or the lease is lost.  Pure: no clock, no I/O.
@@ -313,10 +316,11 @@ def _drop(s, inp, now, cfg, out):
             out.append(RenewLease())
             s = msgspec.structs.replace(s, lease_sent_s=now)
     if s.drop_phase == "enter":
-        if _at(inp, cfg.drop_xy, cfg.release_alt_m, cfg):
+        drop = _drop_at(inp, cfg)
+        if _at(inp, drop, cfg.release_alt_m, cfg):
             out.append(Release())
             s = msgspec.structs.replace(s, drop_phase="release", since_s=now, release_sent_s=now)
-        out.append(_goto(cfg.drop_xy, cfg.release_alt_m, cfg))
+        out.append(_goto(drop, cfg.release_alt_m, cfg))
         return s, out
     if s.drop_phase == "release":
         return _releasing(s, inp, now, cfg, out)
@@ -349,8 +353,13 @@ def _releasing(s, inp, now, cfg, out):
         elif now - s.release_sent_s >= cfg.release_retry_s:
             out.append(Release())
             s = msgspec.structs.replace(s, release_sent_s=now)
-    out.append(_goto(cfg.drop_xy, cfg.release_alt_m, cfg))
+    out.append(_goto(_drop_at(inp, cfg), cfg.release_alt_m, cfg))
     return s, out
+
+
+def _drop_at(inp: Inputs, cfg: MissionConfig) -> Xy:
+    """The zone's centre as seen, else as planned."""
+    return inp.drop_xy if inp.drop_xy is not None else cfg.drop_xy
 
 
 def _return(s, inp, now, cfg, out):

@@ -10,7 +10,9 @@ are delivered ones, never picked again; discs in a neighbour's partition (the wi
 down on one disc.  Localisation is the paper's
 (:func:`fleet.vision.localise.locate`), with the camera's own model and size, except for a disc
 big and near the centre (the last metres of a pick), measured by its own known size
-(:func:`fleet.vision.localise.ruler_offset`).  Pure.
+(:func:`fleet.vision.localise.ruler_offset`).  The drop zone's centre is localised too
+(:func:`locate_zone`) when the frame shows it whole: the drop aims at it
+(:mod:`fleet.mission.zone_sight`).  Pure.
 """
 
 from __future__ import annotations
@@ -70,6 +72,36 @@ def localise(result: Result | None, pose: tuple[float, float, float], yaw_rad: f
                      lens.height_px, object_height_m)
         out.append(Fix(fix.e_m, fix.n_m, det.color))
     return out
+
+
+ZONE_EDGE_PX = 3.0  # a zone whose rectangle comes this close to the frame's edge is not whole
+ZONE_SIZE_TOL = (0.5, 1.6)  # the located side over the zone's known side: what is the zone
+
+
+def locate_zone(result: Result | None, pose: tuple[float, float, float], yaw_rad: float,
+                lens: Lens, size_m: tuple[float, float] | None = None,
+                min_height_m: float = 0.5) -> tuple[float, float] | None:
+    """The drop zone's centre on the ground (field frame, the pose's), from a frame that shows
+    it whole: the mean of its four corners, each localised through the lens model (the image of
+    the rectangle's centre is not the centre's image off the axis of a wide lens).  None when
+    the zone is not seen, touches the frame's edge, or (``size_m``: its known width and length)
+    has sides unlike the zone's."""
+    zd = None if result is None else result.drop_zone
+    if zd is None or pose[2] < min_height_m:
+        return None
+    w, h = lens.width_px, lens.height_px
+    if any(x < ZONE_EDGE_PX or y < ZONE_EDGE_PX or x > w - 1 - ZONE_EDGE_PX
+           or y > h - 1 - ZONE_EDGE_PX for x, y in zd.corners):
+        return None
+    pts = [locate(x, y, pose[0], pose[1], pose[2], yaw_rad, lens.model, w, h, 0.0)
+           for x, y in zd.corners]
+    if size_m is not None:
+        sides = [math.hypot(a.e_m - b.e_m, a.n_m - b.n_m) for a, b in zip(pts, pts[1:] + pts[:1])]
+        known = math.sqrt(size_m[0] * size_m[1])
+        lo, hi = ZONE_SIZE_TOL
+        if not all(lo * known <= s <= hi * known for s in sides):
+            return None
+    return (sum(p.e_m for p in pts) / 4, sum(p.n_m for p in pts) / 4)
 
 
 def _ruler_fits(x: float, y: float, r: float, lens: Lens) -> bool:

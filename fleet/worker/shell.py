@@ -5,6 +5,8 @@ history, the newest result of the vision thread (:mod:`fleet.worker.vision_loop`
 localisation at each frame's capture instant, never waited for) turned into the FSM's sighting
 (:mod:`fleet.worker.perception`), the gripper's button, the lease
 updates and operator commands from the peer daemon (:class:`fleet.peer.local.LocalClient`), one
+the drop zone's offset as the camera sees it (:mod:`fleet.mission.zone_sight`: the drop aims
+there, and discs seen inside the zone there are delivered ones), one
 step of the mission FSM (:func:`fleet.mission.fsm.step`), its commands executed
 (:mod:`fleet.worker.execute`), and the ``WorkerReport`` at the fleet's state rate.  With work
 sharing (:mod:`fleet.worker.sharing`) the step also takes the protocol's work and feeds it the
@@ -31,7 +33,7 @@ import msgspec
 from fleet import log
 from fleet.wire import messages as m
 from fleet.gripper import GripperError
-from fleet.mission import fsm
+from fleet.mission import fsm, zone_sight
 from fleet.mission.commands import Inputs
 from fleet.px4 import Px4Error, modes
 from fleet.worker import operator, perception
@@ -76,8 +78,10 @@ class Worker:
         self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
         self.lidar_above_pad_m, self.lidar_below_m = lidar_above_pad_m, lidar_below_m
         self.poses = PoseHistory()
+        zsize = None if zone_box is None else (zone_box[2] - zone_box[0], zone_box[3] - zone_box[1])
         self.vision = VisionLoop(camera, detector, self.poses, object_height_m,
-                                 camera_above_pad_m)
+                                 camera_above_pad_m, zone_size_m=zsize)
+        self.zone_sight = zone_sight.ZoneSight()
         self._look_seq = -1
         self._lidar_offset: tuple[float, float] | None = None  # (PX4 height - range height, when)
         self.report_period_s = 1.0 / state_hz
@@ -163,7 +167,8 @@ class Worker:
                      fix_s=sight.capture_s,
                      gripper_picked=self._held, lease=self.lease.status(now), operator=op,
                      work=work, more_work_expected=more, delegate=delegate,
-                     fleet_done=self._fleet_done())
+                     fleet_done=self._fleet_done(),
+                     drop_xy=zone_sight.drop_xy(self.zone_sight, self.cfg.drop_xy, now))
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
         if self.sharing is not None:
             self.sharing.commands(cmds, now, self.state)
@@ -220,8 +225,12 @@ class Worker:
         look = self.vision.latest_nowait()
         if look is None or now - look.done_s > LOOK_FRESH_S:
             return perception.Sight(False)
-        sight = msgspec.structs.replace(perception.choose(look.fixes, self.zone_box,
-                                                          mine=self.mine),
+        if look.zone_xy is not None:
+            self.zone_sight = zone_sight.fold(self.zone_sight, look.zone_xy, self.cfg.drop_xy,
+                                              look.capture_s)
+        box = (None if self.zone_box is None
+               else zone_sight.box(self.zone_sight, self.zone_box, now))
+        sight = msgspec.structs.replace(perception.choose(look.fixes, box, mine=self.mine),
                                         capture_s=look.capture_s)
         if look.seq != self._look_seq:
             self._look_seq = look.seq
@@ -296,7 +305,10 @@ class Worker:
                       {"kind": ev.kind, "old": str(ev.old), "new": str(ev.new)})
 
     def statistics(self) -> dict[str, Any]:
+        zs = self.zone_sight
         out = {**self.stats, **self.execute.counts, "camera": self.camera.statistics(),
+               "zone_sight": {"fixes": zs.fixes, "refused": zs.refused,
+                              "offset_m": [round(v, 2) for v in zs.offset]},
                "vision": self.vision.statistics(), "link": self.link.statistics()}
         if self.sharing is not None:
             out["sharing"] = self.sharing.statistics()

@@ -2,7 +2,8 @@
 
 The thread (``vision``) takes each new frame from the camera backend (``read_nowait``), runs
 the detector, looks up the pose at the frame's capture instant (:class:`PoseHistory`) and
-localises every detection with it (:func:`fleet.worker.perception.localise`).  The newest
+localises every detection with it (:func:`fleet.worker.perception.localise`), and the drop
+zone's centre when the frame shows it whole (:func:`fleet.worker.perception.locate_zone`).  The newest
 result is kept as a :class:`Look`; the owner loop reads it on its own tick and never waits for
 it, so a slow frame delays no set-point, no FSM step and no lease fence.  A frame whose
 capture instant is outside the pose history (too old, or the clock is off) is dropped and
@@ -36,12 +37,15 @@ class Look:
     capture_s: float
     seq: int
     done_s: float  # when the result was ready (monotonic)
+    zone_xy: tuple[float, float] | None = None  # the drop zone's centre, when seen whole
 
 
 class VisionLoop:
     def __init__(self, camera, detector, poses: PoseHistory, object_height_m: float,
-                 camera_above_pad_m: float, name: str = "vision") -> None:
+                 camera_above_pad_m: float, name: str = "vision",
+                 zone_size_m: tuple[float, float] | None = None) -> None:
         self.camera, self.detector, self.poses = camera, detector, poses
+        self.zone_size_m = zone_size_m  # the drop zone's width and length (what it looks like)
         self.object_height_m, self.above_pad_m = object_height_m, camera_above_pad_m
         self.name = name
         self._latest: Look | None = None
@@ -49,7 +53,7 @@ class VisionLoop:
         self._failure: BaseException | None = None
         self._thread: threading.Thread | None = None
         self.stats = {"frames": 0, "no_pose": 0, "detect_s": 0.0, "max_detect_s": 0.0,
-                      "thread_cpu_s": 0.0}
+                      "thread_cpu_s": 0.0, "zone_fixes": 0}
 
     def start(self) -> None:
         self._thread = threading.Thread(target=self._guard, name=self.name, daemon=True)
@@ -106,7 +110,11 @@ class VisionLoop:
         st["max_detect_s"] = max(st["max_detect_s"], dt)
         fixes = perception.localise(result, cam, pose.yaw_rad, self.camera.lens,
                                     self.object_height_m)
-        self._latest = look = Look(tuple(fixes), frame.capture_s, frame.seq, time.monotonic())
+        zone_xy = perception.locate_zone(result, cam, pose.yaw_rad, self.camera.lens,
+                                         self.zone_size_m)
+        st["zone_fixes"] += zone_xy is not None
+        self._latest = look = Look(tuple(fixes), frame.capture_s, frame.seq, time.monotonic(),
+                                   zone_xy)
         if st["frames"] == 1:
             _log.info("vision: first frame (seq %d) localised %.0f ms after its capture",
                       frame.seq, 1000 * (look.done_s - frame.capture_s))
