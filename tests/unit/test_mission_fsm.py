@@ -294,3 +294,17 @@ def test_a_lane_passed_a_metre_aside_is_flown_and_the_next_one_follows():
                                 anchor=(0.0, 0.0, 3.0))
     s, cmds = fsm.step(s, inp(9.0, 0.8, 3.0), 0.1, CFG)  # short of the end: not flown yet
     assert not [c for c in cmds if isinstance(c, LaneDone)] and s.lanes[0].id == 0
+
+
+def test_the_drop_aims_at_the_zone_as_the_camera_sees_it():
+    s = enter_drop()
+    seen = (1.2, -0.8)  # the estimate's bias puts the zone here in the drone's frame
+    s, cmds = fsm.step(s, inp(0, 0, 2.0, lease=GRANTED, gripper_picked=True, drop_xy=seen), 14.0, CFG)
+    assert Release() not in cmds, "over the surveyed centre is not over the zone seen"
+    assert setpoint(cmds) == GotoEnu(1.2, -0.8, CFG.release_alt_m, 2.0)
+    s, cmds = fsm.step(s, inp(1.1, -0.7, 2.0, lease=GRANTED, gripper_picked=True, drop_xy=seen),
+                       16.0, CFG)
+    assert Release() in cmds and s.drop_phase == "release"
+    s, cmds = fsm.step(s, inp(1.2, -0.8, 2.0, lease=GRANTED, gripper_picked=True, drop_xy=seen),
+                       16.2, CFG)
+    assert setpoint(cmds) == GotoEnu(1.2, -0.8, CFG.release_alt_m, 2.0), "held over it while releasing"
