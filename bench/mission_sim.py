@@ -17,7 +17,16 @@ ratio to the full stack's median, and ``calibration``: the figures the fast simu
 (:mod:`fleet.fastsim.calibration`) holds, measured in these runs (pick times by descents,
 success per descent, time to search altitude, drops).
 
+``--one-drone S``: instead, one drone's full stack (simulator, its camera at the camera
+server's 15 frames per second, its peer and worker) for ``S`` seconds per run, so that the
+machine is not saturated by three drones' renderers, and per run the frames per second the
+camera took and sent and the worker's vision thread processed (between its first frame and its
+stop, from their logs), with the worker's CPU (fraction of one core over its whole life, start-up
+included) and peak RSS; the target is a worker at 15 frames per second under 30 % of a core and
+under 250 MB.
+
     .venv/bin/python bench/mission_sim.py [--runs 5] [--baseline-runs 1] [--seed0 0]
+    .venv/bin/python bench/mission_sim.py --one-drone 150 [--runs 1]
 """
 
 from __future__ import annotations
@@ -73,15 +82,17 @@ def _free_tcp_ports(n: int) -> list[int]:
     return out
 
 
-def private_fleet(out: Path) -> Path:
+def private_fleet(out: Path, drones: int | None = None) -> Path:
     """deploy/local.toml on ports and sockets of its own: other runs on this machine use the
-    same file's fixed ports."""
+    same file's fixed ports; ``drones``: only the roster's first that many."""
     import msgspec
 
     from fleet import config as fconfig
     from fleet.sim.process import free_udp_block
 
     cfg = fconfig.load(str(ROOT / "deploy/local.toml"))
+    if drones is not None:
+        cfg = msgspec.structs.replace(cfg, uav=cfg.uav[:drones])
     ports, mav = _free_tcp_ports(len(cfg.uav)), free_udp_block(len(cfg.uav))
     uavs = [msgspec.structs.replace(
         u, listen=[f"tcp/127.0.0.1:{ports[i]}"],
@@ -93,11 +104,12 @@ def private_fleet(out: Path) -> Path:
     return path
 
 
-def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float) -> dict:
+def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float,
+            drones: int | None = None) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "fleet.cli_main", "sim", "mission", "--no-live", "--seed",
            str(seed), "--wind-m-s", str(wind_m_s), "--out", str(out), "--time-limit-s",
-           str(time_limit_s), "--config", str(private_fleet(out))]
+           str(time_limit_s), "--config", str(private_fleet(out, drones))]
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     seen: dict[str, dict] = {}  # name -> {pid, first, cpu, hwm, last}
@@ -137,7 +149,74 @@ def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float) -> dict:
             "drop_s": [round(b[0] - a[0], 2) for d in drones for a, b in
                        zip(d.get("timeline", []), d.get("timeline", [])[1:]) if a[1] == "drop"],
             "max_in_drop_zone": rep.get("max_in_drop_zone"),
-            "min_separation_m": rep.get("min_separation_m"), "procs": procs}
+            "min_separation_m": rep.get("min_separation_m"), "procs": procs,
+            "frame_rates": _frame_rates(rep)}
+
+
+def _clock_s(line: str) -> float | None:
+    """Seconds of the day of a log line's ``HH:MM:SS.mmm`` stamp."""
+    try:
+        h, m, s = line[:12].split(":")
+        return int(h) * 3600 + int(m) * 60 + float(s)
+    except ValueError:
+        return None
+
+
+def _frame_rates(rep: dict) -> dict:
+    """Per worker and camera, frames per second over the time it was streaming: a worker's
+    vision frames between its first frame and its stop, a camera's frames taken and sent
+    between its ready line and its stop (from their logs)."""
+    import re
+
+    out = {}
+    for name, path in rep.get("logs", {}).items():
+        try:
+            lines = Path(path).read_text(errors="replace").splitlines()
+        except OSError:
+            continue
+        if name.startswith("worker"):
+            first = next((ln for ln in lines if "vision: first frame" in ln), None)
+            last = next((ln for ln in reversed(lines) if "'vision': {'frames':" in ln), None)
+            if first and last:
+                n = int(re.search(r"'vision': \{'frames': (\d+)", last).group(1))
+                span = (_clock_s(last) - _clock_s(first)) % 86400
+                out[name] = {"processed_per_s": round(n / span, 2) if span > 0 else None,
+                             "span_s": round(span, 1)}
+        elif name.startswith("camera"):
+            first = next((ln for ln in lines if "; ready" in ln), None)
+            last = next((ln for ln in reversed(lines) if "camera stopped:" in ln), None)
+            if first and last:
+                span = (_clock_s(last) - _clock_s(first)) % 86400
+                taken = int(re.search(r"'taken': (\d+)", last).group(1))
+                sent = int(re.search(r"'sent': (\d+)", last).group(1))
+                out[name] = {"taken_per_s": round(taken / span, 2) if span > 0 else None,
+                             "sent_per_s": round(sent / span, 2) if span > 0 else None,
+                             "span_s": round(span, 1)}
+    return out
+
+
+def one_drone(runs: int, seed0: int, duration_s: float, tmp: Path) -> dict:
+    """One drone's full stack, ``duration_s`` per run: the worker's frame rate, CPU and RSS."""
+    rows = []
+    for k in range(runs):
+        r = one_run(seed0 + k, 3.0, tmp / f"one{k}", duration_s, drones=1)
+        rates = r["frame_rates"]
+        w, c = rates.get("worker1", {}), rates.get("camera1", {})
+        p = r["procs"].get("worker1", {})
+        rows.append({"seed": r["seed"], "worker_processed_per_s": w.get("processed_per_s"),
+                     "camera_taken_per_s": c.get("taken_per_s"),
+                     "camera_sent_per_s": c.get("sent_per_s"),
+                     "worker_cpu_core": p.get("cpu_core"), "worker_peak_rss_mb": p.get("peak_rss_mb"),
+                     "streaming_s": w.get("span_s"), "procs": r["procs"],
+                     "attempts": r["attempts"], "held": r["held"]})
+    ok = [x for x in rows if x["worker_processed_per_s"] is not None]
+    return {"bench": "mission_sim --one-drone", "duration_s": duration_s, "runs": rows,
+            "targets": {"worker_15_fps_under_30pct_core_and_250_mb": bool(ok) and all(
+                x["worker_processed_per_s"] >= 14.0 and (x["camera_taken_per_s"] or 0) >= 14.5
+                and x["worker_cpu_core"] < 0.30 and x["worker_peak_rss_mb"] < 250 for x in ok)},
+            "note": "15 fps taken by the camera; about 3 % of frames are dropped on the way by "
+                    "the camera server's simulated link (DeliverySpec.drop_rate), so a worker "
+                    "that keeps up processes about 14.5 a second"}
 
 
 def _layout_and_frames(rep: dict) -> tuple[list, dict]:
@@ -240,7 +319,14 @@ def main() -> int:
     ap.add_argument("--seed0", type=int, default=0)
     ap.add_argument("--time-limit-s", type=float, default=600.0)
     ap.add_argument("--tmp", default=None, help="where the run folders go (removed at the end)")
+    ap.add_argument("--one-drone", type=float, default=None, metavar="S",
+                    help="one drone's full stack for S seconds per run: the worker's frame rate")
     args = ap.parse_args()
+    if args.one_drone is not None:
+        with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-", dir=args.tmp) as tmp:
+            print(json.dumps(one_drone(args.runs, args.seed0, args.one_drone, Path(tmp)),
+                             indent=1))
+        return 0
     with tempfile.TemporaryDirectory(prefix="fleet-bench-mission-", dir=args.tmp) as tmp:
         wind = [one_run(args.seed0 + k, 3.0, Path(tmp) / f"w{k}", args.time_limit_s)
                 for k in range(args.runs)]

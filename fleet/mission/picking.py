@@ -80,6 +80,7 @@ class PickState(msgspec.Struct, frozen=True):
     top_since_s: float | None = None  # back at the top without the object since
     seen_xy: drift.Drift | None = None  # the object's apparent place and velocity (None: object_xy)
     seen_s: float | None = None  # when the object was last seen (None: not stepped yet)
+    why: str = ""  # what ended the last failed attempt (for the logs and the report)
 
 
 class Frame(msgspec.Struct, frozen=True):
@@ -147,7 +148,9 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     if s.phase == "press":
         return _press(s, f, cfg)
     if c < cfg.threshold and s.phase == "track":
-        s = msgspec.structs.replace(s, phase="fallback", target_z_m=s.good[2])
+        s = msgspec.structs.replace(s, phase="fallback", target_z_m=s.good[2],
+                                    why=f"lost from view at {f.pos[2]:.2f} m, "
+                                        f"{_offset(s, f, cfg):.2f} m off")
     if s.phase == "fallback":
         return _fallback(s, f, cfg)
     if s.phase == "retreat":
@@ -164,6 +167,11 @@ def _fold(s: PickState, fix: Xy, fix_s: float, cfg: PickConfig) -> PickState:
     else:
         d = drift.fold(d, fix, fix_s, cfg.drift)
     return msgspec.structs.replace(s, seen_xy=d, object_xy=d.xy)
+
+
+def _offset(s: PickState, f: Frame, cfg: PickConfig) -> float:
+    (x, y), _v, _sd = aim(s, f.now, cfg)
+    return ((f.pos[0] - x) ** 2 + (f.pos[1] - y) ** 2) ** 0.5
 
 
 def _press_ready(s: PickState, f: Frame, cfg: PickConfig) -> bool:
@@ -250,7 +258,9 @@ def _press(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]
         return s, _over(s, f, cfg.bottom_alt_m + cfg.hover_above_m, cfg)
     if f.now - s.since_s > cfg.press_timeout_s:
         z = _retreat_z(cfg)
-        s = msgspec.structs.replace(s, phase="retreat", target_z_m=z, good=(ox, oy, z))
+        s = msgspec.structs.replace(s, phase="retreat", target_z_m=z, good=(ox, oy, z),
+                                    why=f"press held nothing at {f.pos[2]:.2f} m, "
+                                        f"{_offset(s, f, cfg):.2f} m off")
         return s, _over(s, f, s.target_z_m, cfg)
     return s, _over(s, f, s.target_z_m, cfg)
 

@@ -169,7 +169,9 @@ class Worker:
                      work=work, more_work_expected=more, delegate=delegate,
                      fleet_done=self._fleet_done(),
                      drop_xy=zone_sight.drop_xy(self.zone_sight, self.cfg.drop_xy, now))
+        before = self.state.pick
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
+        self._pick_retries(before, self.state.pick)
         if self.sharing is not None:
             self.sharing.commands(cmds, now, self.state)
         if self.state.mode == "picking" and now - self._traced_s >= 1.0:
@@ -199,6 +201,14 @@ class Worker:
             off = self._lidar_offset[0]
             return (est[0], est[1], est[2] - off), off
         return est, 0.0
+
+    def _pick_retries(self, before, after) -> None:
+        """A failed attempt of the pick under way: say why (an event and a log line)."""
+        if before is None or after is None or after.attempts <= before.attempts:
+            return
+        _log.info("uav %d: pick attempt %d failed: %s", self.uav, after.attempts, after.why,
+                  extra={"uav": self.uav})
+        self.emit("pick_attempt_failed", after.why, {"attempts": after.attempts, "why": after.why})
 
     def mine(self, e: float, n: float) -> bool:
         """Is the object at (e, n) this drone's to pick: its partition or shared lanes, or the
