@@ -10,7 +10,10 @@ are delivered ones, never picked again; discs in a neighbour's partition (the wi
 down on one disc.  Localisation is the paper's
 (:func:`fleet.vision.localise.locate`), with the camera's own model and size, except for a disc
 big and near the centre (the last metres of a pick), measured by its own known size
-(:func:`fleet.vision.localise.ruler_offset`).  The drop zone's centre is localised too
+(:func:`fleet.vision.localise.ruler_offset`); in the last half metre (a disc of 40 px radius
+or more) wherever it is whole in the frame: there the fitted lens model placed a disc 10 cm
+off 3 cm short (a third of its offset), the ruler within 1.6 cm, and a fix that switched
+between the two as the drone crossed 5 cm off made the hover's offset jump.  The drop zone's centre is localised too
 (:func:`locate_zone`) when the frame shows it whole: the drop aims at it
 (:mod:`fleet.mission.zone_sight`).  Pure.
 """
@@ -30,6 +33,8 @@ from fleet.vision.prior import DISC_DIAMETER_M
 Box = tuple[float, float, float, float]
 RULER_MIN_PX = 12.0  # a disc this big (radius, px) near the centre is measured by its own size
 RULER_REACH = 0.6  # ... while wholly within this fraction of the half-frame from the centre
+RULER_NEAR_PX = 40.0  # a disc this big (the last half metre of a pick) is measured by its size
+RULER_NEAR_REACH = 0.95  # ... anywhere its measured size is whole (not cut by the frame's edge)
 
 
 class Sight(msgspec.Struct, frozen=True):
@@ -108,7 +113,8 @@ def _ruler_fits(x: float, y: float, r: float, lens: Lens) -> bool:
     """Is the disc big enough and near enough the centre for its own size to be the ruler."""
     half = min(lens.width_px, lens.height_px) / 2
     off = math.hypot(x - (lens.width_px - 1) / 2, y - (lens.height_px - 1) / 2)
-    return r >= RULER_MIN_PX and off + r <= RULER_REACH * half
+    reach = RULER_NEAR_REACH if r >= RULER_NEAR_PX else RULER_REACH
+    return r >= RULER_MIN_PX and off + r <= reach * half
 
 
 def choose(fixes: list[Fix] | tuple[Fix, ...], zone_box: Box | None, zone_margin_m: float = 0.5,
