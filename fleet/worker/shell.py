@@ -33,7 +33,7 @@ import msgspec
 from fleet import log
 from fleet.wire import messages as m
 from fleet.gripper import GripperError
-from fleet.mission import fsm, zone_sight
+from fleet.mission import fsm, picking, zone_sight
 from fleet.mission.commands import Inputs
 from fleet.px4 import Px4Error, modes
 from fleet.worker import operator, perception
@@ -172,6 +172,7 @@ class Worker:
         before = self.state.pick
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
         self._pick_retries(before, self.state.pick)
+        self._press_started(before, self.state.pick, pos, now)
         if self.sharing is not None:
             self.sharing.commands(cmds, now, self.state)
         if self.state.mode == "picking" and now - self._traced_s >= 1.0:
@@ -209,6 +210,17 @@ class Worker:
         _log.info("uav %d: pick attempt %d failed: %s", self.uav, after.attempts, after.why,
                   extra={"uav": self.uav})
         self.emit("pick_attempt_failed", after.why, {"attempts": after.attempts, "why": after.why})
+
+    def _press_started(self, before, after, pos, now: float) -> None:
+        """A press begins: log where the drone believes the disc is (against the simulator's
+        truth afterwards, how far off the belief was when the pad came down)."""
+        if after is None or after.phase != "press" or (before is not None
+                                                        and before.phase == "press"):
+            return
+        (x, y), v, sd = picking.aim(after, now, self.cfg.pick)
+        _log.info("uav %d: press at %.2f m, %.3f m off (aim %.3f %.3f, drift %.3f %.3f m/s, "
+                  "sd %.3f m)", self.uav, pos[2], math.hypot(pos[0] - x, pos[1] - y), x, y,
+                  v[0], v[1], sd, extra={"uav": self.uav})
 
     def mine(self, e: float, n: float) -> bool:
         """Is the object at (e, n) this drone's to pick: its partition or shared lanes, or the
