@@ -41,6 +41,7 @@ def drone_summary(events: list, t0: float, end_s: float) -> dict:
     steps: list[float] = []
     step_descents: list[list] = []  # [step_s, descents] per pick held
     pick_since = None
+    fail_why: list[list] = []  # [t_s, why] per failed attempt (the worker's own words)
     for ev in events:
         t = round(ev.stamp_s - t0, 2)
         if ev.kind == "state":
@@ -59,6 +60,8 @@ def drone_summary(events: list, t0: float, end_s: float) -> dict:
                 failed += 1
                 descents += int(fail.group(1))
                 pick_since = None
+        elif ev.kind == "pick_attempt_failed":
+            fail_why.append([t, ev.text])
         elif ev.kind == "picked":
             held += 1
             descents += int(ev.data.get("attempts", 1))
@@ -70,7 +73,8 @@ def drone_summary(events: list, t0: float, end_s: float) -> dict:
         wait_s += end_s - waiting_since
     return {"timeline": timeline, "zone_wait_s": round(wait_s, 1), "picks_tried": tried,
             "picks_held": held, "picks_failed": failed, "pick_attempts": descents,
-            "pick_step_s": steps, "pick_step_descents": step_descents}
+            "pick_step_s": steps, "pick_step_descents": step_descents,
+            "pick_attempts_failed": fail_why}
 
 
 def est_error(samples: list[float]) -> dict:
