@@ -2,13 +2,19 @@
 
 A reader thread (``camera-reader``) connects to the camera's socket (again and again while it
 is not there: the renderer may start after the worker, or restart), reads frames and keeps the
-newest; :meth:`SocketCamera.read_nowait` hands each frame out once.  A frame whose size is not
+last ``QUEUE_FRAMES`` not yet handed out; :meth:`SocketCamera.read_nowait` hands each frame out
+once, oldest first.  Keeping only the newest lost 16 % of a 15 frames/s stream on a loaded
+machine (one drone's full stack: 202 of 1231 frames overwritten unread; frames come in bursts
+when the renderer or the vision thread is descheduled, and one is late now and then); a frame
+takes the vision thread about 2 ms, so a queue of three absorbs a burst and adds at most a few
+milliseconds to the newest frame's latency.  A frame pushed out of a full queue is ``missed``.  A frame whose size is not
 the calibration's is dropped and counted (its lens would be wrong); a broken stream is counted
 and reconnected.  Anything else that kills the thread is raised by the next ``read_nowait``.
 """
 
 from __future__ import annotations
 
+import collections
 import socket
 import threading
 import time
@@ -21,6 +27,7 @@ from fleet.worker.perception import Lens
 
 _log = log.get("fleet.worker.camera")
 RETRY_S = 0.2
+QUEUE_FRAMES = 3
 
 
 class CameraError(FleetError):
@@ -31,8 +38,7 @@ class SocketCamera:
     def __init__(self, address: str, lens: Lens) -> None:
         self.address, self.lens = address, lens
         self._lock = threading.Lock()
-        self._latest: Frame | None = None
-        self._handed_seq = -1
+        self._queue: collections.deque[Frame] = collections.deque()
         self._last_seq: int | None = None
         self._sock: socket.socket | None = None
         self._stop = threading.Event()
@@ -47,11 +53,7 @@ class SocketCamera:
         if self._failure is not None:
             raise CameraError(f"camera reader thread died: {self._failure!r}") from self._failure
         with self._lock:
-            f = self._latest
-            if f is None or f.seq == self._handed_seq:
-                return None
-            self._handed_seq = f.seq
-            return f
+            return self._queue.popleft() if self._queue else None
 
     def statistics(self) -> dict[str, float]:
         with self._lock:
@@ -92,7 +94,8 @@ class SocketCamera:
             self._sock = sock
             with self._lock:  # a restarted camera counts its frames from 0 again
                 self.stats["connects"] += 1
-                self._latest, self._last_seq, self._handed_seq = None, None, -1
+                self._queue.clear()
+                self._last_seq = None
             _log.info("camera %s connected", self.address)
             try:
                 self._read_all(sock)
@@ -126,10 +129,11 @@ class SocketCamera:
                 st["frames"] += 1
                 if self._last_seq is not None and seq > self._last_seq + 1:
                     st["gaps"] += seq - self._last_seq - 1
-                if self._latest is not None and self._latest.seq != self._handed_seq:
+                if len(self._queue) >= QUEUE_FRAMES:
+                    self._queue.popleft()
                     st["missed"] += 1  # never read: the worker was busy
                 self._last_seq = seq
-                self._latest = Frame(image, capture_s, seq)
+                self._queue.append(Frame(image, capture_s, seq))
                 self._latency_s[0] += latency
                 self._latency_s[1] = max(self._latency_s[1], latency)
                 st["reader_cpu_s"] = round(time.thread_time(), 3)

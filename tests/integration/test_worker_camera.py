@@ -111,6 +111,29 @@ def test_a_wrong_size_or_a_garbage_stream_is_counted_never_a_crash(tmp_path):
         server.close()
 
 
+def test_a_burst_of_frames_is_handed_out_in_order_and_only_the_last_three_kept(tmp_path):
+    """Frames that arrive together (a renderer or a vision thread descheduled a moment) are
+    each handed out, oldest first; of a burst longer than the queue the oldest are missed."""
+    path = str(tmp_path / "c.sock")
+    server = camera_wire.listen(path)
+    server.settimeout(5.0)
+    cam = open_camera(f"sim:{path}")
+    try:
+        conn, _ = server.accept()
+        img = np.full((H, W, 3), 5, np.uint8)
+        for seq in range(1, 6):
+            conn.sendall(camera_wire.pack_header(seq, time.monotonic(), img) + img.tobytes())
+        wait_for(lambda: cam.statistics()["frames"] == 5, 5.0, "five frames read")
+        got = []
+        while (f := cam.read_nowait()) is not None:
+            got.append(f.seq)
+        assert got == [3, 4, 5] and cam.statistics()["missed"] == 2
+        conn.close()
+    finally:
+        cam.close()
+        server.close()
+
+
 def _disc_frame(cam_pose: CamPose, disc_e: float, disc_n: float) -> np.ndarray:
     """A red disc of 0.1 m radius on its stand's top (0.3 m), drawn where the lens puts it
     (a flat drawing: building the simulator's full camera takes seconds on a busy machine)."""
