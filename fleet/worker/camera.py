@@ -4,8 +4,8 @@ The contract every backend keeps (the simulator's, a V4L2/OpenCV one, a bridge):
 
 * ``lens``: the calibrated :class:`~fleet.worker.perception.Lens` the worker localises with,
   read from a calibration file (:func:`load_calibration`), never from whatever made the image;
-* ``read_nowait() -> Frame | None``: each frame once, oldest first, of at most the last three
-  not returned before (a worker that falls behind loses the older ones: the three absorb a
+* ``read_nowait() -> Frame | None``: each frame once, oldest first, of at most the last five
+  not returned before (a worker that falls behind loses the older ones: the five absorb a
   burst of frames, never a backlog); never blocks;
 * ``close()``; and ``statistics()`` (frames, gaps in ``seq``, bad input, reconnects).
 

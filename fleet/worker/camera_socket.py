@@ -6,8 +6,9 @@ last ``QUEUE_FRAMES`` not yet handed out; :meth:`SocketCamera.read_nowait` hands
 once, oldest first.  Keeping only the newest lost 16 % of a 15 frames/s stream on a loaded
 machine (one drone's full stack: 202 of 1231 frames overwritten unread; frames come in bursts
 when the renderer or the vision thread is descheduled, and one is late now and then); a frame
-takes the vision thread about 2 ms, so a queue of three absorbs a burst and adds at most a few
-milliseconds to the newest frame's latency.  A frame pushed out of a full queue is ``missed``.  A frame whose size is not
+takes the vision thread about 2 ms, so a queue of five absorbs a burst (with three, 70 of 1209
+were still pushed out there: the thread is descheduled for a third of a second at times) and
+adds about 10 ms at most to the newest frame's latency.  A frame pushed out of a full queue is ``missed``.  A frame whose size is not
 the calibration's is dropped and counted (its lens would be wrong); a broken stream is counted
 and reconnected.  Anything else that kills the thread is raised by the next ``read_nowait``.
 """
@@ -27,7 +28,7 @@ from fleet.worker.perception import Lens
 
 _log = log.get("fleet.worker.camera")
 RETRY_S = 0.2
-QUEUE_FRAMES = 3
+QUEUE_FRAMES = 5
 
 
 class CameraError(FleetError):

@@ -111,7 +111,7 @@ def test_a_wrong_size_or_a_garbage_stream_is_counted_never_a_crash(tmp_path):
         server.close()
 
 
-def test_a_burst_of_frames_is_handed_out_in_order_and_only_the_last_three_kept(tmp_path):
+def test_a_burst_of_frames_is_handed_out_in_order_and_only_the_last_five_kept(tmp_path):
     """Frames that arrive together (a renderer or a vision thread descheduled a moment) are
     each handed out, oldest first; of a burst longer than the queue the oldest are missed."""
     path = str(tmp_path / "c.sock")
@@ -121,13 +121,13 @@ def test_a_burst_of_frames_is_handed_out_in_order_and_only_the_last_three_kept(t
     try:
         conn, _ = server.accept()
         img = np.full((H, W, 3), 5, np.uint8)
-        for seq in range(1, 6):
+        for seq in range(1, 8):
             conn.sendall(camera_wire.pack_header(seq, time.monotonic(), img) + img.tobytes())
-        wait_for(lambda: cam.statistics()["frames"] == 5, 5.0, "five frames read")
+        wait_for(lambda: cam.statistics()["frames"] == 7, 5.0, "seven frames read")
         got = []
         while (f := cam.read_nowait()) is not None:
             got.append(f.seq)
-        assert got == [3, 4, 5] and cam.statistics()["missed"] == 2
+        assert got == [3, 4, 5, 6, 7] and cam.statistics()["missed"] == 2
         conn.close()
     finally:
         cam.close()
