@@ -56,7 +56,6 @@ class PickConfig(msgspec.Struct, frozen=True):
     press_timeout_s: float = 2.0
     retreat_m: float = 0.5  # a press that held nothing climbs this far above the bottom
     hover_above_m: float = 0.08  # pressing but off centre, not yet touching: wait this high
-    press_from_m: float = 0.03  # the press starts only this close to the hover's height
     contact_m: float = 0.035  # below bottom + this the pad may be touching the disc
     max_attempts: int = 5
     speed_m_s: float = 1.0
@@ -198,8 +197,7 @@ def _track(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]
             z, low = s.target_z_m * k, cfg.bottom_alt_m + cfg.hover_above_m
             if z > low or s.target_z_m > low:  # the last step stops clear of the disc's top
                 s = msgspec.structs.replace(s, target_z_m=max(z, low))
-            elif f.pos[2] <= low + cfg.press_from_m and _press_ready(s, f, cfg):
-                # else hold there and centre first; judged at the hover, not on the way down
+            elif _press_ready(s, f, cfg):  # else hold there and centre first
                 s = msgspec.structs.replace(s, phase="press", since_s=f.now, pressed=False,
                                             target_z_m=cfg.bottom_alt_m - cfg.press_m)
     return s, _over(s, f, s.target_z_m, cfg)
