@@ -10,7 +10,12 @@ are delivered ones, never picked again; discs in a neighbour's partition (the wi
 down on one disc.  Localisation is the paper's
 (:func:`fleet.vision.localise.locate`), with the camera's own model and size, except for a disc
 big and near the centre (the last metres of a pick), measured by its own known size
-(:func:`fleet.vision.localise.ruler_offset`).  Pure.
+(:func:`fleet.vision.localise.ruler_offset`); in the last half metre (a disc of 40 px radius
+or more) wherever it is whole in the frame: there the fitted lens model placed a disc 10 cm
+off 3 cm short (a third of its offset), the ruler within 1.6 cm, and a fix that switched
+between the two as the drone crossed 5 cm off made the hover's offset jump.  The drop zone's centre is localised too
+(:func:`locate_zone`) when the frame shows it whole: the drop aims at it
+(:mod:`fleet.mission.zone_sight`).  Pure.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ from fleet.vision.prior import DISC_DIAMETER_M
 Box = tuple[float, float, float, float]
 RULER_MIN_PX = 12.0  # a disc this big (radius, px) near the centre is measured by its own size
 RULER_REACH = 0.6  # ... while wholly within this fraction of the half-frame from the centre
+RULER_NEAR_PX = 40.0  # a disc this big (the last half metre of a pick) is measured by its size
+RULER_NEAR_REACH = 0.95  # ... anywhere its measured size is whole (not cut by the frame's edge)
 
 
 class Sight(msgspec.Struct, frozen=True):
@@ -72,11 +79,42 @@ def localise(result: Result | None, pose: tuple[float, float, float], yaw_rad: f
     return out
 
 
+ZONE_EDGE_PX = 3.0  # a zone whose rectangle comes this close to the frame's edge is not whole
+ZONE_SIZE_TOL = (0.5, 1.6)  # the located side over the zone's known side: what is the zone
+
+
+def locate_zone(result: Result | None, pose: tuple[float, float, float], yaw_rad: float,
+                lens: Lens, size_m: tuple[float, float] | None = None,
+                min_height_m: float = 0.5) -> tuple[float, float] | None:
+    """The drop zone's centre on the ground (field frame, the pose's), from a frame that shows
+    it whole: the mean of its four corners, each localised through the lens model (the image of
+    the rectangle's centre is not the centre's image off the axis of a wide lens).  None when
+    the zone is not seen, touches the frame's edge, or (``size_m``: its known width and length)
+    has sides unlike the zone's."""
+    zd = None if result is None else result.drop_zone
+    if zd is None or pose[2] < min_height_m:
+        return None
+    w, h = lens.width_px, lens.height_px
+    if any(x < ZONE_EDGE_PX or y < ZONE_EDGE_PX or x > w - 1 - ZONE_EDGE_PX
+           or y > h - 1 - ZONE_EDGE_PX for x, y in zd.corners):
+        return None
+    pts = [locate(x, y, pose[0], pose[1], pose[2], yaw_rad, lens.model, w, h, 0.0)
+           for x, y in zd.corners]
+    if size_m is not None:
+        sides = [math.hypot(a.e_m - b.e_m, a.n_m - b.n_m) for a, b in zip(pts, pts[1:] + pts[:1])]
+        known = math.sqrt(size_m[0] * size_m[1])
+        lo, hi = ZONE_SIZE_TOL
+        if not all(lo * known <= s <= hi * known for s in sides):
+            return None
+    return (sum(p.e_m for p in pts) / 4, sum(p.n_m for p in pts) / 4)
+
+
 def _ruler_fits(x: float, y: float, r: float, lens: Lens) -> bool:
     """Is the disc big enough and near enough the centre for its own size to be the ruler."""
     half = min(lens.width_px, lens.height_px) / 2
     off = math.hypot(x - (lens.width_px - 1) / 2, y - (lens.height_px - 1) / 2)
-    return r >= RULER_MIN_PX and off + r <= RULER_REACH * half
+    reach = RULER_NEAR_REACH if r >= RULER_NEAR_PX else RULER_REACH
+    return r >= RULER_MIN_PX and off + r <= reach * half
 
 
 def choose(fixes: list[Fix] | tuple[Fix, ...], zone_box: Box | None, zone_margin_m: float = 0.5,
