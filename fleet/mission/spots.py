@@ -115,31 +115,17 @@ def improve(out: dict[int, int], spots: Mapping[int, Xy], free: Mapping[int, tup
     def score(o: dict[int, int]) -> tuple[float, float]:
         return makespan(o, spots, free, drop_xy, speed_m_s, spot_cost_s)
 
+    def neighbours(o: dict[int, int]):
+        """Every single move, then every swap of two spots held by different drones."""
+        for s in sids:
+            yield from ({**o, s: u} for u in uavs if u != o[s])
+        for i, s in enumerate(sids):
+            yield from ({**o, s: o[t], t: o[s]} for t in sids[i + 1:] if o[s] != o[t])
+
     best = score(out)
     sids = sorted(out)
     for _ in range(IMPROVE_ROUNDS):
-        found = None
-        for s in sids:
-            for u in uavs:
-                if u != out[s]:
-                    cand = {**out, s: u}
-                    sc = score(cand)
-                    if sc < best:
-                        found = (sc, cand)
-                        break
-            if found:
-                break
-        if found is None:
-            for i, s in enumerate(sids):
-                for t in sids[i + 1:]:
-                    if out[s] != out[t]:
-                        cand = {**out, s: out[t], t: out[s]}
-                        sc = score(cand)
-                        if sc < best:
-                            found = (sc, cand)
-                            break
-                if found:
-                    break
+        found = next(((sc, c) for c in neighbours(out) if (sc := score(c)) < best), None)
         if found is None:
             break
         best, out = found

@@ -3,14 +3,10 @@
 A reader thread (``camera-reader``) connects to the camera's socket (again and again while it
 is not there: the renderer may start after the worker, or restart), reads frames and keeps the
 last ``QUEUE_FRAMES`` not yet handed out; :meth:`SocketCamera.read_nowait` hands each frame out
-once, oldest first.  Keeping only the newest lost 16 % of a 15 frames/s stream on a loaded
-machine (one drone's full stack: 202 of 1231 frames overwritten unread; frames come in bursts
-when the renderer or the vision thread is descheduled, and one is late now and then); a frame
-takes the vision thread about 2 ms, so a queue of five absorbs a burst (with three, 70 of 1209
-were still pushed out there: the thread is descheduled for a third of a second at times) and
-adds about 10 ms at most to the newest frame's latency.  A frame pushed out of a full queue is ``missed``.  A frame whose size is not
-the calibration's is dropped and counted (its lens would be wrong); a broken stream is counted
-and reconnected.  Anything else that kills the thread is raised by the next ``read_nowait``.
+once, oldest first (frames come in bursts when the renderer or the vision thread is
+descheduled; why five: docs/worker.md).  A frame pushed out of a full queue is ``missed``.
+A frame whose size is not the calibration's is dropped and counted (its lens would be wrong);
+a broken stream is counted and reconnected.  Anything else that kills the thread is raised by the next ``read_nowait``.
 """
 
 from __future__ import annotations

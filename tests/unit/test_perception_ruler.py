@@ -37,17 +37,23 @@ def rig():
             perception.Lens(cal.model, W, H), FastDetector(vth.DEFAULT))
 
 
+def _placement_error(rig, world, off: tuple[float, float], above_m: float, k: int) -> float:
+    """How far from the disc (at the origin) perception places it, seen from ``off`` at
+    ``above_m`` over its top."""
+    camera, lens, detector = rig
+    cam = (off[0], off[1], TOP + above_m)
+    frame = camera.render(Pose(*cam, 0.4), world, rng=k)
+    result = detector.detect(frame.image, DiscPrior(lens.model, above_m))
+    fixes = perception.localise(result, cam, 0.4, lens, TOP)
+    assert fixes, f"no disc seen from {above_m} m"
+    return math.hypot(fixes[0].e_m, fixes[0].n_m)
+
+
 @pytest.mark.parametrize("above_m", [0.4, 0.7, 1.2])
 def test_a_disc_close_below_is_placed_by_its_own_size(rig, above_m):
-    camera, lens, detector = rig
     world = World([Disc(0, "red", 0.0, 0.0, TOP)], [])
     for k, (dx, dy) in enumerate([(0.05, 0.0), (0.0, -0.05), (-0.035, 0.035)]):
-        cam = (dx, dy, TOP + above_m)
-        frame = camera.render(Pose(*cam, 0.4), world, rng=k)
-        result = detector.detect(frame.image, DiscPrior(lens.model, above_m))
-        fixes = perception.localise(result, cam, 0.4, lens, TOP)
-        assert fixes, f"no disc seen from {above_m} m"
-        err = math.hypot(fixes[0].e_m, fixes[0].n_m)
+        err = _placement_error(rig, world, (dx, dy), above_m, k)
         assert err <= 0.015, f"{above_m} m above, {dx:+.3f} {dy:+.3f} off: {100 * err:.1f} cm"
 
 
@@ -55,14 +61,8 @@ def test_a_disc_close_below_is_placed_by_its_own_size(rig, above_m):
 def test_in_the_last_half_metre_a_disc_well_off_the_axis_is_placed_by_its_own_size(rig, above_m):
     """At the hover over the disc (8 cm above its top, the lens 28 cm) a gust puts it 10-20 cm
     off: the ruler still measures it (the lens model alone placed it a third short there)."""
-    camera, lens, detector = rig
     world = World([Disc(0, "red", 0.0, 0.0, TOP)], [])
     for k, (dx, dy) in enumerate([(0.1, 0.0), (0.0, 0.1), (-0.07, 0.07), (0.15, 0.0),
                                   (0.12, -0.1)]):
-        cam = (dx, dy, TOP + above_m)
-        frame = camera.render(Pose(*cam, 0.4), world, rng=k)
-        result = detector.detect(frame.image, DiscPrior(lens.model, above_m))
-        fixes = perception.localise(result, cam, 0.4, lens, TOP)
-        assert fixes, f"no disc seen from {above_m} m"
-        err = math.hypot(fixes[0].e_m, fixes[0].n_m)
+        err = _placement_error(rig, world, (dx, dy), above_m, k)
         assert err <= 0.02, f"{above_m} m above, {dx:+.3f} {dy:+.3f} off: {100 * err:.1f} cm"
