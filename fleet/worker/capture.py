@@ -91,10 +91,12 @@ class CaptureCamera:
                                                f"{lens.height_px} but {spec} gives {w}x{h}")
         self.lens = lens
         self._lock = threading.Lock()
+        self._arrived = threading.Condition(self._lock)  # a frame, a failure or the end
         self._latest: Frame | None = None
         self._returned = -1
         self._failure: BaseException | None = None
         self.eof = False
+        self._ended = False  # the capture thread is done (end of a video, a failure, closed)
         self._stats = {"frames": 0, "dropped": 0, "read_errors": 0, "rewinds": 0}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._guarded, name="capture", daemon=True)
@@ -109,6 +111,9 @@ class CaptureCamera:
                 self._failure = exc
         finally:
             self._cap.release()
+            with self._arrived:
+                self._ended = True
+                self._arrived.notify_all()
 
     def _run(self) -> None:
         import cv2
@@ -144,6 +149,13 @@ class CaptureCamera:
                     self._stats["dropped"] += 1
                 self._latest = frame
                 self._stats["frames"] += 1
+                self._arrived.notify_all()
+            if self.kind == "file" and frame.seq == 0:
+                # a recording plays from when its first frame is taken, not from when it was
+                # opened (a tool that opens it and then waits would get a later frame)
+                while self._returned < 0 and not self._stop.wait(0.005):
+                    pass
+                t0, k = time.monotonic(), 1
 
     def _stamp(self, grabbed_s: float) -> float:
         """The driver's buffer time when it is on the monotonic clock and plausible."""
@@ -169,15 +181,17 @@ class CaptureCamera:
 
     def wait_frame(self, timeout_s: float) -> Frame:
         """Block until a frame not yet returned arrives (tools: `fleet vision calibrate`)."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            f = self.read_nowait()
-            if f is not None:
-                return f
-            if self.eof or time.monotonic() > deadline:
-                raise CameraError(f"camera {self.spec}: no frame in {timeout_s:g} s"
-                                  + (" (end of the video)" if self.eof else ""))
-            self._stop.wait(0.01)
+        def ready() -> bool:
+            f = self._latest
+            return (f is not None and f.seq > self._returned) or self._ended
+
+        with self._arrived:  # woken by the capture thread: the first frame after the call
+            self._arrived.wait_for(ready, timeout_s)
+        f = self.read_nowait()
+        if f is not None:
+            return f
+        raise CameraError(f"camera {self.spec}: no frame in {timeout_s:g} s"
+                          + (" (end of the video)" if self.eof else ""))
 
     def statistics(self) -> dict[str, int]:
         with self._lock:
