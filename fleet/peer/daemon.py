@@ -156,6 +156,7 @@ class Daemon:
         for s in (self.local, self.fleet):
             if s is not None:
                 s.close()
+        self._stamps.close(self._encoder.timestamp)
         _log.info("peer daemon down", extra={"uav": self.uav})
 
     # -- the owner loop -----------------------------------------------------------------------

@@ -151,7 +151,11 @@ def private_socket_dir(endpoint: str) -> Path | None:
 class StampFile:
     """The last MAVLink signing timestamp of one drone's stream, kept across restarts (so a
     daemon whose clock went back after a restart does not sign frames its peers take for
-    replays).  In tls mode beside the drone's keys, else beside its local socket."""
+    replays).  In tls mode beside the drone's keys, else beside its local socket.  Saved twice a
+    second: created once (0600), then rewritten in place, one fixed-width write each (a rename
+    per save cost the daemon's owner thread a sixth of its time at 24 drones)."""
+
+    WIDTH = 20  # digits: a 48-bit stamp has at most 15
 
     def __init__(self, cfg: "FleetConfig", uav: int) -> None:
         d = cfg.security.keys_dir if cfg.security.mode == "tls" else ""
@@ -159,6 +163,7 @@ class StampFile:
             ep = cfg.local_endpoint(uav)
             d = str(Path(ep.split("/", 1)[1]).parent) if ep.startswith("unixsock") else ""
         self.path = Path(d) / f"uav-{uav}.sigstamp" if d else None
+        self._fd: int | None = None
 
     def load(self) -> int:
         if self.path is None:
@@ -169,8 +174,22 @@ class StampFile:
             return 0
 
     def save(self, stamp: int) -> None:
-        if self.path is not None:
-            try:
-                write_private(self.path, f"{stamp}\n".encode(), force=True)
-            except OSError:
-                pass  # read-only keys folder: the clock alone then
+        if self.path is None:
+            return
+        data = f"{stamp:0{self.WIDTH}d}\n".encode()
+        try:
+            if self._fd is None:
+                write_private(self.path, data, force=True)
+                self._fd = os.open(self.path, os.O_WRONLY)
+            else:
+                os.pwrite(self._fd, data, 0)
+        except OSError:
+            pass  # read-only keys folder: the clock alone then
+
+    def close(self, stamp: int | None = None) -> None:
+        """Save ``stamp`` (when given) a last time and let the file go."""
+        if stamp is not None:
+            self.save(stamp)
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None

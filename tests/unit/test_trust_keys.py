@@ -164,3 +164,20 @@ def test_replayed_frames_of_a_restarted_sender_are_refused_and_its_stamp_survive
     with pytest.raises(DecodeError) as e:
         dec.decode(enc3.encode(CompactState(2, 4), back), 2, now + 0.7)
     assert e.value.kind == "replay"
+
+
+def test_the_stamp_is_rewritten_in_place_and_saved_at_close(tmp_path):
+    from fleet.trust.files import StampFile
+
+    cfg, _ = secured_fleet(tmp_path)
+    stamps = StampFile(cfg, 2)
+    stamps.save(1_000)
+    inode = stamps.path.stat().st_ino
+    for stamp in (123_456_789_012_345, 123_456_789_012_999):
+        stamps.save(stamp)
+        assert StampFile(cfg, 2).load() == stamp  # what a restart reads, after every save
+    assert stamps.path.stat().st_ino == inode  # no new file per save: one write in place
+    assert stat.S_IMODE(stamps.path.stat().st_mode) == 0o600
+    stamps.close(123_456_789_013_000)
+    assert StampFile(cfg, 2).load() == 123_456_789_013_000
+    stamps.close()  # twice: nothing left to let go
