@@ -23,7 +23,9 @@ measured in the same run.  Prints one JSON object::
 - cpu_growth_3_to_48: cpu_pct at the largest size over cpu_pct at 3 (target: at most 3 through
   routers); ``saturated`` (the whole machine busier than 95 % over the window, other users'
   processes included) marks a size whose per-daemon CPU is what the machine could give, not
-  what the daemon wanted: ``fanin_rate_hz`` below ``fanin_expected_hz`` shows states lost.
+  what the daemon wanted: ``fanin_rate_hz`` below ``fanin_expected_hz`` shows states lost,
+  ``fanin_near_hz_per_drone`` and ``fanin_far_hz_per_drone`` where (a router's 2 Hz
+  downsampling of a 10 Hz stream passes about 1.7 a second: a minimum interval, not a rate).
 
 Heavy (about 90 daemons in all): run it alone; ``--sizes 3,12`` for a shorter run.
 """
@@ -39,6 +41,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -143,6 +146,7 @@ class Probe:
         from fleet.peer import zconf
 
         self.lat_ms: list[float] = []
+        self.per_uav: Counter[str] = Counter()  # states heard per drone (its key's uav part)
         self.on = False
         from fleet.trust.files import default_operator
 
@@ -154,6 +158,7 @@ class Probe:
                 frame = sample.payload.to_bytes()
                 stamp = int.from_bytes(frame[-12:-6], "little")
                 self.lat_ms.append((time.time() - stamp / 100_000 - EPOCH_2015) * 1000)
+                self.per_uav[str(sample.key_expr).rsplit("/", 2)[1]] += 1
 
         self.sub = self.session.declare_subscriber(Keys(cfg.fleet).uav_all("state"),
                                                    zconf.direct(cb))
@@ -209,6 +214,18 @@ def expected_hz(cfg: config.FleetConfig) -> float:
     return near * cfg.rates.state_hz + (len(cfg.uav) - near) * far_hz
 
 
+def site_rates(cfg: config.FleetConfig, per_uav: Counter[str], dt: float) -> dict[str, object]:
+    """States a second the probe heard per drone: mean over the drones of its own site (all, in
+    the mesh) and over the far sites' drones (``None`` in the mesh)."""
+    near = [u.id for u in cfg.uav if not cfg.site or u.site == cfg.gcs.site]
+    far = [u.id for u in cfg.uav if u.id not in near]
+
+    def mean(ids: list[int]) -> float | None:
+        return round(sum(per_uav[str(u)] for u in ids) / len(ids) / dt, 2) if ids else None
+
+    return {"fanin_near_hz_per_drone": mean(near), "fanin_far_hz_per_drone": mean(far)}
+
+
 def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int,
             remote_hz: float = 0.0, remote_tel_hz: float = 0.0) -> dict[str, object]:
     cfg, path = fleet_file(n, topo, tmp, remote_hz, remote_tel_hz)
@@ -256,6 +273,7 @@ def run_one(n: int, topo: str, tmp: Path, window_s: float, cycles: int,
             "fanin_samples": len(probe.lat_ms),
             "fanin_rate_hz": round(len(probe.lat_ms) / dt, 1),
             "fanin_expected_hz": expected_hz(cfg),
+            **site_rates(cfg, probe.per_uav, dt),
             "remote_state_hz": remote_hz if topo == "routers" else None,
             "remote_telemetry_hz": remote_tel_hz if topo == "routers" else None,
             "acquire_p50_ms": pct(acq, 0.5), "acquire_samples": len(acq),
