@@ -4,10 +4,11 @@ It declares the drone's liveliness token, publishes the compact state (10 Hz) an
 (2 Hz), keeps the fleet view, answers view queries, mirrors its worker's liveliness, hosts the
 services that plug into it (the drop-zone lease) and serves the worker over the local interface
 (:mod:`fleet.peer.local`).  One owner thread (the caller of :meth:`Daemon.run`) handles the
-inbox and the timers; callbacks only offer to the inbox, except the drop-zone lease's, which
-run its core under the service's own lock (:mod:`fleet.peer.zone`), and every callback is
-direct (:func:`fleet.peer.zconf.direct`).  The peers' states and telemetry have no callback:
-they wait in zenoh's rings until the owner's tick (:func:`fleet.peer.offers.ring`).
+inbox and the timers; callbacks only offer to the inbox, with two exceptions: the compact
+states, a latest-value stream whose callback verifies each frame and keeps it per drone
+(:mod:`fleet.peer.latest`), and the drop-zone lease, whose events run its core in the callback
+under the service's own lock (:mod:`fleet.peer.zone`).  Every callback is direct
+(:func:`fleet.peer.zconf.direct`): it runs on zenoh's receiving thread and returns at once.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
 from fleet.peer.commands import CommandDesk
-from fleet.peer.offers import drain, query_offer, ring, sample_offer, token_offer
+from fleet.peer.offers import query_offer, sample_offer, token_offer, uav_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
@@ -73,7 +74,6 @@ class Daemon:
         self._stop = threading.Event()
         self._failure: BaseException | None = None
         self._decls: list[Any] = []
-        self._state_sub = self._telemetry_sub = None  # zenoh's rings (ring()), once open
         self._worker_token: zenoh.LivelinessToken | None = None
         self.fleet: zenoh.Session | None = None
         self.local: zenoh.Session | None = None
@@ -94,19 +94,18 @@ class Daemon:
                             f"listen {s.listen}, connect {s.connect}, local "
                             f"{cfg.local_endpoint(self.uav)}): {exc}") from None
         f, loc = self.fleet, self.local
-        size = 8 * len(cfg.roster) + 16  # 0.8 s of states at 10 Hz; the owner ticks at 50 Hz
-        self._state_sub, self._telemetry_sub = (ring(f, k.uav_all(t), size)
-                                                for t in ("state", "telemetry"))
         remote = zenoh.Locality.REMOTE
-        # Remote destinations only: the daemon's own subscribers take remote samples only,
-        # and a put that must also consider local delivery costs ~40 us more.
+        # Remote destinations only: the daemon's own `uav/*/*` subscriber ignores its own
+        # samples anyway, and a put that must also consider local delivery costs ~40 us more.
         self._state_pub = f.declare_publisher(
             k.uav(self.uav, "state"), congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.DATA_HIGH, express=True, allowed_destination=remote)
         self._telemetry_pub = f.declare_publisher(k.uav(self.uav, "telemetry"),
                                                   allowed_destination=remote)
         self._decls += [
-            self._state_pub, self._telemetry_pub, self._state_sub, self._telemetry_sub,
+            self._state_pub, self._telemetry_pub,
+            f.declare_subscriber(k.uav_all("*"), uav_offer(inbox, self.latest),
+                                 allowed_origin=remote),
             f.declare_subscriber(k.command("*"), sample_offer(inbox, "command")),
             f.liveliness().declare_subscriber(k.alive_all(), token_offer(inbox, "alive"),
                                               history=True),
@@ -122,8 +121,6 @@ class Daemon:
         self._local_token = loc.liveliness().declare_token(LocalKeys.DAEMON_ALIVE)
         for svc in self.services:
             svc.start(self)
-        self._decls += [f.declare_subscriber(k.uav_all(family), sample_offer(inbox, "uav"),
-                                             allowed_origin=remote) for family in self.families]
         _log.info("peer daemon up: fleet %s, %s, listen %s, connect %s, local %s", cfg.fleet,
                   self.session.mode, self.session.listen, self.session.connect,
                   cfg.local_endpoint(self.uav),
@@ -146,8 +143,9 @@ class Daemon:
     def close(self) -> None:
         for svc in reversed(self.services):
             svc.close()
-        for tok in (self._worker_token, getattr(self, "_token", None),
-                    getattr(self, "_local_token", None)):
+        if self._worker_token is not None:
+            self._worker_token.undeclare()
+        for tok in (getattr(self, "_token", None), getattr(self, "_local_token", None)):
             if tok is not None:
                 tok.undeclare()
         for d in reversed(self._decls):
@@ -198,16 +196,14 @@ class Daemon:
             self.local.put(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
         else:
             self.take_states()
-            for key, payload in drain(self._telemetry_sub):  # the peers' telemetry
-                self._on_uav(Item("uav", key, payload, now), now)
+            for item in self.inbox.take_lazy():  # the peers' telemetry (offered lazily)
+                self.dispatch(item)
             for svc in self.services:
                 svc.tick(now)
             self.commands.tick(now, self.compact_state().state)
 
     def take_states(self) -> None:
-        """Move the states waiting in the ring into the view and the services (owner only)."""
-        for key, payload in drain(self._state_sub):
-            self.latest.offer(key, payload)
+        """Move the states the callback kept into the view and the services (owner only)."""
         for s, t_mono in self.latest.take_nowait():
             self.view.on_state(s, t_mono)
             for svc in self.services:
@@ -393,8 +389,13 @@ _CARRIED = tuple(f for f in m.WorkerReport.__struct_fields__
 
 # inbox tag -> handler method (looked up by name, so subclasses and tests can wrap one)
 _HANDLERS = {
-    "uav": "_on_uav", "command": "_on_command", "alive": "_on_alive",
-    "view_query": "_on_view_query", "local_view_query": "_on_local_view_query",
-    "report": "_on_report", "worker_event": "_on_worker_event",
-    "worker_ack": "_on_worker_ack", "worker_alive": "_on_worker_alive",
+    "uav": "_on_uav",
+    "command": "_on_command",
+    "alive": "_on_alive",
+    "view_query": "_on_view_query",
+    "local_view_query": "_on_local_view_query",
+    "report": "_on_report",
+    "worker_event": "_on_worker_event",
+    "worker_ack": "_on_worker_ack",
+    "worker_alive": "_on_worker_alive",
 }

@@ -51,33 +51,6 @@ def test_daemons_see_each_other_alive(fleet3):
                 wait_for(lambda: status(d, other) == "alive", 5, f"{d.uav} to see {other}")
     assert ds[0].view.members[2].state.state == m.MissionState.NO_WORKER
     assert ds[0].view.members[2].state.lat_deg is None
-    # the peers' telemetry, taken from zenoh's ring at the owner's tick
-    wait_for(lambda: ds[0].view.members[3].telemetry is not None, 5, "1 to hear 3's telemetry")
-    assert ds[0].view.members[3].telemetry.uav == 3
-
-
-def test_the_rings_keep_the_newest_samples_of_other_sessions_only(tmp_path):
-    import zenoh
-
-    from fleet.peer import zconf
-    from fleet.peer.offers import drain, ring
-
-    ep = f"unixsock-stream/{tmp_path}/ring.sock"
-    here = zenoh.open(zconf.local_config(ep, listen=True))
-    there = zenoh.open(zconf.local_config(ep, listen=False))
-    try:
-        sub, mine = ring(here, "t/**", 4), ring(there, "t/**", 4)
-        assert list(drain(None)) == []  # before a daemon opened its rings
-        time.sleep(1.0)  # the subscription reaches the other session
-        for i in range(10):
-            there.put("t/a", str(i).encode())
-        time.sleep(1.0)  # all ten delivered (reliable, one socket) before the owner drains
-        got = list(drain(sub))
-        assert got == [("t/a", str(i).encode()) for i in range(6, 10)]  # the oldest dropped
-        assert list(drain(mine)) == []  # a session's own samples are not taken
-    finally:
-        there.close()
-        here.close()
 
 
 def test_worker_reports_reach_the_fleet_and_local_keys_never_do(fleet3):

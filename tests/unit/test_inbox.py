@@ -1,28 +1,33 @@
-"""The daemon's inbox (fleet/peer/inbox.py): offers never wait, and past its bounds (items or
-payload bytes) an offer is dropped and counted."""
+"""The daemon's inbox (fleet/peer/inbox.py): bounded offers, and lazy offers that wait for the
+owner's tick instead of waking it."""
 
 from __future__ import annotations
 
 from fleet.peer.inbox import Inbox
 
 
-def test_offers_wake_the_owner_in_order():
+def test_a_lazy_offer_does_not_wake_the_owner_and_waits_for_its_tick():
     box = Inbox()
-    assert box.wait_get(0.01) is None
-    assert box.offer("uav", "k/event", b"e1") and box.offer("uav", "k/event", b"e2")
-    assert [box.wait_get(0.05).payload for _ in range(2)] == [b"e1", b"e2"]
-    assert box.statistics() == {"received": 2, "dropped": 0, "queued": 0}
+    assert box.offer_lazy("uav", "k/telemetry", b"t1")
+    assert box.offer_lazy("uav", "k/telemetry", b"t2")
+    assert box.wait_get(0.05) is None  # nothing woke the owner
+    assert box.offer("uav", "k/event", b"e")
+    assert box.wait_get(0.05).payload == b"e"
+    assert [i.payload for i in box.take_lazy()] == [b"t1", b"t2"]
+    assert box.take_lazy() == []
+    assert box.statistics() == {"received": 3, "dropped": 0, "queued": 0}
 
 
-def test_an_offer_past_the_bounds_is_dropped_and_counted():
-    box = Inbox(maxsize=2, max_bytes=1 << 20)
-    assert box.offer("uav", "k", b"1") and box.offer("uav", "k", b"2")
-    assert not box.offer("uav", "k", b"3")
-    assert box.statistics() == {"received": 2, "dropped": 1, "queued": 2}
-    box.wait_get(0)
-    assert box.offer("uav", "k", b"4")  # room again once the owner took one
+def test_lazy_and_woken_offers_share_the_bounds():
+    box = Inbox(maxsize=3, max_bytes=1 << 20)
+    assert box.offer_lazy("uav", "k", b"1") and box.offer("uav", "k", b"2")
+    assert box.offer_lazy("uav", "k", b"3")
+    assert not box.offer("uav", "k", b"4") and not box.offer_lazy("uav", "k", b"5")
+    assert box.statistics()["dropped"] == 2
+    box.take_lazy()
+    assert box.offer("uav", "k", b"6")  # room again once the tick took them
     small = Inbox(max_bytes=10)
-    assert small.offer("uav", "kk", b"12345678")
-    assert not small.offer("uav", "kk", b"x")  # the bytes waiting count
-    small.wait_get(0)
+    assert small.offer_lazy("uav", "kk", b"12345678")
+    assert not small.offer("uav", "kk", b"x")  # the bytes waiting lazily count too
+    small.take_lazy()
     assert small.offer("uav", "kk", b"x")
