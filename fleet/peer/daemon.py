@@ -143,9 +143,8 @@ class Daemon:
     def close(self) -> None:
         for svc in reversed(self.services):
             svc.close()
-        if self._worker_token is not None:
-            self._worker_token.undeclare()
-        for tok in (getattr(self, "_token", None), getattr(self, "_local_token", None)):
+        for tok in (self._worker_token, getattr(self, "_token", None),
+                    getattr(self, "_local_token", None)):
             if tok is not None:
                 tok.undeclare()
         for d in reversed(self._decls):
