@@ -43,9 +43,16 @@ def via(pos: Xy, target: Xy, zone: Box, margin_m: float = 1.5, fence: Box | None
         clear_m: float = 0.3) -> Xy:
     """``zone`` is the drop zone's box; lines must stay ``clear_m`` off it, detours turn at
     corners ``margin_m`` out, or at ``fence`` (the field's bounding box) where that is nearer.
-    A drone in the zone (or going into it) is let through: that is the ``drop`` state's job."""
+    A drone going into the zone is let through: that is the ``drop`` state's job.  A drone in
+    it or within ``clear_m`` of it (leaving after a drop, or blown in by a gust on the strip
+    by the field's edge) leaves by the side that makes the shortest way on, unless its line
+    on misses the zone itself."""
     inner = (zone[0] - clear_m, zone[1] - clear_m, zone[2] + clear_m, zone[3] + clear_m)
-    if inside(pos, inner) or inside(target, inner) or not crosses(pos, target, inner):
+    if inside(target, inner):
+        return target
+    if inside(pos, inner):
+        return target if not crosses(pos, target, zone) else _exit(pos, target, inner, fence)
+    if not crosses(pos, target, inner):
         return target
     x0, y0, x1, y1 = zone[0] - margin_m, zone[1] - margin_m, zone[2] + margin_m, zone[3] + margin_m
     corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
@@ -57,7 +64,7 @@ def via(pos: Xy, target: Xy, zone: Box, margin_m: float = 1.5, fence: Box | None
         corners = clamped
     # a strip narrower than the margin between the zone and the field's edge is for what lies in
     # it (or next to the zone): a drone passing through it to go on would brush the zone
-    near = _gap(target, zone) < margin_m
+    near = _gap(target, zone) < margin_m or _gap(pos, zone) < margin_m  # (or the drone is in it)
     ok = [not inside(c, inner) and (near or not narrow[i]) for i, c in enumerate(corners)]
     best: tuple[float, Xy] | None = None
     for i, c in enumerate(corners):
@@ -79,3 +86,22 @@ def via(pos: Xy, target: Xy, zone: Box, margin_m: float = 1.5, fence: Box | None
 def _gap(p: Xy, box: Box) -> float:
     """How far ``p`` is from the box (0 inside it)."""
     return math.hypot(max(box[0] - p[0], 0.0, p[0] - box[2]), max(box[1] - p[1], 0.0, p[1] - box[3]))
+
+
+def _exit(pos: Xy, target: Xy, inner: Box, fence: Box | None, step_m: float = 0.3,
+          tie_m: float = 0.5) -> Xy:
+    """The point just outside ``inner`` straight out of its nearest side from ``pos`` (the least
+    time over the zone); of sides as near within ``tie_m``, the one that makes the shortest way
+    on to ``target``.  A side the fence leaves no room past is skipped; with none, ``target``."""
+    x0, y0, x1, y1 = inner
+    out: list[tuple[float, float, Xy]] = []
+    for c in ((x0 - step_m, pos[1]), (x1 + step_m, pos[1]), (pos[0], y0 - step_m),
+              (pos[0], y1 + step_m)):
+        if fence is not None:
+            c = (min(max(c[0], fence[0]), fence[2]), min(max(c[1], fence[1]), fence[3]))
+        if not inside(c, inner):
+            out.append((math.dist(pos, c), math.dist(pos, c) + math.dist(c, target), c))
+    if not out:
+        return target
+    nearest = min(d for d, _, _ in out)
+    return min((o for o in out if o[0] <= nearest + tie_m), key=lambda o: o[1])[2]

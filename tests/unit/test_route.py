@@ -48,3 +48,29 @@ def test_a_drone_going_past_the_zone_does_not_squeeze_through_a_narrow_strip_at_
     assert math.dist(path[-1], target) < 1e-9, path
     assert not any(crosses(a, b, INNER) for a, b in zip(path, path[1:])), path
     assert all(y > ZONE[3] for _x, y in path[1:-1]), f"through the 0.5 m strip south of the zone: {path}"
+
+
+@pytest.mark.parametrize("start", [(0.75, -8.9), (-0.7, -8.9), (-0.1, -8.3), (-0.1, -8.65),
+                                   (-2.1, -6.0)])
+@pytest.mark.parametrize("target", [(0.0, 0.0), (1.23, -3.37), (-4.4, -8.1), (6.0, 6.0)])
+def test_a_drone_in_the_strip_or_blown_into_the_zone_leaves_it_without_crossing_it(start, target):
+    """A patch point of the 0.5 m strip south of the zone, and places a gust can push a drone
+    flying it to (into the zone, 0.2 m in; its 0.3 m clearance; its west side): seen in a
+    full-stack run, the survivor flew straight north across the zone from there while the zone
+    was closed for a drone landed in it."""
+    path = fly(start, target, hops=8)
+    assert math.dist(path[-1], target) < 1e-9, path
+    zone_legs = [(a, b) for a, b in zip(path, path[1:]) if crosses(a, b, ZONE)]
+    assert len(zone_legs) <= 1 and all(a == start for a, _ in zone_legs), path  # out first
+    out = path[1] if zone_legs else start
+    assert math.dist(start, out) <= 0.5 + 0.3 + 0.5, path  # by the nearest side, not across
+    assert not any(crosses(a, b, INNER) for a, b in zip(path[1:], path[2:])), path
+    assert all(FENCE[0] <= x <= FENCE[2] and FENCE[1] <= y <= FENCE[3] for x, y in path), path
+
+
+def test_a_drone_leaving_after_its_drop_goes_out_by_the_side_towards_its_way_on():
+    centre = (0.0, -6.5)
+    assert via(centre, (0.0, 0.0), ZONE, fence=FENCE) == pytest.approx((0.0, -3.9))
+    assert via(centre, (8.0, -6.5), ZONE, fence=FENCE) == pytest.approx((2.6, -6.5))  # east
+    assert via(centre, (8.0, -5.0), ZONE, fence=FENCE) == pytest.approx((2.6, -6.5))
+    assert via((2.6, -6.5), (8.0, -5.0), ZONE, fence=FENCE) == (8.0, -5.0)  # then on, straight
