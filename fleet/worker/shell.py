@@ -3,11 +3,10 @@
 Per tick: PX4 telemetry and events (:class:`fleet.px4.Px4Link`), the pose into the pose
 history, the newest result of the vision thread (:mod:`fleet.worker.vision_loop`: detection and
 localisation at each frame's capture instant, never waited for) turned into the FSM's sighting
-(:mod:`fleet.worker.perception`), the gripper's button, the lease
-updates and operator commands from the peer daemon (:class:`fleet.peer.local.LocalClient`), one
-the drop zone's offset as the camera sees it (:mod:`fleet.mission.zone_sight`: the drop aims
-there, and discs seen inside the zone there are delivered ones), one
-step of the mission FSM (:func:`fleet.mission.fsm.step`), its commands executed
+(:mod:`fleet.worker.perception`), the drop zone's offset as the camera sees it
+(:mod:`fleet.mission.zone_sight`: the drop aims there, and discs seen inside the zone there are
+delivered ones), the gripper's button, the lease updates and operator commands from the peer
+daemon (:class:`fleet.peer.local.LocalClient`), one step of the mission FSM (:func:`fleet.mission.fsm.step`), its commands executed
 (:mod:`fleet.worker.execute`), and the ``WorkerReport`` at the fleet's state rate.  With work
 sharing (:mod:`fleet.worker.sharing`) the step also takes the protocol's work and feeds it the
 FSM's lane commands.

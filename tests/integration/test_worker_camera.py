@@ -5,6 +5,7 @@ line naming the thread)."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -89,12 +90,23 @@ def test_sim_backend_reads_pixels_capture_instants_and_counts_gaps(tmp_path):
         src.close()
 
 
-def test_a_wrong_size_or_a_garbage_stream_is_counted_never_a_crash(tmp_path):
+@contextlib.contextmanager
+def served_camera(tmp_path):
+    """A ``sim:`` camera and the listening socket it connects to (a renderer's place), closed
+    after."""
     path = str(tmp_path / "c.sock")
     server = camera_wire.listen(path)
     server.settimeout(5.0)
     cam = open_camera(f"sim:{path}")
     try:
+        yield cam, server
+    finally:
+        cam.close()
+        server.close()
+
+
+def test_a_wrong_size_or_a_garbage_stream_is_counted_never_a_crash(tmp_path):
+    with served_camera(tmp_path) as (cam, server):
         conn, _ = server.accept()
         small = np.zeros((10, 20, 3), np.uint8)
         conn.sendall(camera_wire.pack_header(1, time.monotonic(), small) + small.tobytes())
@@ -106,19 +118,12 @@ def test_a_wrong_size_or_a_garbage_stream_is_counted_never_a_crash(tmp_path):
         wait_for(lambda: cam.statistics()["connects"] >= 2, 5.0, "a reconnection")
         conn.close()
         assert cam.read_nowait() is None
-    finally:
-        cam.close()
-        server.close()
 
 
 def test_a_burst_of_frames_is_handed_out_in_order_and_only_the_last_five_kept(tmp_path):
     """Frames that arrive together (a renderer or a vision thread descheduled a moment) are
     each handed out, oldest first; of a burst longer than the queue the oldest are missed."""
-    path = str(tmp_path / "c.sock")
-    server = camera_wire.listen(path)
-    server.settimeout(5.0)
-    cam = open_camera(f"sim:{path}")
-    try:
+    with served_camera(tmp_path) as (cam, server):
         conn, _ = server.accept()
         img = np.full((H, W, 3), 5, np.uint8)
         for seq in range(1, 8):
@@ -129,9 +134,6 @@ def test_a_burst_of_frames_is_handed_out_in_order_and_only_the_last_five_kept(tm
             got.append(f.seq)
         assert got == [3, 4, 5, 6, 7] and cam.statistics()["missed"] == 2
         conn.close()
-    finally:
-        cam.close()
-        server.close()
 
 
 def _disc_frame(cam_pose: CamPose, disc_e: float, disc_n: float) -> np.ndarray:
