@@ -48,6 +48,10 @@ class Rates(Strict):
     state_hz: Annotated[float, msgspec.Meta(gt=0, le=100)] = 10.0
     telemetry_hz: Annotated[float, msgspec.Meta(gt=0, le=50)] = 2.0
     local_view_hz: Annotated[float, msgspec.Meta(gt=0, le=50)] = 2.0
+    # a daemon of a roster this big takes the other drones' samples from zenoh's FIFO at its
+    # 50 Hz tick (less CPU in a big fleet, up to 20 ms later), a smaller one as they come
+    # (docs/real-drones.md, section 10); 0: always at the tick
+    batch_from: Annotated[int, msgspec.Meta(ge=0)] = 12
 
 
 class Status(Strict):

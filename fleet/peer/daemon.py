@@ -4,11 +4,11 @@ It declares the drone's liveliness token, publishes the compact state (10 Hz) an
 (2 Hz), keeps the fleet view, answers view queries, mirrors its worker's liveliness, hosts the
 services that plug into it (the drop-zone lease) and serves the worker over the local interface
 (:mod:`fleet.peer.local`).  One owner thread (the caller of :meth:`Daemon.run`) handles the
-inbox and the timers; callbacks only offer to the inbox, with two exceptions: the compact
-states, a latest-value stream whose callback verifies each frame and keeps it per drone
-(:mod:`fleet.peer.latest`), and the drop-zone lease, whose events run its core in the callback
-under the service's own lock (:mod:`fleet.peer.zone`).  Every callback is direct
-(:func:`fleet.peer.zconf.direct`): it runs on zenoh's receiving thread and returns at once.
+inbox and the timers; direct callbacks (:func:`fleet.peer.zconf.direct`) only offer to the inbox,
+except two: the compact states' (verified into a slot per drone: :mod:`fleet.peer.latest`) and
+the drop-zone lease's (its core, under its own lock: :mod:`fleet.peer.zone`).  In a fleet of
+``rates.batch_from`` drones or more the other drones' ``uav/*/*`` samples have no callback: they
+wait in zenoh's FIFO until the owner drains them (:func:`fleet.peer.offers.queued`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from fleet.keys import Keys, LocalKeys, parse_uav
 from fleet.mavlink.state import CompactState, StateEncoder
 from fleet.peer import zconf
 from fleet.peer.commands import CommandDesk
-from fleet.peer.offers import query_offer, sample_offer, token_offer, uav_offer
+from fleet.peer.offers import drain, query_offer, queued, sample_offer, token_offer, uav_offer
 from fleet.peer.inbox import Inbox, Item
 from fleet.peer.intake import Accepted, Intake
 from fleet.peer.latest import LatestStates
@@ -75,6 +75,7 @@ class Daemon:
         self._failure: BaseException | None = None
         self._decls: list[Any] = []
         self._worker_token: zenoh.LivelinessToken | None = None
+        self._uav_sub: zenoh.Subscriber | None = None  # the peers' uav/*/* (offers.queued)
         self.fleet: zenoh.Session | None = None
         self.local: zenoh.Session | None = None
         self.commands = CommandDesk(uav, self._put_ack, self._put_command, self.clock.wall)
@@ -94,18 +95,20 @@ class Daemon:
                             f"listen {s.listen}, connect {s.connect}, local "
                             f"{cfg.local_endpoint(self.uav)}): {exc}") from None
         f, loc = self.fleet, self.local
-        remote = zenoh.Locality.REMOTE
-        # Remote destinations only: the daemon's own `uav/*/*` subscriber ignores its own
-        # samples anyway, and a put that must also consider local delivery costs ~40 us more.
+        remote, n = zenoh.Locality.REMOTE, len(cfg.roster)
+        self._uav_sub = (queued(f, k.uav_all("*"), 32 * n + 256)  # 3.2 s of the fleet's states
+                         if n >= cfg.rates.batch_from else None)
+        peers = self._uav_sub if self._uav_sub is not None else f.declare_subscriber(
+            k.uav_all("*"), uav_offer(inbox, self.latest), allowed_origin=remote)
+        # Remote destinations only: its `uav/*/*` takes remote samples only, and a put that must
+        # also consider local delivery costs ~40 us more.
         self._state_pub = f.declare_publisher(
             k.uav(self.uav, "state"), congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.DATA_HIGH, express=True, allowed_destination=remote)
         self._telemetry_pub = f.declare_publisher(k.uav(self.uav, "telemetry"),
                                                   allowed_destination=remote)
         self._decls += [
-            self._state_pub, self._telemetry_pub,
-            f.declare_subscriber(k.uav_all("*"), uav_offer(inbox, self.latest),
-                                 allowed_origin=remote),
+            self._state_pub, self._telemetry_pub, peers,
             f.declare_subscriber(k.command("*"), sample_offer(inbox, "command")),
             f.liveliness().declare_subscriber(k.alive_all(), token_offer(inbox, "alive"),
                                               history=True),
@@ -201,8 +204,14 @@ class Daemon:
                 svc.tick(now)
             self.commands.tick(now, self.compact_state().state)
 
-    def take_states(self) -> None:
-        """Move the states the callback kept into the view and the services (owner only)."""
+    def take_states(self, limit: int = 4096) -> None:
+        """The peers' queued samples taken, the fresh states to the view and services (owner)."""
+        now = self.clock.monotonic()
+        for key, payload in drain(self._uav_sub, limit):
+            if key.endswith("/state"):
+                self.latest.offer(key, payload)
+            else:
+                self._on_uav(Item("uav", key, payload, now), now)
         for s, t_mono in self.latest.take_nowait():
             self.view.on_state(s, t_mono)
             for svc in self.services:
@@ -260,14 +269,10 @@ class Daemon:
         elif parts[2] == "worker":
             self.view.on_worker_token(uav, item.payload)
 
-    def _on_view_query(self, item: Item, now: float) -> None:
+    def _on_view_query(self, item: Item, now: float) -> None:  # the fleet's or the worker's
         q: zenoh.Query = item.payload
-        q.reply(self.keys.uav(self.uav, "view"), m.encode(self.fleet_view(now)))
-        q.drop()
-
-    def _on_local_view_query(self, item: Item, now: float) -> None:
-        q: zenoh.Query = item.payload
-        q.reply(LocalKeys.VIEW, m.encode(self.fleet_view(now)))
+        q.reply(LocalKeys.VIEW if item.tag == "local_view_query" else
+                self.keys.uav(self.uav, "view"), m.encode(self.fleet_view(now)))
         q.drop()
 
     def _on_report(self, item: Item, now: float) -> None:
@@ -388,13 +393,8 @@ _CARRIED = tuple(f for f in m.WorkerReport.__struct_fields__
 
 # inbox tag -> handler method (looked up by name, so subclasses and tests can wrap one)
 _HANDLERS = {
-    "uav": "_on_uav",
-    "command": "_on_command",
-    "alive": "_on_alive",
-    "view_query": "_on_view_query",
-    "local_view_query": "_on_local_view_query",
-    "report": "_on_report",
-    "worker_event": "_on_worker_event",
-    "worker_ack": "_on_worker_ack",
-    "worker_alive": "_on_worker_alive",
+    "uav": "_on_uav", "command": "_on_command", "alive": "_on_alive",
+    "view_query": "_on_view_query", "local_view_query": "_on_view_query",
+    "report": "_on_report", "worker_event": "_on_worker_event",
+    "worker_ack": "_on_worker_ack", "worker_alive": "_on_worker_alive",
 }

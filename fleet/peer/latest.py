@@ -1,18 +1,17 @@
-"""The latest verified compact state of every other drone, kept by the zenoh callback itself.
+"""The latest verified compact state of every other drone.
 
 The compact state is a "latest value wins" stream (STYLE.md point 3): a daemon needs each
-neighbour's newest state, never a backlog of old ones.  So its samples skip the inbox: the
-subscriber's callback checks the signature and decodes the frame (pure work of a few
-microseconds, no zenoh call, no wait) and stores the result in a slot per drone.  Verifying
-*in* the callback is what makes the slot safe to keep: a forged or replayed frame is counted
-and dropped before it could displace a genuine one.  The owner thread takes the fresh slots
-with :meth:`LatestStates.take_nowait` before it handles anything else, so the fleet view and the
-zone services see states in the order they came relative to the inbox's other items.
-
-Saves the inbox hop (a thread wake-up: 20-100 us on a busy 2-core board) on the fleet's
-busiest stream.  Bad frames are counted under ``state/<kind>`` exactly as the inbox path
-counted them (:class:`fleet.peer.intake.Intake`, own instance, behind a lock: zenoh may call
-back from several threads).
+neighbour's newest state, never a backlog of old ones.  So its samples skip the inbox:
+:meth:`LatestStates.offer` checks the signature and decodes the frame and keeps the result in a
+slot per drone.  It runs in the subscriber's callback as each frame comes (pure work of a few
+microseconds, no zenoh call, no wait), or, in a big fleet, on the owner thread as it drains
+zenoh's FIFO (:func:`fleet.peer.offers.queued`).  Verifying before keeping is what makes the
+slot safe: a forged or replayed frame is counted and dropped before it could displace a genuine
+one.  The owner takes the fresh slots with :meth:`LatestStates.take_nowait` before it handles
+anything else, so the fleet view and the zone services see states in the order they came
+relative to the inbox's other items.  Bad frames are counted under ``state/<kind>`` as the
+inbox path counts them (:class:`fleet.peer.intake.Intake`, own instance, behind a lock: zenoh
+may call back from several threads).
 """
 
 from __future__ import annotations
@@ -43,8 +42,8 @@ class LatestStates:
         self.received = 0  # frames that passed intake (not counting drops)
 
     def offer(self, key: str, payload: bytes) -> None:
-        """From the zenoh callback: verify, decode, keep as the sender's latest; never blocks
-        beyond this short lock."""
+        """Verify, decode, keep as the sender's latest; never blocks beyond this short lock.
+        From the zenoh callback, or from the owner as it drains the FIFO."""
         with self._lock:
             t_mono = self._mono()
             uav = self._uav_of.get(key)

@@ -1,8 +1,12 @@
 """The zenoh callbacks of the daemon and the ground station: each copies key and payload out and
 offers them to an inbox (or a latest-value slot) without waiting, then returns (STYLE.md point
-3); each is direct (:func:`fleet.peer.zconf.direct`), run on zenoh's receiving thread."""
+3); each is direct (:func:`fleet.peer.zconf.direct`), run on zenoh's receiving thread.  And the
+big fleet's queued subscriber (:func:`queued`): no Python touches its samples until the owner
+drains them."""
 
 from __future__ import annotations
+
+from typing import Iterator
 
 import zenoh
 
@@ -21,9 +25,9 @@ def sample_offer(inbox: Inbox, tag: str):
 
 
 def uav_offer(inbox: Inbox, latest: LatestStates):
-    """The fleet's ``uav/*/*`` samples: compact states to their latest-value slot, telemetry to
-    the inbox without waking the owner (it takes them at its next tick), the rest to the
-    inbox."""
+    """The fleet's ``uav/*/*`` samples as they come: compact states to their latest-value slot,
+    telemetry to the inbox without waking the owner (it takes them at its next tick), the rest
+    to the inbox."""
 
     def cb(sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -35,6 +39,27 @@ def uav_offer(inbox: Inbox, latest: LatestStates):
             inbox.offer("uav", key, sample.payload.to_bytes())
 
     return zconf.direct(cb)
+
+
+def queued(session: zenoh.Session, key: str, capacity: int) -> zenoh.Subscriber:
+    """A subscriber to the other drones' ``key`` whose samples wait in zenoh's own bounded FIFO
+    until the owner thread takes them with :func:`drain` at its tick: no Python runs per sample
+    on zenoh's receiving thread, which is what a daemon of a big fleet pays most for
+    (docs/real-drones.md, section 10).  Nothing is dropped unseen: a full FIFO holds zenoh's
+    receiving thread back (flow control to the sender) until the owner drains it, so every
+    sample is still verified, and counted when bad, in the order it came."""
+    return session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity),
+                                      allowed_origin=zenoh.Locality.REMOTE)
+
+
+def drain(sub: zenoh.Subscriber | None, limit: int) -> Iterator[tuple[str, bytes]]:
+    """(key, payload) of the samples waiting in a :func:`queued` subscriber, oldest first, at
+    most ``limit`` of them (the owner's other work waits for no longer than that)."""
+    for _ in range(limit if sub is not None else 0):
+        sample = sub.try_recv()
+        if sample is None:
+            return
+        yield str(sample.key_expr), sample.payload.to_bytes()
 
 
 def token_offer(inbox: Inbox, tag: str):

@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from fleet import config
 from fleet.wire import messages as m
 from fleet.keys import Keys
 from fleet.peer.daemon import Daemon
@@ -21,8 +22,10 @@ from tests.trust_sessions import member, stranger
 
 
 @pytest.fixture
-def fleet3(tmp_path):
-    cfg, _ = make(tmp_path, 3)
+def fleet3(tmp_path, request):
+    batch_from = getattr(request, "param", None)  # see test_daemons_see_each_other_alive
+    cfg, _ = make(tmp_path, 3, **({} if batch_from is None else
+                                  {"rates": config.Rates(batch_from=batch_from)}))
     daemons = [Daemon(cfg, u) for u in cfg.roster]
     threads = []
     for d in daemons:
@@ -43,6 +46,7 @@ def status(d: Daemon, uav: int) -> str:
     return d.view.status(uav, time.monotonic())
 
 
+@pytest.mark.parametrize("fleet3", [None, 0], ids=["as_they_come", "queued"], indirect=True)
 def test_daemons_see_each_other_alive(fleet3):
     cfg, ds = fleet3
     for d in ds:
@@ -51,6 +55,51 @@ def test_daemons_see_each_other_alive(fleet3):
                 wait_for(lambda: status(d, other) == "alive", 5, f"{d.uav} to see {other}")
     assert ds[0].view.members[2].state.state == m.MissionState.NO_WORKER
     assert ds[0].view.members[2].state.lat_deg is None
+    # the peers' telemetry, taken at the owner's tick
+    wait_for(lambda: ds[0].view.members[3].telemetry is not None, 5, "1 to hear 3's telemetry")
+    assert ds[0].view.members[3].telemetry.uav == 3
+
+
+def test_a_queued_subscriber_holds_the_sender_back_instead_of_dropping(tmp_path):
+    import zenoh
+
+    from fleet.peer import zconf
+    from fleet.peer.offers import drain, queued
+
+    ep = f"unixsock-stream/{tmp_path}/fifo.sock"
+    here = zenoh.open(zconf.local_config(ep, listen=True))
+    there = zenoh.open(zconf.local_config(ep, listen=False))
+    n = 3000  # far past the FIFO's 8 and the socket's buffers: the sender must be held back
+    try:
+        sub, mine = queued(here, "t/**", 8), queued(there, "t/**", 8)
+        assert list(drain(None, 10)) == []  # before a daemon opened its subscriber
+        time.sleep(1.0)  # the subscription reaches the other session
+        sent = []
+
+        def send():
+            for i in range(n):
+                there.put("t/a", b"%05d" % i + bytes(2000),
+                          congestion_control=zenoh.CongestionControl.BLOCK)
+            sent.append(time.monotonic())
+
+        t = threading.Thread(target=send, daemon=True)
+        t.start()
+        time.sleep(1.0)
+        assert not sent, "the sender was not held back by the full FIFO"
+        assert len(list(drain(sub, 5))) == 5  # at most `limit` at a time
+        got = 5
+        deadline = time.monotonic() + 30
+        while got < n and time.monotonic() < deadline:
+            batch = list(drain(sub, 100))
+            assert all(k == "t/a" and int(p[:5]) == got + i for i, (k, p) in enumerate(batch))
+            got += len(batch)
+            time.sleep(0.001) if not batch else None
+        t.join(5)
+        assert got == n and sent  # every sample, in order, none dropped
+        assert list(drain(mine, 10)) == []  # a session's own samples are not taken
+    finally:
+        there.close()
+        here.close()
 
 
 def test_worker_reports_reach_the_fleet_and_local_keys_never_do(fleet3):

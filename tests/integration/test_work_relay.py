@@ -11,6 +11,7 @@ import time
 
 import pytest
 
+from fleet import config
 from fleet.keys import Keys
 from fleet.mission import fsm
 from fleet.wire import work as sm
@@ -30,9 +31,11 @@ LANES_OF = {1: (0, 1, 2, 3), 2: (), 3: (4,)}
 ENDS = {i: ((0.0, 2.0 * i), (20.0, 2.0 * i)) for i in range(5)}
 
 
-@pytest.fixture
-def relayed(tmp_path):
-    cfg, _ = make(tmp_path, 3)
+@pytest.fixture(params=[None, 0], ids=["as_they_come", "queued"])
+def relayed(tmp_path, request):
+    # rates.batch_from 0: the daemons take the peers' samples from zenoh's FIFO at their tick
+    cfg, _ = make(tmp_path, 3, **({} if request.param is None else
+                                  {"rates": config.Rates(batch_from=request.param)}))
     daemons = [Daemon(cfg, u, services=[WorkRelay(u, cfg.fleet)]) for u in cfg.roster]
     threads = []
     clients: dict[int, LocalClient] = {}

@@ -73,10 +73,13 @@ def family_totals(counts: dict[str, int]) -> Counter:
     return c
 
 
-def test_flood_of_malformed_payloads(tmp_path, fleet):
+@pytest.mark.parametrize("batch_from", [None, 0], ids=["as_they_come", "queued"])
+def test_flood_of_malformed_payloads(tmp_path, fleet, batch_from):
     # plain mode: a session of no certificate must reach the daemons for their own checks to
     # be tested (on the secured fleet the access control stops it first: tests/system/test_trust)
-    cfg, path = make(tmp_path, 3, secure=False)
+    # batch_from 0: the daemons take the peers' samples from zenoh's FIFO (held back when full)
+    cfg, path = make(tmp_path, 3, secure=False, **({} if batch_from is None else
+                                                   {"rates": config.Rates(batch_from=0)}))
     cfg = msgspec.structs.replace(cfg, security=msgspec.structs.replace(
         cfg.security, max_drift_ms=60000))
     path.write_text(config.dumps(cfg))
