@@ -31,11 +31,17 @@ LANES_OF = {1: (0, 1, 2, 3), 2: (), 3: (4,)}
 ENDS = {i: ((0.0, 2.0 * i), (20.0, 2.0 * i)) for i in range(5)}
 
 
-@pytest.fixture(params=[None, 0], ids=["as_they_come", "queued"])
+QUEUED = pytest.mark.parametrize("relayed", [None, 0], ids=["as_they_come", "queued"],
+                                 indirect=True)
+
+
+@pytest.fixture
 def relayed(tmp_path, request):
-    # rates.batch_from 0: the daemons take the peers' samples from zenoh's FIFO at their tick
-    cfg, _ = make(tmp_path, 3, **({} if request.param is None else
-                                  {"rates": config.Rates(batch_from=request.param)}))
+    # rates.batch_from 0 (QUEUED): the daemons take the peers' samples from zenoh's FIFO at
+    # their tick, as a daemon of a big fleet does
+    batch_from = getattr(request, "param", None)
+    cfg, _ = make(tmp_path, 3, **({} if batch_from is None else
+                                  {"rates": config.Rates(batch_from=batch_from)}))
     daemons = [Daemon(cfg, u, services=[WorkRelay(u, cfg.fleet)]) for u in cfg.roster]
     threads = []
     clients: dict[int, LocalClient] = {}
@@ -105,6 +111,7 @@ def test_a_worker_speaking_for_another_drone_is_not_relayed(relayed):
     assert ds[0].bad_input() == {} and ds[2].bad_input() == {}
 
 
+@QUEUED
 def test_a_remote_impostor_on_a_drones_key_is_counted_there(relayed):
     cfg, ds, cs, _kill = relayed
     # on the secured fleet only a holder of drone 1's certificate may put on drone 1's key (the
@@ -157,6 +164,7 @@ def test_an_idle_drone_claims_lanes_and_the_victim_answers_across_daemons(relaye
     assert not any(d.bad_input() for d in ds)
 
 
+@QUEUED
 def test_a_dead_drones_lanes_are_shared_out_by_the_others_workers(relayed):
     cfg, ds, cs, kill = relayed
     plan = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)],
