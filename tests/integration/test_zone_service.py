@@ -24,8 +24,12 @@ LEASE = config.Lease(duration_s=1.5, enter_margin_s=0.6, renew_before_s=0.8)
 
 
 @pytest.fixture
-def zoned(tmp_path):
-    cfg, _ = make(tmp_path, 3, lease=LEASE)
+def zoned(tmp_path, request):
+    # param 0: rates.batch_from 0, the daemons take the peers' samples from zenoh's FIFO at
+    # their tick, as a daemon of a big fleet does
+    batch_from = getattr(request, "param", None)
+    cfg, _ = make(tmp_path, 3, lease=LEASE, **({} if batch_from is None else
+                                               {"rates": config.Rates(batch_from=batch_from)}))
     daemons = [Daemon(cfg, u, services=[ZoneService(cfg, u)]) for u in cfg.roster]
     errors: dict[int, BaseException] = {}
     threads = []
@@ -66,6 +70,7 @@ def _wait_update(c: LocalClient, zone: str, pred, timeout_s: float, what: str):
                                  None), timeout_s, what, every_s=0.0)
 
 
+@pytest.mark.parametrize("zoned", [None, 0], ids=["as_they_come", "queued"], indirect=True)
 def test_a_worker_acquires_and_releases_through_its_daemon(zoned):
     cfg, daemons, _threads, errors = zoned
     zone = cfg.zone[0].name
