@@ -9,7 +9,7 @@ figures are of three kinds, none fitted to a mission time:
   own set-point rules (the 1 s carrot of ``fleet.worker.frames.carrot``, the wind trim of
   ``fleet.worker.trim``), read from those modules, so the simulator flies what they fly;
 * the camera as measured (``docs/vision.md``, ``bench/vision_accuracy.py``: recall and the
-  localisation error at 3 m), and the gripper as measured in full-stack missions
+  localisation error at 3 m; the worker's frame rate and latency), and the gripper as measured in full-stack missions
   (``bench/mission_sim.py``: success per descent, the magnet's radius of ``fleet/sim/magnet.py``);
 * what the full stack spends that this simulator does not fly: the start-up before the drones
   are at search altitude (processes, PX4 ready, arming), from the full stack's timelines.
@@ -45,6 +45,10 @@ VISION_RECALL = 0.952  # docs/vision.md, condition "all" (blur, JPEG, shadows, d
 VISION_ERR_3M_P50_M = 0.018  # docs/vision.md: localisation error at 3 m, median 1.7-2.0 cm
 EST_FAST_M = 0.02  # docs/worker.md: the position estimate's fast wander (2 cm over 1.5 s)
 MAGNET_RADIUS_M = 0.08  # fleet/sim/magnet.py: takes a disc within 8 cm
+# docs/mission.md: the worker's vision thread in the full stack, 12 frames/s, each fix 0.23 s
+# from its frame's capture to the FSM
+FRAME_PERIOD_S = 1 / 12
+FRAME_LATENCY_S = 0.23
 CARROT_S = 1.0  # fleet.worker.frames.carrot's horizon: a set-point speed x 1 s ahead
 # the fast simulator's own climb to search altitude is 2.2-3.0 s with these physics
 # (tests/unit/test_fastsim_calibration.py); the rest of the full stack's 10.3-11.4 s is start-up
@@ -67,4 +71,5 @@ def full_stack(wind_m_s: float = 3.0, wind_gust_m_s: float = 1.0, gust_m_s2: flo
                      vz_down_m_s=lim.z_vel_down_m_s, acc_hor_m_s2=lim.acc_hor_m_s2,
                      carrot_s=CARROT_S, wind_m_s=wind_m_s, wind_gust_m_s=w.wind_gust_m_s,
                      wind_gust_tau_s=w.wind_gust_tau_s, drag_per_s=w.drag_per_s,
-                     accel_gust_m_s2=w.gust_sigma_m_s2, accel_gust_tau_s=w.gust_tau_s, trim=True)
+                     accel_gust_m_s2=w.gust_sigma_m_s2, accel_gust_tau_s=w.gust_tau_s, trim=True,
+                     frame_period_s=FRAME_PERIOD_S, frame_latency_s=FRAME_LATENCY_S)

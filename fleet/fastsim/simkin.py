@@ -49,6 +49,10 @@ class SimParams:
     trim: bool = False  # the worker's lean into the wind (fleet.worker.trim.WindTrim)
     land_m_s: float = 0.7
     battery_s: float = 1500.0  # full to empty
+    # the camera: a frame at most this often, its fix reaching the FSM this long after its
+    # capture (0, 0: a frame every step, at once)
+    frame_period_s: float = 0.0
+    frame_latency_s: float = 0.0
 
 
 @dataclass

@@ -2,7 +2,8 @@
 
 Each drone is stepped on its own clock: every 0.05 s (20 Hz camera and control) while picking or
 at the drop zone, every 0.25 s while searching or in transit, so a mission of several minutes
-takes about a second.  Strategies:
+takes about a second; the full-stack preset's camera runs at its own frame rate and latency
+(:meth:`Sim._camera`).  Strategies:
 
 * ``riscuer``: the paper - static partitions, pick at once, return and resume, home when done;
 * ``scan-first``: everyone scans its partition without picking, then the sighted discs (merged
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import math
 import random
+import dataclasses
 from dataclasses import dataclass
 
 import msgspec
@@ -61,6 +63,11 @@ class Agent:
     link: SimLink | None = None
     mine: object = None
     mine_cache: tuple | None = None
+    # the camera (SimParams.frame_period_s, frame_latency_s): frames captured, not yet seen,
+    # as (capture_s, fix or None); the newest seen one, which the worker repeats until the next
+    frames: list = dataclasses.field(default_factory=list)
+    seen_frame: tuple = (None, None)
+    next_frame_s: float = 0.0
 
     @property
     def core(self) -> SharingCore | None:
@@ -208,7 +215,7 @@ class Sim:
 
     def _inputs(self, a: Agent) -> Inputs:
         d = a.drone
-        obj = simkin.detect(d, self.discs, self.p, self.rng)
+        obj, fix_s = self._camera(a)
         if obj is not None and a.mine is not None and not self._mine(a, obj):
             obj = None  # perception's filter: not this drone's to pick
         more = delegate = False
@@ -222,9 +229,25 @@ class Sim:
                 or self.home_when_delivered and self.all_delivered_s is not None)
         return Inputs((d.pos[0], d.pos[1], d.pos[2]), (d.vel[0], d.vel[1], d.vel[2]),
                       landed=d.landed, battery_frac=battery, seen=obj is not None, object_xy=obj,
+                      fix_s=fix_s if obj is not None else None,
                       gripper_picked=d.holding is not None,
                       lease=self.lease.status(a.uav, self.now), work=w, more_work_expected=more,
                       delegate=delegate, operator="go_home" if home else None)
+
+    def _camera(self, a: Agent):
+        """The fix the FSM has now, and its capture instant: with ``frame_period_s`` 0, a frame
+        captured at every step and seen at once; else frames at that period, each seen
+        ``frame_latency_s`` after its capture, the newest repeated until the next is seen."""
+        p = self.p
+        if p.frame_period_s <= 0.0:
+            return simkin.detect(a.drone, self.discs, p, self.rng), None
+        if self.now >= a.next_frame_s:
+            a.frames.append((self.now, simkin.detect(a.drone, self.discs, p, self.rng)))
+            a.next_frame_s = max(a.next_frame_s + p.frame_period_s, self.now)
+        while a.frames and a.frames[0][0] + p.frame_latency_s <= self.now + 1e-9:
+            a.seen_frame = a.frames.pop(0)
+        capture_s, obj = a.seen_frame
+        return obj, capture_s
 
     def _mine(self, a: Agent, obj) -> bool:
         """``a.mine`` (perception's filter), asked again only when the estimate moves more than

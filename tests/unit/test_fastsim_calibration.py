@@ -51,9 +51,11 @@ def test_a_pick_that_holds_at_the_first_descent_takes_as_long_as_in_the_full_sta
 
 @pytest.mark.xfail(strict=True, reason=(
     "issue 18, open: since issue 11's picking (the press waits until the drift filter puts the "
-    "pad within 6 cm) a failed descent costs the full stack 10.3 s, the fast simulator 7.0 s: "
-    "its fixes have no frame latency, no 10-12 frames/s and no estimate drift, so it re-centres "
-    "at once; strict, so a model that closes the gap makes this fail until the mark goes"))
+    "pad within 6 cm) a failed descent costs the full stack 10.3 s, the fast simulator 6-7 s: "
+    "its camera has the full stack's 12 frames/s and 0.23 s latency since session 10, but its "
+    "descents fail by a draw at the touch with the pad centred, where the full stack's miss by "
+    "8-16 cm and re-centre; strict, so a model that closes the gap makes this fail until the "
+    "mark goes"))
 def test_a_failed_descent_costs_what_it_costs_in_the_full_stack(picks):
     steps, _, _ = picks
     first = statistics.median(s for s, k in steps if k == 1)

@@ -73,3 +73,27 @@ def test_predict_flies_the_given_layout_and_sends_everyone_home_once_all_are_del
     assert out["discs"] == 2 and out["all_delivered_rate"] == 1.0, out
     assert out["all_delivered_s"] < out["mission_s"] < out["all_delivered_s"] + 60.0, \
         "the operator's go_home: landed soon after the last delivery, not after the whole scan"
+
+
+def test_the_full_stack_camera_sees_each_frame_late_and_repeats_it_until_the_next():
+    from fleet.fastsim import simkin
+
+    p = simkin.SimParams(p_detect_centre=1.0, noise_base_m=0.0, noise_per_m=0.0,
+                         frame_period_s=0.1, frame_latency_s=0.25)
+    sim = Sim(SMALL, "shared", 3, layout=[(5.0, 20.0)], params=p)
+    a = sim.agents[0]
+    a.drone.pos = [5.0, 20.0, 3.0]  # right above the disc
+    seen = []
+    for k in range(12):  # the FSM's 20 Hz ticks over 0.55 s
+        sim.now = 0.05 * k
+        seen.append(sim._camera(a))
+    # nothing until the first frame (captured at 0) is 0.25 s old; then each frame's fix with
+    # its capture instant, held until the next one is old enough (one frame per 0.1 s)
+    assert seen[:5] == [(None, None)] * 5
+    assert [round(t, 2) for _, t in seen[5:]] == [0.0, 0.0, 0.1, 0.1, 0.2, 0.2, 0.3]
+    assert all(xy == (5.0, 20.0) for xy, _ in seen[5:])
+    # without a frame period (bench/mission.py's default) a frame every step, seen at once
+    plain = Sim(SMALL, "shared", 3, layout=[(5.0, 20.0)])
+    plain.agents[0].drone.pos = [5.0, 20.0, 3.0]
+    xy, fix_s = plain._camera(plain.agents[0])
+    assert fix_s is None and xy is not None and abs(xy[0] - 5.0) < 0.5
