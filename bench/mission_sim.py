@@ -35,6 +35,7 @@ import argparse
 import json
 import math
 import random
+import shutil
 import socket
 import statistics
 import subprocess
@@ -141,6 +142,7 @@ def one_run(seed: int, wind_m_s: float, out: Path, time_limit_s: float,
     drones = rep.get("drones", {}).values()
     return {"layout": layout, "frames_per_s": frames, "seed": seed, "wind_m_s": wind_m_s, "exit": proc.returncode,
             "stopped_because": rep.get("stopped_because"),
+            "run_dir": str(rep_path[-1].parent) if rep_path else str(out),
             "mission_time_s": rep.get("mission_time_s"), "objects": rep.get("objects"),
             "delivered": rep.get("delivered"), "attempts": picks.get("attempts", 0),
             "held": picks.get("held", 0), "step_s": picks.get("step_s", []),
@@ -312,6 +314,25 @@ def summary(runs: list[dict]) -> dict:
     }
 
 
+def keep_failed(runs: list[dict], keep: str | None) -> None:
+    """Move the run folder of every run that did not deliver every disc or did not exit 0 out
+    of the temporary folder (its logs, truth and recording are what a diagnosis needs); each
+    such run's ``run_dir`` then names where it is kept, and the others' is set to None."""
+    where: Path | None = Path(keep) if keep else None
+    for r in runs:
+        src = Path(r["run_dir"])
+        if r["exit"] == 0 and r["delivered"] == r["objects"] or not src.exists():
+            r["run_dir"] = None
+            continue
+        if where is None:
+            where = Path(tempfile.mkdtemp(prefix="fleet-bench-failed-"))  # 0700
+        where.mkdir(mode=0o700, parents=True, exist_ok=True)
+        dst = where / f"seed{r['seed']}-wind{r['wind_m_s']:g}-{src.name}"
+        shutil.move(str(src), dst)
+        r["run_dir"] = str(dst)
+        print(f"kept the folder of a run that fell short: {dst}", file=sys.stderr)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
@@ -319,6 +340,9 @@ def main() -> int:
     ap.add_argument("--seed0", type=int, default=0)
     ap.add_argument("--time-limit-s", type=float, default=600.0)
     ap.add_argument("--tmp", default=None, help="where the run folders go (removed at the end)")
+    ap.add_argument("--keep-failed", default=None, metavar="DIR",
+                    help="where the folders of runs that did not deliver every disc or did not "
+                         "exit 0 are kept (default: a new private folder, made when needed)")
     ap.add_argument("--one-drone", type=float, default=None, metavar="S",
                     help="one drone's full stack for S seconds per run: the worker's frame rate")
     args = ap.parse_args()
@@ -332,6 +356,7 @@ def main() -> int:
                 for k in range(args.runs)]
         calm = [one_run(args.seed0 + k, 0.0, Path(tmp) / f"c{k}", args.time_limit_s)
                 for k in range(args.baseline_runs)]
+        keep_failed(wind + calm, args.keep_failed)
     w, c = summary(wind), summary(calm)
     pred = prediction(wind, 3.0)
     full, fast = w.get("mission_time_s_median"), pred["mission_time_s_median"]
