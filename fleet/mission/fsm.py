@@ -51,11 +51,7 @@ class MissionConfig(msgspec.Struct, frozen=True):
     release_retry_s: float = 2.0
     release_timeout_s: float = 6.0
     skip_radius_m: float = 1.0
-    # a disc picked this close to a spot lane's point ends that lane: the point is where the
-    # finder's estimate put the disc, a minute or more ago, and two drones' estimates drift
-    # apart by a metre or more (the full stack's GPS: est_err_m 1.2 m); at 1.0 m a courier
-    # flew back to where it picked, then on to the stale point, before its next work
-    spot_radius_m: float = 2.5
+    spot_radius_m: float = 1.0  # a disc picked this close to a spot lane's point ends that lane
     keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box (x0, y0, x1, y1)
     fence: tuple[float, float, float, float] | None = None  # the field's bounding box
     pick: picking.PickConfig = picking.PickConfig()
@@ -110,15 +106,6 @@ def _passed(inp: Inputs, lane, cfg: MissionConfig) -> bool:
     ux, uy = (x1 - x0) / length, (y1 - y0) / length
     dx, dy = inp.pos[0] - x0, inp.pos[1] - y0
     return dx * ux + dy * uy >= length and abs(dx * uy - dy * ux) <= cfg.lookahead_m
-
-
-def _look_alt(lane, cfg: MissionConfig) -> float:
-    """Where a lane is searched from: a spot (a lane with a dwell) from the field's search
-    altitude, the picking's top, whatever the drone's layer (from the top layer, 4.6 m, a disc
-    2 m off the image centre is too small for the detector, whose range is 1-4 m: a courier
-    hovered 3 s over a spot another drone's estimate had put 2 m off and never saw its disc);
-    a plan lane from the drone's own layer."""
-    return min(cfg.search_alt_m, cfg.pick.top_alt_m) if lane.dwell_s > 0 else cfg.search_alt_m
 
 
 def _goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
@@ -251,19 +238,18 @@ def _search(s, inp, now, cfg, out):
                 continue
             out.append(_transit(inp, lane.start, cfg.search_alt_m, cfg))
             return s, out
-        look = _look_alt(lane, cfg)
         if s.lane_phase == 1:
-            if _at(inp, lane.end, look, cfg) or lane.dwell_s == 0 and _passed(inp, lane, cfg):
+            if _at(inp, lane.end, cfg.search_alt_m, cfg) or _passed(inp, lane, cfg):
                 s = msgspec.structs.replace(s, lane_phase=2, since_s=now)
                 continue
             aim = lane.end
             if lane.dwell_s == 0 and len(s.lanes) > 1 and math.dist(s.lanes[1].start, lane.end) < 1e-3 \
                     and math.dist((inp.pos[0], inp.pos[1]), lane.end) < cfg.lookahead_m:
                 aim = s.lanes[1].end  # a collinear join: fly straight through it
-            out.append(_transit(inp, aim, look, cfg))
+            out.append(_transit(inp, aim, cfg.search_alt_m, cfg))
             return s, out
         if now - s.since_s < lane.dwell_s:
-            out.append(_goto(lane.end, look, cfg))
+            out.append(_goto(lane.end, cfg.search_alt_m, cfg))
             return s, out
         out.append(LaneDone(lane.id))
         s = msgspec.structs.replace(s, lanes=s.lanes[1:], lane_phase=0)

@@ -273,61 +273,6 @@ def test_a_peer_idle_hands_objects_over_instead_of_picking():
     assert s.mode == "picking", "a spot search picks what it came for"
 
 
-def _spot_pick(disc_xy):
-    """A courier on a spot lane for (21, 10) (then a plan lane) that picks a disc at ``disc_xy``."""
-    spot = Lane(7, (21.0, 10.0), (21.001, 10.0), dwell_s=3.0)
-    s = msgspec.structs.replace(state("search", lane_phase=2, since_s=0.0),
-                                lanes=(spot, LANES[1]))
-    s, cmds = fsm.step(s, inp(21, 10, 3, seen=True, object_xy=disc_xy), 0.5, CFG)
-    assert s.mode == "picking"
-    done = msgspec.structs.replace(s.pick, phase="press", pressed=True, since_s=0.5,
-                                   target_z_m=0.25)
-    s, cmds = fsm.step(msgspec.structs.replace(s, pick=done),
-                       inp(disc_xy[0], disc_xy[1], 0.3, gripper_picked=True), 1.1, CFG)
-    assert ("picking", "go_to_drop") in changes(cmds)
-    return s, cmds
-
-
-def test_a_spot_picked_where_another_drones_estimate_put_it_ends_its_lane():
-    # the finder's estimate and the courier's drift apart: the disc is 1.6 m from the point
-    s, cmds = _spot_pick((22.3, 10.9))
-    assert LaneDone(7) in cmds and [ln.id for ln in s.lanes] == [1] and s.resume_xy is None
-    # after the drop it goes on to its next work, not back to where it picked
-    s = msgspec.structs.replace(s, mode="return", carrying=False)
-    s, cmds = fsm.step(s, inp(6, 0, 3), 20.0, CFG)  # at the waiting spot, done dropping
-    assert ("return", "search") in changes(cmds)
-    s, cmds = fsm.step(s, inp(6, 0, 3), 20.1, CFG)
-    sp = setpoint(cmds)
-    assert s.mode == "search" and (sp.x_m, sp.y_m) == LANES[1].start
-
-
-def test_a_disc_picked_beyond_the_spots_radius_leaves_the_spot_open():
-    s, cmds = _spot_pick((24.0, 10.0))  # 3 m off: another disc, the spot's own is still there
-    assert not any(isinstance(c, LaneDone) for c in cmds) and s.lanes[0].id == 7
-    assert s.resume_xy == (21, 10)
-
-
-def test_a_drone_of_a_high_layer_looks_at_a_spot_from_the_fields_search_altitude():
-    high = msgspec.structs.replace(CFG, search_alt_m=4.6)  # the top layer of three drones
-    spot = Lane(7, (21.0, 10.0), (21.001, 10.0), dwell_s=3.0)
-    s = msgspec.structs.replace(state("search", lane_phase=0), lanes=(spot, LANES[1]))
-    s, cmds = fsm.step(s, inp(15, 10, 4.6), 0.0, high)
-    assert setpoint(cmds).z_m == 4.6, "to the spot at its own layer"
-    s, cmds = fsm.step(s, inp(21, 10, 4.6), 5.0, high)
-    assert s.lane_phase == 1 and setpoint(cmds).z_m == 3.0, "then down over it"
-    s, cmds = fsm.step(s, inp(21, 10, 4.0), 6.0, high)
-    assert s.lane_phase == 1, "the look starts only at the search altitude"
-    s, cmds = fsm.step(s, inp(21, 10, 3.05), 7.0, high)
-    assert s.lane_phase == 2 and s.since_s == 7.0 and setpoint(cmds).z_m == 3.0
-    s, cmds = fsm.step(s, inp(21, 10, 3.0), 9.9, high)
-    assert setpoint(cmds).z_m == 3.0 and not any(isinstance(c, LaneDone) for c in cmds)
-    s, cmds = fsm.step(s, inp(21, 10, 3.0), 10.1, high)
-    assert LaneDone(7) in cmds and setpoint(cmds).z_m == 4.6, "back up for the plan lane"
-    # a plan lane is flown at the drone's own layer, not the field's altitude
-    s, cmds = fsm.step(state("search", lane_phase=1), inp(20, 10, 4.6), 0.0, high)
-    assert setpoint(cmds).z_m == 4.6
-
-
 def test_transit_goes_around_the_drop_zone():
     s = state("go_home")
     s, cmds = fsm.step(s, inp(-10, 0, 3), 0.0, CFG)
