@@ -9,8 +9,9 @@ figures are of three kinds, none fitted to a mission time:
   own set-point rules (the 1 s carrot of ``fleet.worker.frames.carrot``, the wind trim of
   ``fleet.worker.trim``), read from those modules, so the simulator flies what they fly;
 * the camera as measured (``docs/vision.md``, ``bench/vision_accuracy.py``: recall and the
-  localisation error at 3 m; the worker's frame rate and latency), and the gripper as measured in full-stack missions
-  (``bench/mission_sim.py``: success per descent, the magnet's radius of ``fleet/sim/magnet.py``);
+  localisation error at 3 m; the worker's frame rate and latency), and the gripper as measured
+  in full-stack missions (``bench/mission_sim.py``: success per descent, the magnet's radius of
+  ``fleet/sim/magnet.py``);
 * what the full stack spends that this simulator does not fly: the start-up before the drones
   are at search altitude (processes, PX4 ready, arming), from the full stack's timelines.
 

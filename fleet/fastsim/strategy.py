@@ -25,8 +25,7 @@ from __future__ import annotations
 
 import math
 import random
-import dataclasses
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import msgspec
 from shapely.geometry import Point
@@ -65,7 +64,7 @@ class Agent:
     mine_cache: tuple | None = None
     # the camera (SimParams.frame_period_s, frame_latency_s): frames captured, not yet seen,
     # as (capture_s, fix or None); the newest seen one, which the worker repeats until the next
-    frames: list = dataclasses.field(default_factory=list)
+    frames: list = field(default_factory=list)
     seen_frame: tuple = (None, None)
     next_frame_s: float = 0.0
 

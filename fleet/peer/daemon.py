@@ -100,8 +100,7 @@ class Daemon:
                          if n >= cfg.rates.batch_from else None)
         peers = self._uav_sub if self._uav_sub is not None else f.declare_subscriber(
             k.uav_all("*"), uav_offer(inbox, self.latest), allowed_origin=remote)
-        # Remote destinations only: its `uav/*/*` takes remote samples only, and a put that must
-        # also consider local delivery costs ~40 us more.
+        # Remote destinations only (`uav/*/*` takes remote samples only; local costs ~40 us more)
         self._state_pub = f.declare_publisher(
             k.uav(self.uav, "state"), congestion_control=zenoh.CongestionControl.DROP,
             priority=zenoh.Priority.DATA_HIGH, express=True, allowed_destination=remote)
@@ -206,12 +205,13 @@ class Daemon:
 
     def take_states(self, limit: int = 4096) -> None:
         """The peers' queued samples taken, the fresh states to the view and services (owner)."""
-        now = self.clock.monotonic()
-        for key, payload in drain(self._uav_sub, limit):
-            if key.endswith("/state"):
-                self.latest.offer(key, payload)
-            else:
-                self._on_uav(Item("uav", key, payload, now), now)
+        if self._uav_sub is not None:  # a big fleet's (offers.queued); else nothing to take
+            now = self.clock.monotonic()
+            for key, payload in drain(self._uav_sub, limit):
+                if key.endswith("/state"):
+                    self.latest.offer(key, payload)
+                else:
+                    self._on_uav(Item("uav", key, payload, now), now)
         for s, t_mono in self.latest.take_nowait():
             self.view.on_state(s, t_mono)
             for svc in self.services:
