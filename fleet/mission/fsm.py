@@ -22,7 +22,7 @@ import math
 
 import msgspec
 
-from fleet.mission import picking, route
+from fleet.mission import aim, picking
 from fleet.mission.commands import (Command, Delivered, Grip, HandOver, Inputs, Land, LaneDone, Picked,
                                     Release, ReleaseLease, RenewLease, RequestLease, Sighting,
                                     StateChanged, GotoEnu, Xy)
@@ -51,7 +51,11 @@ class MissionConfig(msgspec.Struct, frozen=True):
     release_retry_s: float = 2.0
     release_timeout_s: float = 6.0
     skip_radius_m: float = 1.0
-    spot_radius_m: float = 1.0  # a disc picked this close to a spot lane's point ends that lane
+    # a disc picked this close to a spot lane's point ends that lane: the point is where the
+    # finder's estimate put the disc, a minute or more ago, and two drones' estimates drift
+    # apart by a metre or more (the full stack's GPS: est_err_m 1.2 m); at 1.0 m a courier
+    # flew back to where it picked, then on to the stale point, before its next work
+    spot_radius_m: float = 2.5
     keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box (x0, y0, x1, y1)
     fence: tuple[float, float, float, float] | None = None  # the field's bounding box
     pick: picking.PickConfig = picking.PickConfig()
@@ -87,36 +91,6 @@ def initial(lanes: tuple[Lane, ...], pick_on_sight: bool = True) -> MissionState
 def _to(s: MissionState, mode: str, reason: str, now: float, out: list[Command], **kw) -> MissionState:
     out.append(StateChanged(s.mode, mode, reason))
     return msgspec.structs.replace(s, mode=mode, since_s=now, reason=reason, **kw)
-
-
-def _at(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> bool:
-    return (math.hypot(inp.pos[0] - xy[0], inp.pos[1] - xy[1]) <= cfg.arrive_tol_m
-            and abs(inp.pos[2] - z) <= cfg.alt_tol_m)
-
-
-def _passed(inp: Inputs, lane, cfg: MissionConfig) -> bool:
-    """Beyond the lane's end along it, near its line and at height: flown, even if not within
-    ``arrive_tol_m`` of the end (a collinear join aims through the end; in wind and with the
-    estimate's drift the drone can pass it a metre aside, then turned back, aimed through again,
-    and hovered there: a demo's drone did so for seven minutes)."""
-    (x0, y0), (x1, y1) = lane.start, lane.end
-    length = math.hypot(x1 - x0, y1 - y0)
-    if length < 1e-6 or abs(inp.pos[2] - cfg.search_alt_m) > cfg.alt_tol_m:
-        return False
-    ux, uy = (x1 - x0) / length, (y1 - y0) / length
-    dx, dy = inp.pos[0] - x0, inp.pos[1] - y0
-    return dx * ux + dy * uy >= length and abs(dx * uy - dy * ux) <= cfg.lookahead_m
-
-
-def _goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
-    return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
-
-
-def _transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
-    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``)."""
-    if cfg.keep_out is not None:
-        xy = route.via((inp.pos[0], inp.pos[1]), xy, cfg.keep_out, fence=cfg.fence)
-    return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
 
 
 def step(s: MissionState, inp: Inputs, now: float, cfg: MissionConfig) -> tuple[MissionState, list[Command]]:
@@ -204,10 +178,10 @@ def _go_to_start(s, inp, now, cfg, out):
     if not s.lanes:
         return _search(s, inp, now, cfg, out)
     target = s.lanes[0].start
-    if _at(inp, target, cfg.search_alt_m, cfg):
+    if aim.at(inp, target, cfg.search_alt_m, cfg):
         s = _to(s, "search", "at start", now, out, lane_phase=1)
         return _search(s, inp, now, cfg, out)
-    out.append(_transit(inp, target, cfg.search_alt_m, cfg))
+    out.append(aim.transit(inp, target, cfg.search_alt_m, cfg))
     return s, out
 
 
@@ -233,23 +207,27 @@ def _search(s, inp, now, cfg, out):
     while s.lanes:
         lane = s.lanes[0]
         if s.lane_phase == 0:
-            if _at(inp, lane.start, cfg.search_alt_m, cfg):
+            if aim.at(inp, lane.start, cfg.search_alt_m, cfg):
                 s = msgspec.structs.replace(s, lane_phase=1)
                 continue
-            out.append(_transit(inp, lane.start, cfg.search_alt_m, cfg))
+            out.append(aim.transit(inp, lane.start, cfg.search_alt_m, cfg))
             return s, out
+        look = aim.look_alt(lane, inp, cfg)
         if s.lane_phase == 1:
-            if _at(inp, lane.end, cfg.search_alt_m, cfg) or _passed(inp, lane, cfg):
+            if aim.at(inp, lane.end, look, cfg) or lane.dwell_s == 0 and aim.passed(inp, lane, cfg):
                 s = msgspec.structs.replace(s, lane_phase=2, since_s=now)
                 continue
-            aim = lane.end
+            to = lane.end
             if lane.dwell_s == 0 and len(s.lanes) > 1 and math.dist(s.lanes[1].start, lane.end) < 1e-3 \
                     and math.dist((inp.pos[0], inp.pos[1]), lane.end) < cfg.lookahead_m:
-                aim = s.lanes[1].end  # a collinear join: fly straight through it
-            out.append(_transit(inp, aim, cfg.search_alt_m, cfg))
+                to = s.lanes[1].end  # a collinear join: fly straight through it
+            out.append(aim.transit(inp, to, look, cfg))
             return s, out
         if now - s.since_s < lane.dwell_s:
-            out.append(_goto(lane.end, cfg.search_alt_m, cfg))
+            out.append(aim.goto(lane.end, look, cfg))
+            return s, out
+        if lane.dwell_s > 0 and inp.pos[2] < cfg.search_alt_m - cfg.alt_tol_m:
+            out.append(aim.goto(lane.end, cfg.search_alt_m, cfg))  # back up over the spot first
             return s, out
         out.append(LaneDone(lane.id))
         s = msgspec.structs.replace(s, lanes=s.lanes[1:], lane_phase=0)
@@ -263,7 +241,7 @@ def _await_work(s, inp, now, cfg, out):
         return _to(s, "go_to_start", "new work", now, out), out
     if not inp.more_work_expected:
         return _to(s, "go_home", "no more work", now, out), out
-    out.append(_transit(inp, cfg.home_xy, cfg.search_alt_m, cfg))  # wait above home
+    out.append(aim.transit(inp, cfg.home_xy, cfg.search_alt_m, cfg))  # wait above home
     return s, out
 
 
@@ -288,10 +266,10 @@ def _picking(s, inp, now, cfg, out):
 
 
 def _go_to_drop(s, inp, now, cfg, out):
-    if _at(inp, cfg.wait_xy, cfg.search_alt_m, cfg):
+    if aim.at(inp, aim.wait_at(inp, cfg), cfg.search_alt_m, cfg):
         out.append(RequestLease())
         return _to(s, "waiting", "at waiting spot", now, out, lease_sent_s=now), out
-    out.append(_transit(inp, cfg.wait_xy, cfg.search_alt_m, cfg))
+    out.append(aim.transit(inp, aim.wait_at(inp, cfg), cfg.search_alt_m, cfg))
     return s, out
 
 
@@ -303,7 +281,7 @@ def _waiting(s, inp, now, cfg, out):
     if now - s.lease_sent_s >= cfg.lease_retry_s:
         out.append(RenewLease() if lease.state == "granted" else RequestLease())
         s = msgspec.structs.replace(s, lease_sent_s=now)
-    out.append(_goto(cfg.wait_xy, cfg.search_alt_m, cfg))
+    out.append(aim.goto(aim.wait_at(inp, cfg), cfg.search_alt_m, cfg))
     return s, out
 
 
@@ -316,15 +294,15 @@ def _drop(s, inp, now, cfg, out):
             out.append(RenewLease())
             s = msgspec.structs.replace(s, lease_sent_s=now)
     if s.drop_phase == "enter":
-        drop = _drop_at(inp, cfg)
-        if _at(inp, drop, cfg.release_alt_m, cfg):
+        drop = aim.drop_at(inp, cfg)
+        if aim.at(inp, drop, cfg.release_alt_m, cfg):
             out.append(Release())
             s = msgspec.structs.replace(s, drop_phase="release", since_s=now, release_sent_s=now)
-        out.append(_goto(drop, cfg.release_alt_m, cfg))
+        out.append(aim.goto(drop, cfg.release_alt_m, cfg))
         return s, out
     if s.drop_phase == "release":
         return _releasing(s, inp, now, cfg, out)
-    if _at(inp, cfg.wait_xy, cfg.search_alt_m, cfg):
+    if aim.at(inp, aim.wait_at(inp, cfg), cfg.search_alt_m, cfg):
         out.append(ReleaseLease())
         s = msgspec.structs.replace(s, has_lease=False)
         if s.home_after:
@@ -335,7 +313,7 @@ def _drop(s, inp, now, cfg, out):
             return _to(s, "go_home", "gripper did not release", now, out), out
         out.append(RequestLease())
         return _to(s, "waiting", "left the zone before the lease ran out", now, out, lease_sent_s=now), out
-    out.append(_goto(cfg.wait_xy, cfg.search_alt_m, cfg))
+    out.append(aim.goto(aim.wait_at(inp, cfg), cfg.search_alt_m, cfg))
     return s, out
 
 
@@ -345,7 +323,7 @@ def _releasing(s, inp, now, cfg, out):
             out.append(Delivered())
             s = msgspec.structs.replace(s, drop_phase="exit", drop_result="delivered", carrying=False,
                                         delivered=s.delivered + 1)
-            out.append(_goto(cfg.wait_xy, cfg.search_alt_m, cfg))
+            out.append(aim.goto(aim.wait_at(inp, cfg), cfg.search_alt_m, cfg))
             return s, out
     else:
         if now - s.since_s >= cfg.release_timeout_s:
@@ -353,28 +331,23 @@ def _releasing(s, inp, now, cfg, out):
         elif now - s.release_sent_s >= cfg.release_retry_s:
             out.append(Release())
             s = msgspec.structs.replace(s, release_sent_s=now)
-    out.append(_goto(_drop_at(inp, cfg), cfg.release_alt_m, cfg))
+    out.append(aim.goto(aim.drop_at(inp, cfg), cfg.release_alt_m, cfg))
     return s, out
-
-
-def _drop_at(inp: Inputs, cfg: MissionConfig) -> Xy:
-    """The zone's centre as seen, else as planned."""
-    return inp.drop_xy if inp.drop_xy is not None else cfg.drop_xy
 
 
 def _return(s, inp, now, cfg, out):
     xy = s.resume_xy or (inp.pos[0], inp.pos[1])
-    if _at(inp, xy, cfg.search_alt_m, cfg):
+    if aim.at(inp, xy, cfg.search_alt_m, cfg):
         return _to(s, "search", "back where the object was", now, out, pick=None), out
-    out.append(_transit(inp, xy, cfg.search_alt_m, cfg))
+    out.append(aim.transit(inp, xy, cfg.search_alt_m, cfg))
     return s, out
 
 
 def _go_home(s, inp, now, cfg, out):
-    if _at(inp, cfg.home_xy, cfg.search_alt_m, cfg):
+    if aim.at(inp, cfg.home_xy, cfg.search_alt_m, cfg):
         out.append(Land())
         return _to(s, "land", "at home", now, out), out
-    out.append(_transit(inp, cfg.home_xy, cfg.search_alt_m, cfg))
+    out.append(aim.transit(inp, cfg.home_xy, cfg.search_alt_m, cfg))
     return s, out
 
 

@@ -273,6 +273,82 @@ def test_a_peer_idle_hands_objects_over_instead_of_picking():
     assert s.mode == "picking", "a spot search picks what it came for"
 
 
+def _spot_pick(disc_xy):
+    """A courier on a spot lane for (21, 10) (then a plan lane) that picks a disc at ``disc_xy``."""
+    spot = Lane(7, (21.0, 10.0), (21.001, 10.0), dwell_s=3.0)
+    s = msgspec.structs.replace(state("search", lane_phase=2, since_s=0.0),
+                                lanes=(spot, LANES[1]))
+    s, cmds = fsm.step(s, inp(21, 10, 3, seen=True, object_xy=disc_xy), 0.5, CFG)
+    assert s.mode == "picking"
+    done = msgspec.structs.replace(s.pick, phase="press", pressed=True, since_s=0.5,
+                                   target_z_m=0.25)
+    s, cmds = fsm.step(msgspec.structs.replace(s, pick=done),
+                       inp(disc_xy[0], disc_xy[1], 0.3, gripper_picked=True), 1.1, CFG)
+    assert ("picking", "go_to_drop") in changes(cmds)
+    return s, cmds
+
+
+def test_a_spot_picked_where_another_drones_estimate_put_it_ends_its_lane():
+    # the finder's estimate and the courier's drift apart: the disc is 1.6 m from the point
+    s, cmds = _spot_pick((22.3, 10.9))
+    assert LaneDone(7) in cmds and [ln.id for ln in s.lanes] == [1] and s.resume_xy is None
+    # after the drop it goes on to its next work, not back to where it picked
+    s = msgspec.structs.replace(s, mode="return", carrying=False)
+    s, cmds = fsm.step(s, inp(6, 0, 3), 20.0, CFG)  # at the waiting spot, done dropping
+    assert ("return", "search") in changes(cmds)
+    s, cmds = fsm.step(s, inp(6, 0, 3), 20.1, CFG)
+    sp = setpoint(cmds)
+    assert s.mode == "search" and (sp.x_m, sp.y_m) == LANES[1].start
+
+
+def test_a_disc_picked_beyond_the_spots_radius_leaves_the_spot_open():
+    s, cmds = _spot_pick((24.0, 10.0))  # 3 m off: another disc, the spot's own is still there
+    assert not any(isinstance(c, LaneDone) for c in cmds) and s.lanes[0].id == 7
+    assert s.resume_xy == (21, 10)
+
+
+HIGH = msgspec.structs.replace(CFG, search_alt_m=4.6)  # the top layer of three drones
+SPOT = Lane(7, (21.0, 10.0), (21.001, 10.0), dwell_s=3.0)
+
+
+def test_a_drone_of_a_high_layer_looks_at_a_spot_from_the_fields_search_altitude_when_clear():
+    s = msgspec.structs.replace(state("search", lane_phase=0), lanes=(SPOT, LANES[1]))
+    s, cmds = fsm.step(s, inp(15, 10, 4.6, low_clear=True), 0.0, HIGH)
+    assert setpoint(cmds).z_m == 4.6, "to the spot at its own layer"
+    s, cmds = fsm.step(s, inp(21, 10, 4.6, low_clear=True), 5.0, HIGH)
+    assert s.lane_phase == 1 and setpoint(cmds).z_m == 3.0, "then down over it"
+    s, cmds = fsm.step(s, inp(21, 10, 4.0, low_clear=True), 6.0, HIGH)
+    assert s.lane_phase == 1, "the look starts only at the search altitude"
+    s, cmds = fsm.step(s, inp(21, 10, 3.05, low_clear=True), 7.0, HIGH)
+    assert s.lane_phase == 2 and s.since_s == 7.0 and setpoint(cmds).z_m == 3.0
+    s, cmds = fsm.step(s, inp(21, 10, 3.0, low_clear=True), 9.9, HIGH)
+    assert setpoint(cmds).z_m == 3.0 and not any(isinstance(c, LaneDone) for c in cmds)
+    s, cmds = fsm.step(s, inp(21, 10, 3.0, low_clear=True), 10.1, HIGH)
+    sp = setpoint(cmds)
+    assert not any(isinstance(c, LaneDone) for c in cmds), "not done while below its layer"
+    assert (sp.x_m, sp.y_m, sp.z_m) == (21.001, 10.0, 4.6), "back up over the spot, not across"
+    s, cmds = fsm.step(s, inp(21, 10, 4.5, low_clear=True), 12.0, HIGH)
+    assert LaneDone(7) in cmds and setpoint(cmds).z_m == 4.6, "at its layer: on to the plan lane"
+    assert (setpoint(cmds).x_m, setpoint(cmds).y_m) == LANES[1].start
+    # a plan lane is flown at the drone's own layer, not the field's altitude
+    s, cmds = fsm.step(state("search", lane_phase=1), inp(20, 10, 4.6, low_clear=True), 0.0, HIGH)
+    assert setpoint(cmds).z_m == 4.6
+
+
+def test_a_spot_is_looked_at_from_the_drones_own_layer_while_another_drone_is_near():
+    s = msgspec.structs.replace(state("search", lane_phase=1), lanes=(SPOT, LANES[1]))
+    s, cmds = fsm.step(s, inp(21, 10, 4.6), 0.0, HIGH)  # low_clear False: someone is near
+    assert s.lane_phase == 2 and setpoint(cmds).z_m == 4.6, "the dwell at its own layer"
+    s, cmds = fsm.step(s, inp(21, 10, 4.6, low_clear=True), 1.0, HIGH)
+    assert setpoint(cmds).z_m == 3.0, "clear: down for the rest of the dwell"
+    s, cmds = fsm.step(s, inp(21, 10, 3.5), 2.0, HIGH)
+    assert setpoint(cmds).z_m == 4.6, "a drone came near: back up to its own layer at once"
+    s, cmds = fsm.step(s, inp(21, 10, 4.0), 3.5, HIGH)
+    assert not any(isinstance(c, LaneDone) for c in cmds) and setpoint(cmds).z_m == 4.6
+    s, cmds = fsm.step(s, inp(21, 10, 4.6), 4.0, HIGH)
+    assert LaneDone(7) in cmds
+
+
 def test_transit_goes_around_the_drop_zone():
     s = state("go_home")
     s, cmds = fsm.step(s, inp(-10, 0, 3), 0.0, CFG)
@@ -308,3 +384,23 @@ def test_the_drop_aims_at_the_zone_as_the_camera_sees_it():
     s, cmds = fsm.step(s, inp(1.2, -0.8, 2.0, lease=GRANTED, gripper_picked=True, drop_xy=seen),
                        16.2, CFG)
     assert setpoint(cmds) == GotoEnu(1.2, -0.8, CFG.release_alt_m, 2.0), "held over it while releasing"
+
+
+def test_the_zone_and_the_waiting_spot_move_with_the_zone_as_the_camera_sees_it():
+    from fleet.mission import aim
+    seen = inp(6, 0, 3, drop_xy=(1.0, -0.5))  # the estimate's bias: the zone seen 1.1 m off
+    assert aim.keep_out(seen, CFG) == (-1.0, -2.5, 3.0, 1.5)
+    assert aim.wait_at(seen, CFG) == (7.0, -0.5)
+    assert aim.keep_out(inp(6, 0, 3), CFG) == CFG.keep_out, "no fresh fix: the plan's box"
+    # the lease is asked for at the moved waiting spot, not at the planned one
+    s = state("go_to_drop", carrying=True)
+    s, cmds = fsm.step(s, inp(6, 0, 3, drop_xy=(1.0, -0.5)), 0.0, CFG)
+    assert s.mode == "go_to_drop" and (setpoint(cmds).x_m, setpoint(cmds).y_m) == (7.0, -0.5)
+    s, cmds = fsm.step(s, inp(7, -0.5, 3, drop_xy=(1.0, -0.5)), 0.1, CFG)
+    assert s.mode == "waiting" and RequestLease() in cmds
+    # a drone west of the zone going east rounds the box as seen: its line passes north of the
+    # planned box (y 2.3 with the clearance) but crosses the seen one (up to y 3.8)
+    west = fsm.step(state("go_home"), inp(-3.0, 2.6, 3), 0.0, CFG)[1]
+    assert (setpoint(west).x_m, setpoint(west).y_m) == CFG.home_xy, "the plan's box: straight"
+    shifted = fsm.step(state("go_home"), inp(-3.0, 2.6, 3, drop_xy=(0.0, 1.5)), 0.0, CFG)[1]
+    assert (setpoint(shifted).x_m, setpoint(shifted).y_m) != CFG.home_xy, "around the seen zone"

@@ -1,0 +1,88 @@
+"""Where the mission FSM flies: its set-points, its arrival tests, and the drop zone and the
+waiting spot where the camera last saw them (the estimate's bias moves them).  Pure."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from fleet.mission import route
+from fleet.mission.commands import GotoEnu, Inputs, Xy
+
+if TYPE_CHECKING:
+    from fleet.mission.fsm import MissionConfig
+
+
+def at(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> bool:
+    return (math.hypot(inp.pos[0] - xy[0], inp.pos[1] - xy[1]) <= cfg.arrive_tol_m
+            and abs(inp.pos[2] - z) <= cfg.alt_tol_m)
+
+
+def passed(inp: Inputs, lane, cfg: MissionConfig) -> bool:
+    """Beyond the lane's end along it, near its line and at height: flown, even if not within
+    ``arrive_tol_m`` of the end (a collinear join aims through the end; in wind and with the
+    estimate's drift the drone can pass it a metre aside, then turned back, aimed through again,
+    and hovered there: a demo's drone did so for seven minutes)."""
+    (x0, y0), (x1, y1) = lane.start, lane.end
+    length = math.hypot(x1 - x0, y1 - y0)
+    if length < 1e-6 or abs(inp.pos[2] - cfg.search_alt_m) > cfg.alt_tol_m:
+        return False
+    ux, uy = (x1 - x0) / length, (y1 - y0) / length
+    dx, dy = inp.pos[0] - x0, inp.pos[1] - y0
+    return dx * ux + dy * uy >= length and abs(dx * uy - dy * ux) <= cfg.lookahead_m
+
+
+def look_alt(lane, inp: Inputs, cfg: MissionConfig) -> float:
+    """Where a lane is searched from: a plan lane from the drone's own layer; a spot (a lane
+    with a dwell) from the field's search altitude, the picking's top, while ``inp.low_clear``
+    says no other airborne drone is near (from the top layer, 4.6 m, a disc 2 m off the image
+    centre is too small for the detector, whose range is 1-4 m: a courier hovered 3 s over a
+    spot another drone's estimate had put 2 m off and never saw its disc), else from its own
+    layer: coming down puts it in a lower drone's layer (two drones came within 8 cm)."""
+    if lane.dwell_s > 0 and inp.low_clear:
+        return min(cfg.search_alt_m, cfg.pick.top_alt_m)
+    return cfg.search_alt_m
+
+
+def goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
+    return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
+
+
+def seen_shift(inp: Inputs, cfg: MissionConfig) -> Xy:
+    """The drop zone as the camera last saw it (``Inputs.drop_xy``, fresh fixes only) minus as
+    planned, in the estimate's frame; (0, 0) without a fix."""
+    if inp.drop_xy is None:
+        return (0.0, 0.0)
+    return (inp.drop_xy[0] - cfg.drop_xy[0], inp.drop_xy[1] - cfg.drop_xy[1])
+
+
+def keep_out(inp: Inputs, cfg: MissionConfig):
+    """The drop zone's box where the camera last put it, else where the plan has it: the
+    estimate's bias (a metre or more) would otherwise let a drone that rounds the zone 0.3 m off
+    in its estimate cut a corner of the real one (a drone just back from its drop was 0.35 s in
+    the zone while the next one dropped)."""
+    box = cfg.keep_out
+    if box is None:
+        return None
+    de, dn = seen_shift(inp, cfg)
+    return (box[0] + de, box[1] + dn, box[2] + de, box[3] + dn)
+
+
+def wait_at(inp: Inputs, cfg: MissionConfig) -> Xy:
+    """The waiting spot, 2 m off the zone's edge, moved with the zone as seen: a lease is
+    released there, so it must be outside the real zone whatever the estimate's bias."""
+    de, dn = seen_shift(inp, cfg)
+    return (cfg.wait_xy[0] + de, cfg.wait_xy[1] + dn)
+
+
+def transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
+    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``)."""
+    box = keep_out(inp, cfg)
+    if box is not None:
+        xy = route.via((inp.pos[0], inp.pos[1]), xy, box, fence=cfg.fence)
+    return GotoEnu(xy[0], xy[1], z, cfg.speed_m_s)
+
+
+def drop_at(inp: Inputs, cfg: MissionConfig) -> Xy:
+    """The zone's centre as seen, else as planned."""
+    return inp.drop_xy if inp.drop_xy is not None else cfg.drop_xy
