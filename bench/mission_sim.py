@@ -314,14 +314,20 @@ def summary(runs: list[dict]) -> dict:
     }
 
 
+CLOSE_M = 0.5  # two drones nearer than this: a run kept for a look, whatever it delivered
+
+
 def keep_failed(runs: list[dict], keep: str | None) -> None:
-    """Move the run folder of every run that did not deliver every disc or did not exit 0 out
-    of the temporary folder (its logs, truth and recording are what a diagnosis needs); each
-    such run's ``run_dir`` then names where it is kept, and the others' is set to None."""
+    """Move the run folder of every run that did not deliver every disc, did not exit 0 or
+    brought two drones closer than ``CLOSE_M`` out of the temporary folder (its logs, truth and
+    recording are what a diagnosis needs); each such run's ``run_dir`` then names where it is
+    kept, and the others' is set to None."""
     where: Path | None = Path(keep) if keep else None
     for r in runs:
         src = Path(r["run_dir"])
-        if r["exit"] == 0 and r["delivered"] == r["objects"] or not src.exists():
+        sep = r.get("min_separation_m")
+        close = sep is not None and sep < CLOSE_M
+        if r["exit"] == 0 and r["delivered"] == r["objects"] and not close or not src.exists():
             r["run_dir"] = None
             continue
         if where is None:

@@ -32,16 +32,25 @@ def passed(inp: Inputs, lane, cfg: MissionConfig) -> bool:
     return dx * ux + dy * uy >= length and abs(dx * uy - dy * ux) <= cfg.lookahead_m
 
 
-def look_alt(lane, inp: Inputs, cfg: MissionConfig) -> float:
-    """Where a lane is searched from: a plan lane from the drone's own layer; a spot (a lane
-    with a dwell) from the field's search altitude, the picking's top, while ``inp.low_clear``
-    says no other airborne drone is near (from the top layer, 4.6 m, a disc 2 m off the image
-    centre is too small for the detector, whose range is 1-4 m: a courier hovered 3 s over a
-    spot another drone's estimate had put 2 m off and never saw its disc), else from its own
-    layer: coming down puts it in a lower drone's layer (two drones came within 8 cm)."""
-    if lane.dwell_s > 0 and inp.low_clear:
-        return min(cfg.search_alt_m, cfg.pick.top_alt_m)
-    return cfg.search_alt_m
+def ring(lane, cfg: MissionConfig) -> tuple[Xy, ...]:
+    """The square a spot's look goes on to when its dwell over the point saw nothing: corners
+    ``spot_ring_m`` out (north-east first, anticlockwise), inside the field, none in or by the
+    drop zone.  The point is where the finder's estimate put the disc, and two drones'
+    estimates differ by up to 2 m or more; from the top layer (4.6 m) the detector finds a disc
+    0.5 m off the image centre in 79 % of frames, 2 m off in 13 % (docs/mission.md).  It is
+    flown at the drone's own layer: coming down for a look put a drone in a lower one's layer."""
+    r, (x, y) = cfg.spot_ring_m, lane.end
+    out = []
+    for dx, dy in ((r, r), (-r, r), (-r, -r), (r, -r)):
+        c = (x + dx, y + dy)
+        if cfg.fence is not None:
+            f = cfg.fence
+            c = (min(max(c[0], f[0]), f[2]), min(max(c[1], f[1]), f[3]))
+        k = cfg.keep_out
+        if k is not None and k[0] - 1.0 <= c[0] <= k[2] + 1.0 and k[1] - 1.0 <= c[1] <= k[3] + 1.0:
+            continue
+        out.append(c)
+    return tuple(out)
 
 
 def goto(xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:

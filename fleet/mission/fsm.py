@@ -56,6 +56,7 @@ class MissionConfig(msgspec.Struct, frozen=True):
     # apart by a metre or more (the full stack's GPS: est_err_m 1.2 m); at 1.0 m a courier
     # flew back to where it picked, then on to the stale point, before its next work
     spot_radius_m: float = 2.5
+    spot_ring_m: float = 1.5  # a spot's look: then a square this far out around the point (0: none)
     keep_out: tuple[float, float, float, float] | None = None  # the drop zone's box (x0, y0, x1, y1)
     fence: tuple[float, float, float, float] | None = None  # the field's bounding box
     pick: picking.PickConfig = picking.PickConfig()
@@ -64,7 +65,7 @@ class MissionConfig(msgspec.Struct, frozen=True):
 class MissionState(msgspec.Struct, frozen=True):
     mode: str = "takeoff"
     lanes: tuple[Lane, ...] = ()
-    lane_phase: int = 0  # 0: to the lane's start, 1: along it, 2: dwelling at its end
+    lane_phase: int = 0  # 0: to the lane's start, 1: along it, 2: dwelling at its end, 3+: a spot's ring
     pick_on_sight: bool = True
     since_s: float = 0.0
     anchor: tuple[float, float, float] | None = None  # takeoff / hold / await position
@@ -212,22 +213,26 @@ def _search(s, inp, now, cfg, out):
                 continue
             out.append(aim.transit(inp, lane.start, cfg.search_alt_m, cfg))
             return s, out
-        look = aim.look_alt(lane, inp, cfg)
         if s.lane_phase == 1:
-            if aim.at(inp, lane.end, look, cfg) or lane.dwell_s == 0 and aim.passed(inp, lane, cfg):
+            if aim.at(inp, lane.end, cfg.search_alt_m, cfg) or lane.dwell_s == 0 and aim.passed(inp, lane, cfg):
                 s = msgspec.structs.replace(s, lane_phase=2, since_s=now)
                 continue
             to = lane.end
             if lane.dwell_s == 0 and len(s.lanes) > 1 and math.dist(s.lanes[1].start, lane.end) < 1e-3 \
                     and math.dist((inp.pos[0], inp.pos[1]), lane.end) < cfg.lookahead_m:
                 to = s.lanes[1].end  # a collinear join: fly straight through it
-            out.append(aim.transit(inp, to, look, cfg))
+            out.append(aim.transit(inp, to, cfg.search_alt_m, cfg))
             return s, out
-        if now - s.since_s < lane.dwell_s:
-            out.append(aim.goto(lane.end, look, cfg))
+        if s.lane_phase == 2 and now - s.since_s < lane.dwell_s:
+            out.append(aim.goto(lane.end, cfg.search_alt_m, cfg))
             return s, out
-        if lane.dwell_s > 0 and inp.pos[2] < cfg.search_alt_m - cfg.alt_tol_m:
-            out.append(aim.goto(lane.end, cfg.search_alt_m, cfg))  # back up over the spot first
+        corners = aim.ring(lane, cfg) if lane.dwell_s > 0 and cfg.spot_ring_m > 0 else ()
+        k = s.lane_phase - 2  # 2: the dwell is over; 3 and on: corner k - 1 reached
+        if k < len(corners):
+            if aim.at(inp, corners[k], cfg.search_alt_m, cfg):
+                s = msgspec.structs.replace(s, lane_phase=s.lane_phase + 1)
+                continue
+            out.append(aim.transit(inp, corners[k], cfg.search_alt_m, cfg))
             return s, out
         out.append(LaneDone(lane.id))
         s = msgspec.structs.replace(s, lanes=s.lanes[1:], lane_phase=0)

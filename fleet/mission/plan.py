@@ -93,9 +93,8 @@ def mission_config(plan: Plan, uav: int, layered: bool = False):
     ``layered`` (the worker): each drone flies at its own altitude, ``LAYER_M`` above the one
     before, so drones whose paths cross (transits, and lanes of neighbouring partitions, which
     may pass half a spacing beyond their edge) pass above one another; the lanes' spacing was
-    chosen for the lowest, so higher layers see a wider footprint (but smaller discs).  Picks
-    start from the field's search altitude (the picking FSM's top), and so do spot searches;
-    drops from the release altitude, one drone at a time.
+    chosen for the lowest, so higher layers only see more.  Picks start from the field's search
+    altitude (the picking FSM's top) and drops from the release altitude, one drone at a time.
     The strategy simulator's point drones cannot collide and fly without."""
     from fleet.mission.fsm import MissionConfig
 

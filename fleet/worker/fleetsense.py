@@ -13,10 +13,6 @@
   disc (10 cm apart, in a 3-drone run).  Another drone in ``PICKING`` within ``radius_m`` of a
   disc takes it; when both are picking it, the lower uav id keeps it.  Positions are converted
   to the field frame once per view.
-* :class:`Airspace`: is another drone near?  A courier looks at a spot from below its layer (the
-  field's search altitude) only while no other drone that may be airborne is within
-  ``LOW_CLEAR_M`` of it: coming down puts it in a lower drone's layer, and the two drones'
-  position estimates can be 2 m apart.
 """
 
 from __future__ import annotations
@@ -28,8 +24,6 @@ import pymap3d
 from fleet.wire import messages as m
 
 RADIUS_M = 2.0
-LOW_CLEAR_M = 6.0  # 2 m of two estimates' disagreement, 0.5 s of a stale view and a climb at 2 m/s
-ON_GROUND = (m.MissionState.IDLE, m.MissionState.LANDED)
 
 
 class Tally:
@@ -73,7 +67,8 @@ class Taken:
         for mv in (view.members if view is not None else ()):
             if mv.uav == self.me or mv.state != m.MissionState.PICKING or mv.lat_deg is None:
                 continue
-            self._pickers.append((mv.uav, *_enu(mv, self.origin)))
+            e, n, _u = pymap3d.geodetic2enu(mv.lat_deg, mv.lon_deg, 0.0, *self.origin, 0.0)
+            self._pickers.append((mv.uav, float(e), float(n)))
 
     def by_other(self, e_m: float, n_m: float, picking: bool) -> bool:
         """Is a disc at (e, n) being picked by another drone (that keeps it)?"""
@@ -83,37 +78,3 @@ class Taken:
                 self.refused += 1
                 return True
         return False
-
-
-def _enu(mv, origin) -> tuple[float, float]:
-    e, n, _u = pymap3d.geodetic2enu(mv.lat_deg, mv.lon_deg, 0.0, *origin, 0.0)
-    return float(e), float(n)
-
-
-class Airspace:
-    """Where the other drones that may be airborne are, from the daemon's newest view (a drone
-    without a worker may still fly: only one that says it is on the ground is left out)."""
-
-    def __init__(self, me: int, client, origin_lat_deg: float, origin_lon_deg: float,
-                 radius_m: float = LOW_CLEAR_M) -> None:
-        self.me, self.client, self.radius_m = me, client, radius_m
-        self.origin = (origin_lat_deg, origin_lon_deg)
-        self._view = None
-        self._others: list[tuple[float, float]] = []
-
-    def _update(self) -> None:
-        view = self.client.latest_view()
-        if view is self._view:
-            return
-        self._view = view
-        self._others = [_enu(mv, self.origin) for mv in (view.members if view is not None else ())
-                        if mv.uav != self.me and mv.lat_deg is not None
-                        and mv.lon_deg is not None and mv.state not in ON_GROUND]
-
-    def clear(self, e_m: float, n_m: float) -> bool:
-        """No other drone that may be airborne within ``radius_m`` of (e, n); False without a
-        view (nothing known is not clear)."""
-        self._update()
-        if self._view is None:
-            return False
-        return all(math.hypot(e - e_m, n - n_m) > self.radius_m for e, n in self._others)

@@ -39,7 +39,7 @@ from fleet.worker import operator, perception
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame
 from fleet.worker.lease import LeaseTracker
-from fleet.worker.fleetsense import Airspace, Taken, Tally
+from fleet.worker.fleetsense import Taken, Tally
 from fleet.worker.pose_history import Pose, PoseHistory
 from fleet.worker.vision_loop import VisionLoop
 
@@ -73,7 +73,6 @@ class Worker:
         self.object_height_m = object_height_m
         self.camera_above_pad_m = camera_above_pad_m  # the lens sits above the gripper's pad
         self.taken = Taken(uav, client, frame.origin_lat_deg, frame.origin_lon_deg)
-        self.airspace = Airspace(uav, client, frame.origin_lat_deg, frame.origin_lon_deg)
         self._mine = mine
         self.sharing = sharing  # fleet.worker.sharing.WorkSharing, or None: static partitions
         self.lidar_above_pad_m, self.lidar_below_m = lidar_above_pad_m, lidar_below_m
@@ -168,8 +167,7 @@ class Worker:
                      gripper_picked=self._held, lease=self.lease.status(now), operator=op,
                      work=work, more_work_expected=more, delegate=delegate,
                      fleet_done=self._fleet_done(),
-                     drop_xy=zone_sight.drop_xy(self.zone_sight, self.cfg.drop_xy, now),
-                     low_clear=self.airspace.clear(pos[0], pos[1]))
+                     drop_xy=zone_sight.drop_xy(self.zone_sight, self.cfg.drop_xy, now))
         before = self.state.pick
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
         self._pick_retries(before, self.state.pick)

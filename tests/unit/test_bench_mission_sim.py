@@ -13,11 +13,11 @@ mission_sim = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(mission_sim)
 
 
-def _run(tmp, name, seed, exit_code, delivered):
+def _run(tmp, name, seed, exit_code, delivered, sep=1.2):
     (tmp / name).mkdir()
     (tmp / name / "truth.json").write_text("{}")
     return {"run_dir": str(tmp / name), "exit": exit_code, "delivered": delivered, "objects": 6,
-            "seed": seed, "wind_m_s": 3.0}
+            "seed": seed, "wind_m_s": 3.0, "min_separation_m": sep}
 
 
 def test_only_the_runs_that_fell_short_are_kept(tmp_path, monkeypatch):
@@ -39,3 +39,7 @@ def test_only_the_runs_that_fell_short_are_kept(tmp_path, monkeypatch):
     again = [_run(runs_dir, "mission-d", 3, 0, 4)]
     mission_sim.keep_failed(again, str(there))
     assert again[0]["run_dir"] == str(there / "seed3-wind3-mission-d")
+    close = [_run(runs_dir, "mission-e", 4, 0, 6, sep=0.2), _run(runs_dir, "mission-f", 5, 0, 6)]
+    mission_sim.keep_failed(close, str(there))
+    assert close[0]["run_dir"] == str(there / "seed4-wind3-mission-e"), "two drones 0.2 m apart"
+    assert close[1]["run_dir"] is None

@@ -97,29 +97,3 @@ def test_a_disc_another_drone_is_picking_is_not_mine_and_the_lower_id_keeps_it()
     assert mine_1.by_other(6.3, 6.5, picking=False)
     assert not mine_1.by_other(6.3, 6.5, picking=True), "both picking it: uav 1 keeps it"
     assert not Taken(2, client, lat0, lon0).by_other(6.3, 6.5, picking=True), "its own"
-
-
-def test_the_airspace_is_clear_only_when_no_other_drone_that_may_fly_is_near():
-    import pymap3d
-
-    from fleet.worker.fleetsense import Airspace
-
-    lat0, lon0 = 22.305, 39.103
-
-    def at(uav, e, n, state):
-        lat, lon, _ = pymap3d.enu2geodetic(e, n, 0.0, lat0, lon0, 0.0)
-        return m.MemberView(uav=uav, status="alive", state=state, lat_deg=float(lat),
-                            lon_deg=float(lon))
-
-    client = _Client(None)
-    sky = Airspace(1, client, lat0, lon0)
-    assert not sky.clear(0.0, 0.0), "no view yet: nothing known is not clear"
-    client.view = m.FleetView(uav=1, stamp_s=0.0, members=[
-        at(1, 0.0, 0.0, m.MissionState.SEARCH), at(2, 20.0, 0.0, m.MissionState.SEARCH),
-        at(3, 3.0, 0.0, m.MissionState.LANDED)])
-    assert sky.clear(0.0, 0.0), "itself and a landed drone do not count"
-    assert not sky.clear(15.0, 0.0), "5 m from uav 2"
-    assert sky.clear(13.9, 0.0)
-    client.view = m.FleetView(uav=1, stamp_s=1.0, members=[
-        at(2, 20.0, 0.0, m.MissionState.SEARCH), at(3, 3.0, 0.0, m.MissionState.NO_WORKER)])
-    assert not sky.clear(0.0, 0.0), "a drone without a worker may still be in the air"

@@ -311,42 +311,42 @@ HIGH = msgspec.structs.replace(CFG, search_alt_m=4.6)  # the top layer of three 
 SPOT = Lane(7, (21.0, 10.0), (21.001, 10.0), dwell_s=3.0)
 
 
-def test_a_drone_of_a_high_layer_looks_at_a_spot_from_the_fields_search_altitude_when_clear():
+def test_a_spot_not_seen_from_its_point_is_looked_for_on_a_square_around_it_at_the_drones_layer():
     s = msgspec.structs.replace(state("search", lane_phase=0), lanes=(SPOT, LANES[1]))
-    s, cmds = fsm.step(s, inp(15, 10, 4.6, low_clear=True), 0.0, HIGH)
+    s, cmds = fsm.step(s, inp(15, 10, 4.6), 0.0, HIGH)
     assert setpoint(cmds).z_m == 4.6, "to the spot at its own layer"
-    s, cmds = fsm.step(s, inp(21, 10, 4.6, low_clear=True), 5.0, HIGH)
-    assert s.lane_phase == 1 and setpoint(cmds).z_m == 3.0, "then down over it"
-    s, cmds = fsm.step(s, inp(21, 10, 4.0, low_clear=True), 6.0, HIGH)
-    assert s.lane_phase == 1, "the look starts only at the search altitude"
-    s, cmds = fsm.step(s, inp(21, 10, 3.05, low_clear=True), 7.0, HIGH)
-    assert s.lane_phase == 2 and s.since_s == 7.0 and setpoint(cmds).z_m == 3.0
-    s, cmds = fsm.step(s, inp(21, 10, 3.0, low_clear=True), 9.9, HIGH)
-    assert setpoint(cmds).z_m == 3.0 and not any(isinstance(c, LaneDone) for c in cmds)
-    s, cmds = fsm.step(s, inp(21, 10, 3.0, low_clear=True), 10.1, HIGH)
-    sp = setpoint(cmds)
-    assert not any(isinstance(c, LaneDone) for c in cmds), "not done while below its layer"
-    assert (sp.x_m, sp.y_m, sp.z_m) == (21.001, 10.0, 4.6), "back up over the spot, not across"
-    s, cmds = fsm.step(s, inp(21, 10, 4.5, low_clear=True), 12.0, HIGH)
-    assert LaneDone(7) in cmds and setpoint(cmds).z_m == 4.6, "at its layer: on to the plan lane"
-    assert (setpoint(cmds).x_m, setpoint(cmds).y_m) == LANES[1].start
-    # a plan lane is flown at the drone's own layer, not the field's altitude
-    s, cmds = fsm.step(state("search", lane_phase=1), inp(20, 10, 4.6, low_clear=True), 0.0, HIGH)
-    assert setpoint(cmds).z_m == 4.6
+    s, cmds = fsm.step(s, inp(21, 10, 4.6), 5.0, HIGH)
+    assert s.lane_phase == 2 and s.since_s == 5.0 and setpoint(cmds).z_m == 4.6, "the dwell"
+    s, cmds = fsm.step(s, inp(21, 10, 4.6), 7.9, HIGH)
+    assert (setpoint(cmds).x_m, setpoint(cmds).y_m) == (21.001, 10.0)
+    corners = [(22.501, 11.5), (19.501, 11.5), (19.501, 8.5), (22.501, 8.5)]
+    for k, c in enumerate(corners):
+        s, cmds = fsm.step(s, inp(*(corners[k - 1] if k else (21, 10)), 4.6), 8.1 + k, HIGH)
+        sp = setpoint(cmds)
+        assert (round(sp.x_m, 3), round(sp.y_m, 3), sp.z_m) == (*c, 4.6), f"corner {k}"
+        assert not any(isinstance(c, LaneDone) for c in cmds)
+    s, cmds = fsm.step(s, inp(*corners[-1], 4.6), 12.5, HIGH)
+    assert LaneDone(7) in cmds and (setpoint(cmds).x_m, setpoint(cmds).y_m) == LANES[1].start
+    # a disc seen on the square is picked: the courier picks what it came for
+    s = msgspec.structs.replace(state("search", lane_phase=4), lanes=(SPOT, LANES[1]))
+    s, cmds = fsm.step(s, inp(19.5, 11.5, 4.6, seen=True, object_xy=(19.0, 12.3)), 0.0, HIGH)
+    assert s.mode == "picking"
+    # a plan lane has no square
+    s = msgspec.structs.replace(state("search", lane_phase=2, since_s=0.0), lanes=LANES)
+    s, cmds = fsm.step(s, inp(30, 10, 4.6), 1.0, HIGH)
+    assert LaneDone(0) in cmds
 
 
-def test_a_spot_is_looked_at_from_the_drones_own_layer_while_another_drone_is_near():
-    s = msgspec.structs.replace(state("search", lane_phase=1), lanes=(SPOT, LANES[1]))
-    s, cmds = fsm.step(s, inp(21, 10, 4.6), 0.0, HIGH)  # low_clear False: someone is near
-    assert s.lane_phase == 2 and setpoint(cmds).z_m == 4.6, "the dwell at its own layer"
-    s, cmds = fsm.step(s, inp(21, 10, 4.6, low_clear=True), 1.0, HIGH)
-    assert setpoint(cmds).z_m == 3.0, "clear: down for the rest of the dwell"
-    s, cmds = fsm.step(s, inp(21, 10, 3.5), 2.0, HIGH)
-    assert setpoint(cmds).z_m == 4.6, "a drone came near: back up to its own layer at once"
-    s, cmds = fsm.step(s, inp(21, 10, 4.0), 3.5, HIGH)
-    assert not any(isinstance(c, LaneDone) for c in cmds) and setpoint(cmds).z_m == 4.6
-    s, cmds = fsm.step(s, inp(21, 10, 4.6), 4.0, HIGH)
-    assert LaneDone(7) in cmds
+def test_a_spots_square_stays_in_the_field_and_out_of_the_drop_zone():
+    from fleet.mission import aim
+    by_zone = Lane(8, (3.5, 0.0), (3.501, 0.0), dwell_s=3.0)  # 1.5 m east of the zone's edge
+    cs = [(round(x, 3), round(y, 3)) for x, y in aim.ring(by_zone, CFG)]
+    assert cs == [(5.001, 1.5), (5.001, -1.5)], "the corners by the zone are left out"
+    by_edge = Lane(9, (49.5, 0.0), (49.501, 0.0), dwell_s=3.0)
+    assert all(c[0] <= 50.0 for c in aim.ring(by_edge, CFG)), "clamped to the fence"
+    s = msgspec.structs.replace(state("search", lane_phase=2, since_s=0.0), lanes=(SPOT,))
+    s, cmds = fsm.step(s, inp(21, 10, 3), 3.5, msgspec.structs.replace(CFG, spot_ring_m=0.0))
+    assert LaneDone(7) in cmds, "no square when spot_ring_m is 0"
 
 
 def test_transit_goes_around_the_drop_zone():
