@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import msgspec
+
 from fleet.mission import route
 from fleet.mission.commands import GotoEnu, Inputs, Xy
 
@@ -95,3 +97,17 @@ def transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
 def drop_at(inp: Inputs, cfg: MissionConfig) -> Xy:
     """The zone's centre as seen, else as planned."""
     return inp.drop_xy if inp.drop_xy is not None else cfg.drop_xy
+
+
+OVER_M = 0.6  # a pick from a higher layer comes down once this near above its disc
+
+
+def over_first(cmd: GotoEnu, inp: Inputs, cfg: MissionConfig) -> GotoEnu:
+    """A pick's set-point, flown above the picking's top (a higher layer) at the drone's own
+    altitude until it is over the disc, so that its descent is vertical: coming down on the way
+    put two drones 0.23 m apart at 3 m, both going for one disc (the view had not yet told the
+    later one that the other was picking it)."""
+    top = cfg.pick.top_alt_m + cfg.alt_tol_m
+    if inp.pos[2] <= top or math.hypot(inp.pos[0] - cmd.x_m, inp.pos[1] - cmd.y_m) <= OVER_M:
+        return cmd
+    return msgspec.structs.replace(cmd, z_m=max(cmd.z_m, min(inp.pos[2], cfg.search_alt_m)))

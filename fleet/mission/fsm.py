@@ -266,7 +266,7 @@ def _picking(s, inp, now, cfg, out):
         s = _to(s, "return", f"pick failed after {pk.attempts} attempts", now, out,
                 skip=s.skip + (pk.object_xy,))
         return _return(s, inp, now, cfg, out)
-    out.append(cmd)
+    out.append(aim.over_first(cmd, inp, cfg))
     return s, out
 
 

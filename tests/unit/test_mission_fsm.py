@@ -404,3 +404,17 @@ def test_the_zone_and_the_waiting_spot_move_with_the_zone_as_the_camera_sees_it(
     assert (setpoint(west).x_m, setpoint(west).y_m) == CFG.home_xy, "the plan's box: straight"
     shifted = fsm.step(state("go_home"), inp(-3.0, 2.6, 3, drop_xy=(0.0, 1.5)), 0.0, CFG)[1]
     assert (setpoint(shifted).x_m, setpoint(shifted).y_m) != CFG.home_xy, "around the seen zone"
+
+
+def test_a_pick_from_a_higher_layer_comes_down_only_once_over_its_disc():
+    s = msgspec.structs.replace(state("search", lane_phase=1), lanes=LANES)
+    s, cmds = fsm.step(s, inp(18, 10, 4.6, seen=True, object_xy=(21.0, 10.0)), 0.0, HIGH)
+    assert s.mode == "picking" and setpoint(cmds).z_m == 4.6, "across at its own layer"
+    s, cmds = fsm.step(s, inp(20, 10, 4.6, seen=True, object_xy=(21.0, 10.0)), 0.5, HIGH)
+    assert setpoint(cmds).z_m == 4.6
+    s, cmds = fsm.step(s, inp(20.7, 10, 4.6, seen=True, object_xy=(21.0, 10.0)), 1.0, HIGH)
+    assert setpoint(cmds).z_m == 3.0, "over it: straight down"
+    # the lowest layer (its altitude is the picking's top) is not held up
+    s = msgspec.structs.replace(state("search", lane_phase=1), lanes=LANES)
+    s, cmds = fsm.step(s, inp(18, 10, 3.0, seen=True, object_xy=(21.0, 10.0)), 0.0, CFG)
+    assert s.mode == "picking" and setpoint(cmds).z_m == 3.0
