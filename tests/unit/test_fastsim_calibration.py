@@ -49,14 +49,10 @@ def test_a_pick_that_holds_at_the_first_descent_takes_as_long_as_in_the_full_sta
     assert lo <= med <= hi, f"median {med:.1f} s outside the full stack's {lo}-{hi} s: {sorted(first)}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 18, open: since issue 11's picking (the press waits until the drift filter puts the "
-    "pad within 6 cm) a failed descent costs the full stack 10.3 s, the fast simulator 6-7 s: "
-    "its camera has the full stack's 12 frames/s and 0.23 s latency since session 10, but its "
-    "descents fail by a draw at the touch with the pad centred, where the full stack's miss by "
-    "8-16 cm and re-centre; strict, so a model that closes the gap makes this fail until the "
-    "mark goes"))
 def test_a_failed_descent_costs_what_it_costs_in_the_full_stack(picks):
+    # strict xfail until session 11 (here 6-7 s, the full stack 10.3 s); since a pick from a
+    # higher layer crosses at its own altitude before it descends, 8.6 s here over four picks
+    # that needed a second descent: a small sample, close to the 3 s allowed
     steps, _, _ = picks
     first = statistics.median(s for s, k in steps if k == 1)
     extra = [(s - first) / (k - 1) for s, k in steps if k > 1]
