@@ -86,8 +86,16 @@ def wait_at(inp: Inputs, cfg: MissionConfig) -> Xy:
     return (cfg.wait_xy[0] + de, cfg.wait_xy[1] + dn)
 
 
+CLIMB_FIRST_M = 0.4  # half the layers' spacing: below its altitude by more, a drone climbs first
+
+
 def transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
-    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``)."""
+    """A set-point towards ``xy`` that goes around the drop zone (everywhere but in ``drop``).
+    A drone well below ``z`` (after a pick) climbs where it is first: on a diagonal to a far
+    spot the climb spread over 18 m, through the lower layers, and the demo had a drone climb
+    through another's layer 0.36 m from it."""
+    if inp.pos[2] < z - CLIMB_FIRST_M:
+        return GotoEnu(inp.pos[0], inp.pos[1], z, cfg.speed_m_s)
     box = keep_out(inp, cfg)
     if box is not None:
         xy = route.via((inp.pos[0], inp.pos[1]), xy, box, fence=cfg.fence)

@@ -418,3 +418,13 @@ def test_a_pick_from_a_higher_layer_comes_down_only_once_over_its_disc():
     s = msgspec.structs.replace(state("search", lane_phase=1), lanes=LANES)
     s, cmds = fsm.step(s, inp(18, 10, 3.0, seen=True, object_xy=(21.0, 10.0)), 0.0, CFG)
     assert s.mode == "picking" and setpoint(cmds).z_m == 3.0
+
+
+def test_a_drone_well_below_its_layer_climbs_where_it_is_before_it_flies_on():
+    s = state("go_to_drop", carrying=True)
+    s, cmds = fsm.step(s, inp(20, 10, 0.5), 0.0, HIGH)  # just picked, at the disc
+    sp = setpoint(cmds)
+    assert (sp.x_m, sp.y_m, sp.z_m) == (20, 10, 4.6), "straight up first"
+    s, cmds = fsm.step(s, inp(20, 10, 4.3), 2.0, HIGH)
+    sp = setpoint(cmds)
+    assert (sp.x_m, sp.y_m) != (20, 10) and sp.z_m == 4.6, "within 0.4 m of its layer: on its way"
