@@ -86,6 +86,28 @@ def wait_at(inp: Inputs, cfg: MissionConfig) -> Xy:
     return (cfg.wait_xy[0] + de, cfg.wait_xy[1] + dn)
 
 
+def reach(inp: Inputs, xy: Xy, cfg: MissionConfig, clear_m: float = 0.35) -> Xy:
+    """A search or transit target, moved just out of the drop zone as the camera last saw it
+    (fresh fixes only) when it falls in it or within ``clear_m`` of it: the plan's lanes pass
+    0.3 m from the surveyed zone, and flown on an estimate a metre off they can lead into the
+    real one (a drone in its lanes clipped the zone's corner while another dropped).  The
+    nearest side the field leaves room past; unchanged without a fix or such a side."""
+    box = cfg.keep_out
+    if box is None or inp.drop_xy is None:
+        return xy
+    de, dn = seen_shift(inp, cfg)
+    x0, y0, x1, y1 = box[0] + de - clear_m, box[1] + dn - clear_m, box[2] + de + clear_m, box[3] + dn + clear_m
+    if not (x0 < xy[0] < x1 and y0 < xy[1] < y1):
+        return xy
+    f = cfg.fence
+    sides = sorted([(xy[0] - x0, (x0, xy[1])), (x1 - xy[0], (x1, xy[1])),
+                    (xy[1] - y0, (xy[0], y0)), (y1 - xy[1], (xy[0], y1))])
+    for _d, c in sides:
+        if f is None or (f[0] <= c[0] <= f[2] and f[1] <= c[1] <= f[3]):
+            return c
+    return xy
+
+
 CLIMB_FIRST_M = 0.4  # half the layers' spacing: below its altitude by more, a drone climbs first
 
 
@@ -96,6 +118,7 @@ def transit(inp: Inputs, xy: Xy, z: float, cfg: MissionConfig) -> GotoEnu:
     through another's layer 0.36 m from it."""
     if inp.pos[2] < z - CLIMB_FIRST_M:
         return GotoEnu(inp.pos[0], inp.pos[1], z, cfg.speed_m_s)
+    xy = reach(inp, xy, cfg)
     box = keep_out(inp, cfg)
     if box is not None:
         xy = route.via((inp.pos[0], inp.pos[1]), xy, box, fence=cfg.fence)

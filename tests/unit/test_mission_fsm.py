@@ -428,3 +428,16 @@ def test_a_drone_well_below_its_layer_climbs_where_it_is_before_it_flies_on():
     s, cmds = fsm.step(s, inp(20, 10, 4.3), 2.0, HIGH)
     sp = setpoint(cmds)
     assert (sp.x_m, sp.y_m) != (20, 10) and sp.z_m == 4.6, "within 0.4 m of its layer: on its way"
+
+
+def test_a_lane_point_in_the_zone_as_seen_is_flown_just_outside_it():
+    from fleet.mission import aim
+    seen = (1.2, 0.4)  # the zone seen 1.2 m east of where the plan has it
+    lane = Lane(0, (10.0, 0.0), (3.0, 0.0))  # ends 1 m off the surveyed zone, in the seen one
+    assert aim.reach(inp(10, 0, 3, drop_xy=seen), lane.end, CFG) == pytest.approx((3.55, 0.0))
+    assert aim.reach(inp(10, 0, 3), lane.end, CFG) == lane.end, "no fresh fix: the plan's"
+    s = msgspec.structs.replace(state("search", lane_phase=1), lanes=(lane, LANES[0]))
+    s, cmds = fsm.step(s, inp(6, 0, 3, drop_xy=seen), 0.0, CFG)
+    assert (setpoint(cmds).x_m, setpoint(cmds).y_m) == pytest.approx((3.55, 0.0))
+    s, cmds = fsm.step(s, inp(3.6, 0, 3, drop_xy=seen), 1.0, CFG)
+    assert s.lane_phase == 2, "reached where it can go: no hovering at the zone's edge"
