@@ -440,4 +440,4 @@ def test_a_lane_point_in_the_zone_as_seen_is_flown_just_outside_it():
     s, cmds = fsm.step(s, inp(6, 0, 3, drop_xy=seen), 0.0, CFG)
     assert (setpoint(cmds).x_m, setpoint(cmds).y_m) == pytest.approx((3.55, 0.0))
     s, cmds = fsm.step(s, inp(3.6, 0, 3, drop_xy=seen), 1.0, CFG)
-    assert s.lane_phase == 2, "reached where it can go: no hovering at the zone's edge"
+    assert LaneDone(0) in cmds, "reached where it can go: no hovering at the zone's edge"
