@@ -92,11 +92,10 @@ def reach(inp: Inputs, xy: Xy, cfg: MissionConfig, clear_m: float = 0.35) -> Xy:
     0.3 m from the surveyed zone, and flown on an estimate a metre off they can lead into the
     real one (a drone in its lanes clipped the zone's corner while another dropped).  The
     nearest side the field leaves room past; unchanged without a fix or such a side."""
-    box = cfg.keep_out
+    box = keep_out(inp, cfg)
     if box is None or inp.drop_xy is None:
         return xy
-    de, dn = seen_shift(inp, cfg)
-    x0, y0, x1, y1 = box[0] + de - clear_m, box[1] + dn - clear_m, box[2] + de + clear_m, box[3] + dn + clear_m
+    x0, y0, x1, y1 = box[0] - clear_m, box[1] - clear_m, box[2] + clear_m, box[3] + clear_m
     if not (x0 < xy[0] < x1 and y0 < xy[1] < y1):
         return xy
     f = cfg.fence
@@ -106,6 +105,11 @@ def reach(inp: Inputs, xy: Xy, cfg: MissionConfig, clear_m: float = 0.35) -> Xy:
         if f is None or (f[0] <= c[0] <= f[2] and f[1] <= c[1] <= f[3]):
             return c
     return xy
+
+
+def arrived(inp: Inputs, xy: Xy, cfg: MissionConfig) -> bool:
+    """At a search or transit target at the drone's layer, as :func:`transit` flies it."""
+    return at(inp, reach(inp, xy, cfg), cfg.search_alt_m, cfg)
 
 
 CLIMB_FIRST_M = 0.4  # half the layers' spacing: below its altitude by more, a drone climbs first

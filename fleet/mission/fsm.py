@@ -179,7 +179,7 @@ def _go_to_start(s, inp, now, cfg, out):
     if not s.lanes:
         return _search(s, inp, now, cfg, out)
     target = s.lanes[0].start
-    if aim.at(inp, aim.reach(inp, target, cfg), cfg.search_alt_m, cfg):
+    if aim.arrived(inp, target, cfg):
         s = _to(s, "search", "at start", now, out, lane_phase=1)
         return _search(s, inp, now, cfg, out)
     out.append(aim.transit(inp, target, cfg.search_alt_m, cfg))
@@ -208,13 +208,13 @@ def _search(s, inp, now, cfg, out):
     while s.lanes:
         lane = s.lanes[0]
         if s.lane_phase == 0:
-            if aim.at(inp, aim.reach(inp, lane.start, cfg), cfg.search_alt_m, cfg):
+            if aim.arrived(inp, lane.start, cfg):
                 s = msgspec.structs.replace(s, lane_phase=1)
                 continue
             out.append(aim.transit(inp, lane.start, cfg.search_alt_m, cfg))
             return s, out
         if s.lane_phase == 1:
-            if aim.at(inp, aim.reach(inp, lane.end, cfg), cfg.search_alt_m, cfg) or lane.dwell_s == 0 and aim.passed(inp, lane, cfg):
+            if aim.arrived(inp, lane.end, cfg) or lane.dwell_s == 0 and aim.passed(inp, lane, cfg):
                 s = msgspec.structs.replace(s, lane_phase=2, since_s=now)
                 continue
             to = lane.end
@@ -229,7 +229,7 @@ def _search(s, inp, now, cfg, out):
         corners = aim.ring(lane, cfg) if lane.dwell_s > 0 and cfg.spot_ring_m > 0 else ()
         k = s.lane_phase - 2  # 2: the dwell is over; 3 and on: corner k - 1 reached
         if k < len(corners):
-            if aim.at(inp, aim.reach(inp, corners[k], cfg), cfg.search_alt_m, cfg):
+            if aim.arrived(inp, corners[k], cfg):
                 s = msgspec.structs.replace(s, lane_phase=s.lane_phase + 1)
                 continue
             out.append(aim.transit(inp, corners[k], cfg.search_alt_m, cfg))
@@ -342,7 +342,7 @@ def _releasing(s, inp, now, cfg, out):
 
 def _return(s, inp, now, cfg, out):
     xy = s.resume_xy or (inp.pos[0], inp.pos[1])
-    if aim.at(inp, aim.reach(inp, xy, cfg), cfg.search_alt_m, cfg):
+    if aim.arrived(inp, xy, cfg):
         return _to(s, "search", "back where the object was", now, out, pick=None), out
     out.append(aim.transit(inp, xy, cfg.search_alt_m, cfg))
     return s, out
