@@ -27,10 +27,10 @@ def _ll(e: float, n: float) -> str:
     return f"{{ lat_deg = {lat:.7f}, lon_deg = {lon:.7f} }}"
 
 
-def files(tmp_path: Path, n: int = 3, name: str = "systest", half_width_m: float = 12.0
-          ) -> tuple[Path, Path]:
-    w = half_width_m
-    corners = ", ".join(_ll(e, n_) for e, n_ in ((-w, -9), (w, -9), (w, 9), (-w, 9)))
+def files(tmp_path: Path, n: int = 3, name: str = "systest", half_width_m: float = 12.0,
+          north_m: float = 9.0) -> tuple[Path, Path]:
+    w, top = half_width_m, north_m  # the field: -w..w east, -9..north_m north
+    corners = ", ".join(_ll(e, n_) for e, n_ in ((-w, -9), (w, -9), (w, top), (-w, top)))
     field = tmp_path / "field.toml"
     field.write_text(f'name = "small"\ncorners = [{corners}]\n\n[drop_zone]\n'
                      f'center = {_ll(0.0, -6.5)}\nwidth_m = 4.0\nlength_m = 4.0\n')

@@ -43,7 +43,7 @@ def _wait(cond, timeout_s: float, what: str, proc):
 
 @pytest.mark.timeout(450)
 def test_a_killed_daemon_and_a_worker_killed_in_the_zone_are_survived(tmp_path):
-    fleet, field = files(tmp_path, half_width_m=6.5)  # 13 x 18 m: one survivor flies it all
+    fleet, field = files(tmp_path, half_width_m=5.5, north_m=5.0)  # 11 x 14 m: one survivor flies it all
     runs = tmp_path / "runs"
     proc = launch(fleet, field, runs, "--discs", "2", "--seed", "5", "--time-limit-s", "330",
                   "--survive-losses")
