@@ -190,6 +190,11 @@ def _skipped(s: MissionState, xy: Xy, cfg: MissionConfig) -> bool:
     return any(math.dist(xy, k) <= cfg.skip_radius_m for k in s.skip)
 
 
+def _spot_later(s: MissionState, xy: Xy, cfg: MissionConfig) -> bool:
+    """Is ``xy`` the disc of a spot further down my lanes (say, adopted from a lost finder)?"""
+    return any(ln.dwell_s > 0 and math.dist(xy, ln.start) <= cfg.skip_radius_m for ln in s.lanes[1:])
+
+
 def _search(s, inp, now, cfg, out):
     obj = inp.object_xy if inp.seen else None
     if obj is not None and not _skipped(s, obj, cfg):
@@ -198,7 +203,8 @@ def _search(s, inp, now, cfg, out):
         if not handed or on_spot:
             out.append(Sighting(obj[0], obj[1]))
         if s.pick_on_sight and s.mode == "search" and inp.delegate and not on_spot and not handed:
-            out.append(HandOver(obj[0], obj[1]))
+            if not _spot_later(s, obj, cfg):  # else that spot is this disc: one spot, one courier
+                out.append(HandOver(obj[0], obj[1]))
             s = msgspec.structs.replace(s, handed=s.handed + (obj,))
         elif s.pick_on_sight and s.mode == "search" and (on_spot or not handed):
             pk = picking.start(obj, inp.pos, cfg.pick, inp.fix_s)

@@ -7,7 +7,8 @@ import pytest
 
 from fleet.mission import fsm, picking
 from fleet.mission.commands import (Delivered, GotoEnu, Grip, HandOver, Inputs, Land, LaneDone, LeaseStatus,
-                                    Picked, Release, ReleaseLease, RenewLease, RequestLease, StateChanged,
+                                    Picked, Release, ReleaseLease, RenewLease, RequestLease, Sighting,
+                                    StateChanged,
                                     WorkUpdate)
 from fleet.mission.coverage import Lane
 
@@ -271,6 +272,21 @@ def test_a_peer_idle_hands_objects_over_instead_of_picking():
     s = msgspec.structs.replace(s, lanes=(spot,), lane_phase=2, since_s=0.0)
     s, cmds = fsm.step(s, inp(21, 10, 3, seen=True, object_xy=(21.1, 10.0), delegate=True), 0.5, CFG)
     assert s.mode == "picking", "a spot search picks what it came for"
+
+
+def test_a_disc_seen_at_a_spot_further_down_the_list_is_not_handed_on_again():
+    """A drone that holds a spot for a disc (say, adopted from a lost finder) and sees that disc
+    on its way elsewhere leaves it to that spot: a second spot for it would send two drones."""
+    later = Lane(1_000_001, (21.0, 10.0), (21.001, 10.0), dwell_s=3.0)
+    s = msgspec.structs.replace(state("search", lane_phase=1), lanes=(LANES[0], later))
+    s, cmds = fsm.step(s, inp(20, 10, 3, seen=True, object_xy=(21.4, 10.5), delegate=True), 0.0, CFG)
+    assert not any(isinstance(c, HandOver) for c in cmds) and s.mode == "search"
+    assert Sighting(21.4, 10.5) in cmds  # still reported seen, once
+    s, cmds = fsm.step(s, inp(20, 10, 3, seen=True, object_xy=(21.4, 10.5), delegate=True), 0.05, CFG)
+    assert not any(isinstance(c, (HandOver, Sighting)) for c in cmds)
+    # a disc a metre and more from the spot is another disc: handed on as before
+    s, cmds = fsm.step(s, inp(20, 10, 3, seen=True, object_xy=(22.6, 10.0), delegate=True), 0.1, CFG)
+    assert HandOver(22.6, 10.0) in cmds
 
 
 def _spot_pick(disc_xy):
