@@ -14,9 +14,9 @@ A gust that blows it out of the cone before the pad touches makes it hover ``hov
 over the disc until it is centred again (that is no failed press); a press that holds nothing
 for ``press_timeout_s`` climbs ``retreat_m`` clear of the disc (``retreat``), a failed attempt,
 and descends again from there.  Each attempt starts with the confidence reset to ``c_reset``
-(0.5: about 18 frames unseen fall below the threshold); after ``max_attempts`` failed attempts,
-or one with the object unseen for ``unseen_give_up_s``, the pick has failed.  The worker's
-set-points lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md has the figures.
+(0.5: about 18 frames unseen fall below the threshold); ``max_attempts`` failed, one unseen for
+``unseen_give_up_s``, or two lost from view centred high (``lost_centred_m``): the pick failed.
+The worker's set-points lean into the wind (:mod:`fleet.worker.trim`); docs/mission.md: figures.
 
 The disc stays put but its place in the estimate's frame does not: the estimate's bias drifts
 (centimetres a second) and each fix is from a frame captured 0.2 s ago.  A small Kalman filter
@@ -65,6 +65,12 @@ class PickConfig(msgspec.Struct, frozen=True):
     press_lead_s: float = 0.5  # about how long the pad takes from the hover to the disc's top
     reacquire_s: float = 3.0  # back at the top without the object: look this long before failing
     unseen_give_up_s: float = 10.0  # a failed attempt with the object unseen this long: give up
+    # lost from view this high and this well centred, twice: no disc (a lid of the wrong size the
+    # detector takes for one from 3 m, rejects from nearer); a disc centred under the camera stays
+    # in view (recall 0.95 a frame, and ~18 frames unseen make a loss)
+    lost_centred_m: float = 0.15
+    lost_high_m: float = 2.0
+    centred_losses_give_up: int = 2
     fix_jump_m: float = 0.5  # a fix farther than this from the object is taken whole
 
 
@@ -81,6 +87,8 @@ class PickState(msgspec.Struct, frozen=True):
     seen_xy: drift.Drift | None = None  # the object's apparent place and velocity (None: object_xy)
     seen_s: float | None = None  # when the object was last seen (None: not stepped yet)
     why: str = ""  # what ended the last failed attempt (for the logs and the report)
+    lost_centred: bool = False  # this attempt lost the object centred and high (see PickConfig)
+    centred_losses: int = 0  # failed attempts that did
 
 
 class Frame(msgspec.Struct, frozen=True):
@@ -148,9 +156,11 @@ def step(s: PickState, f: Frame, cfg: PickConfig = PickConfig()) -> tuple[PickSt
     if s.phase == "press":
         return _press(s, f, cfg)
     if c < cfg.threshold and s.phase == "track":
+        off = _offset(s, f, cfg)
         s = msgspec.structs.replace(s, phase="fallback", target_z_m=s.good[2],
-                                    why=f"lost from view at {f.pos[2]:.2f} m, "
-                                        f"{_offset(s, f, cfg):.2f} m off")
+                                    why=f"lost from view at {f.pos[2]:.2f} m, {off:.2f} m off",
+                                    lost_centred=s.lost_centred or (
+                                        off <= cfg.lost_centred_m and f.pos[2] >= cfg.lost_high_m))
     if s.phase == "fallback":
         return _fallback(s, f, cfg)
     if s.phase == "retreat":
@@ -226,13 +236,16 @@ def _failed_attempt(s: PickState, f: Frame, cfg: PickConfig,
     gx, gy, _ = s.good
     z = cfg.top_alt_m if restart_z is None else restart_z
     unseen_s = f.now - (f.now if s.seen_s is None else s.seen_s)
-    if attempts >= cfg.max_attempts or unseen_s >= cfg.unseen_give_up_s:
-        # the object gone from view this long is not there (or another drone took it): more
-        # attempts would hover over nothing
-        return (msgspec.structs.replace(s, phase="failed", attempts=attempts),
+    centred = s.centred_losses + int(s.lost_centred and restart_z is None)
+    if attempts >= cfg.max_attempts or unseen_s >= cfg.unseen_give_up_s \
+            or centred >= cfg.centred_losses_give_up:
+        # the object gone from view this long is not there (or another drone took it), or it
+        # vanishes whenever the drone comes down over it: more attempts would hover over nothing
+        return (msgspec.structs.replace(s, phase="failed", attempts=attempts, centred_losses=centred),
                 _goto(f.pos[0], f.pos[1], cfg.top_alt_m, cfg))
     s = msgspec.structs.replace(s, phase="track", attempts=attempts, confidence=cfg.c_reset,
-                                target_z_m=z, good=(gx, gy, z))
+                                target_z_m=z, good=(gx, gy, z), lost_centred=False,
+                                centred_losses=centred)
     return s, _goto(gx, gy, z, cfg)
 
 

@@ -220,18 +220,41 @@ def test_back_at_the_top_unseen_it_looks_a_while_and_a_sighting_then_is_no_failu
     assert s.phase == "track" and s.attempts == 0 and s.top_since_s is None
 
 
-def test_an_object_never_seen_again_is_given_up_after_ten_seconds_not_five_attempts():
-    # seen once (another drone then took it, or it was a false sighting): each attempt is a
-    # look of reacquire_s at the top and a second of reset confidence; 5 of them hovered 25 s
+def _never_seen_again(cfg: PickConfig, at_xy) -> tuple[PickState, float]:
     s = picking.start(OBJ, over(3.0))
-    t, phases = 0.0, []
-    s, _ = picking.step(s, frame(t, over(3.0)), CFG)
+    t = 0.0
+    s, _ = picking.step(s, frame(t, over(3.0)), cfg)
     while s.phase not in ("failed", "picked") and t < 60.0:
         t += 0.05
-        s, cmd = picking.step(s, frame(t, (s.good[0], s.good[1], 3.0), seen=False), CFG)
-    assert s.phase == "failed" and s.attempts < CFG.max_attempts
+        s, _cmd = picking.step(s, frame(t, (*at_xy(s), 3.0), seen=False), cfg)
+    return s, t
+
+
+def test_an_object_never_seen_again_is_given_up_after_ten_seconds_not_five_attempts():
+    # seen once (another drone then took it, or it was a false sighting): each attempt is a
+    # look of reacquire_s at the top and a second of reset confidence; 5 of them hovered 25 s.
+    # Held 0.2 m off the object (losses not centred, so the rule of the next test stays out)
+    s, t = _never_seen_again(CFG, lambda s: (s.good[0] + 0.2, s.good[1]))
+    assert s.phase == "failed" and s.attempts < CFG.max_attempts and s.centred_losses == 0
     assert CFG.unseen_give_up_s <= t <= CFG.unseen_give_up_s + CFG.reacquire_s + 2.0
     lost = msgspec_replace(picking.start(OBJ, over(1.5)), phase="fallback", confidence=0.1,
                            good=(OBJ[0], OBJ[1], 1.5), target_z_m=1.5)
     lost, _t = climb_to_failure(lost, 0.0)
     assert lost.phase == "track" and lost.attempts == 1, "lost a moment ago: it tries again"
+
+
+def test_an_object_that_vanishes_twice_with_the_drone_centred_over_it_high_up_is_no_disc():
+    """A bucket lid the detector takes for a disc from 3 m and rejects from 2.7 m: each attempt
+    is lost centred, it is seen again at the top, and five attempts cost 32 s in a full-stack
+    run (session 12). Two such losses end the pick; a loss off centre or low does not count."""
+    s, t = _never_seen_again(CFG, lambda s: (s.good[0], s.good[1]))
+    assert s.phase == "failed" and s.attempts == CFG.centred_losses_give_up == s.centred_losses
+    assert t < CFG.unseen_give_up_s
+    off = msgspec_replace(picking.start(OBJ, over(2.8)), phase="track", confidence=0.19,
+                          good=(OBJ[0], OBJ[1], 2.8), target_z_m=2.8)
+    off, _ = picking.step(off, frame(0.0, (OBJ[0] + 0.5, OBJ[1], 2.8), seen=False), CFG)
+    assert off.phase == "fallback" and not off.lost_centred, "0.5 m off: the wind, not a lid"
+    low = msgspec_replace(picking.start(OBJ, over(1.2)), phase="track", confidence=0.19,
+                          good=(OBJ[0], OBJ[1], 1.2), target_z_m=1.2)
+    low, _ = picking.step(low, frame(0.0, over(1.2), seen=False), CFG)
+    assert low.phase == "fallback" and not low.lost_centred, "at 1.2 m a disc may leave the view"
