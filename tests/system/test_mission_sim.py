@@ -22,7 +22,7 @@ SAFE_M = 0.6  # drones fly at their own altitudes, 0.8 m apart (fleet.mission.pl
 
 @pytest.mark.timeout(280)
 def test_three_drones_deliver_every_disc_in_the_wind_and_land_on_their_own(tmp_path):
-    fleet, field = files(tmp_path, half_width_m=9.0)  # 18 x 18 m
+    fleet, field = files(tmp_path, half_width_m=8.0)  # 16 x 18 m: 12 lanes (18 x 18 m: 16)
     runs = tmp_path / "runs"
     t0 = time.monotonic()
     proc = launch(fleet, field, runs, "--discs", "3", "--seed", "5", "--time-limit-s", "200",

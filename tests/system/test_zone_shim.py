@@ -16,8 +16,9 @@ from tests.faults.shim import Faults
 
 pytestmark = pytest.mark.system
 SEED = int(os.environ.get("FLEET_SHIM_SEED", "20261213"))
+# delay alone (0-40 ms) is a window of tests/faults/test_campaign.py::test_campaign_shim, checked
+# there by the history checker; here the faults the campaign only applies one at a time
 CASES = {
-    "delay": Faults(delay_ms=40.0),
     "reorder+dup": Faults(delay_ms=15.0, reorder=0.15, reorder_ms=40.0, dup=0.15),
 }
 
