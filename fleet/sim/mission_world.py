@@ -58,6 +58,15 @@ def layout(field, n_discs: int, seed: int, avoid: list[tuple[float, float]],
     return discs
 
 
+CLUTTER_PER_M2 = 12 / 1400.0  # the paper's 40 x 35 m field had 12; a small test field as dense
+
+
+def clutter_count(area_m2: float) -> int:
+    """How many distractors a field of this area gets by default: the same density everywhere
+    (a fixed 12 made a 11 x 14 m test field nine times as cluttered as the paper's)."""
+    return max(1, round(area_m2 * CLUTTER_PER_M2))
+
+
 def field_clutter(field, world: World, avoid: list[tuple[float, float]], count: int, seed: int,
                   clear_m: float = 1.5) -> list:
     """Seeded distractors inside the field, ``clear_m`` from the discs, ``avoid`` and the drop
@@ -110,9 +119,10 @@ def register(sub) -> None:
     p.add_argument("--truth-file", default=None,
                    help="write the simulator's truth for the report here (fleet.sim.truth)")
     p.add_argument("--grip-success", type=float, default=0.97)
-    p.add_argument("--clutter", type=int, default=12,
+    p.add_argument("--clutter", type=int, default=None,
                    help="distractors of the discs' colours on the field (tarps, jackets, straps, "
-                        "painted lines, lids); 0: none")
+                        "painted lines, lids); default: 12 per 1400 m^2, the paper's field's 12; "
+                        "0: none")
     p.set_defaults(func=main)
 
 
@@ -130,7 +140,8 @@ def main(args: argparse.Namespace) -> int:
     homes = [plan.for_uav(i + 1).home_xy for i in range(len(cfg.uav))]
     avoid = homes + [plan.for_uav(i + 1).wait_xy for i in range(len(cfg.uav))]
     world = World(layout(field, args.discs, args.seed, avoid), [drop_zone_of(field)])
-    world.clutter = field_clutter(field, world, avoid, args.clutter, args.seed)
+    count = args.clutter if args.clutter is not None else clutter_count(field.area.area)
+    world.clutter = field_clutter(field, world, avoid, count, args.seed)
     wind_from = (args.wind_from_deg if args.wind_from_deg is not None
                  else random.Random(f"wind{args.seed}").uniform(0.0, 360.0))
     weather = physics.wind(args.wind_m_s, wind_from, args.wind_gust_m_s, args.gust_m_s2)
