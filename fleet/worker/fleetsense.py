@@ -11,8 +11,9 @@
   gives each lane one owner, but a drone picking a disc may hand over the lanes around it
   meanwhile, and the new owner, flying them, sees the same disc: two drones came down on one
   disc (10 cm apart, in a 3-drone run).  Another drone in ``PICKING`` within ``radius_m`` of a
-  disc takes it; when both are picking it, the lower uav id keeps it.  Positions are converted
-  to the field frame once per view.
+  disc takes it; when both are picking it, the one lower by more than ``LOWER_M`` (further
+  into its descent) keeps it, else the lower uav id.  Positions are converted to the field
+  frame once per view.
 """
 
 from __future__ import annotations
@@ -23,7 +24,12 @@ import pymap3d
 
 from fleet.wire import messages as m
 
-RADIUS_M = 2.0
+# Two drones' estimates of one place differ by their two biases (each up to 2 m, p95: the
+# full stack's est_err_m): at 2.0 m, a drone saw the disc another had been picking for 6 s
+# 2.1 m from that drone, came down onto it as the lower id and made the other give up at
+# 0.5 m, and the two were 0.075 m apart (bench/mission_sim.py, seed 3, session 13)
+RADIUS_M = 3.0
+LOWER_M = 1.0  # a picker this much lower (AMSL, both GPS-biased) is further into its descent
 
 
 class Tally:
@@ -68,13 +74,22 @@ class Taken:
             if mv.uav == self.me or mv.state != m.MissionState.PICKING or mv.lat_deg is None:
                 continue
             e, n, _u = pymap3d.geodetic2enu(mv.lat_deg, mv.lon_deg, 0.0, *self.origin, 0.0)
-            self._pickers.append((mv.uav, float(e), float(n)))
+            self._pickers.append((mv.uav, float(e), float(n), mv.alt_m))
 
-    def by_other(self, e_m: float, n_m: float, picking: bool) -> bool:
-        """Is a disc at (e, n) being picked by another drone (that keeps it)?"""
+    def by_other(self, e_m: float, n_m: float, picking: bool, alt_m: float | None = None) -> bool:
+        """Is a disc at (e, n) being picked by another drone (that keeps it)?  ``picking``: I am
+        picking it too, at ``alt_m`` (AMSL, as the view's; None: unknown).  Then the drone lower
+        by more than ``LOWER_M`` keeps it, else the lower uav id: the one that gives up climbs
+        away from the one going on down, not into it."""
         self._update()
-        for uav, pe, pn in self._pickers:
-            if math.hypot(pe - e_m, pn - n_m) <= self.radius_m and (not picking or uav < self.me):
+        for uav, pe, pn, p_alt in self._pickers:
+            if math.hypot(pe - e_m, pn - n_m) > self.radius_m:
+                continue
+            if picking and alt_m is not None and p_alt is not None and abs(p_alt - alt_m) > LOWER_M:
+                theirs = p_alt < alt_m
+            else:
+                theirs = not picking or uav < self.me
+            if theirs:
                 self.refused += 1
                 return True
         return False

@@ -95,6 +95,7 @@ class Worker:
         self._held = False
         self._gripper_bad_s = -1e9
         self._traced_s = -1e9
+        self._alt_amsl_m: float | None = None
         self.stats = {"ticks": 0, "late": 0, "frames": 0, "seen": 0}
 
     # -- events and reports -------------------------------------------------------------------
@@ -148,6 +149,7 @@ class Worker:
         vel = tel.velocity_enu_m_s or (0.0, 0.0, 0.0)
         att = tel.attitude_rad or (0.0, 0.0, 0.0)
         self.poses.add(tel.stamps.get("LOCAL_POSITION_NED", now), Pose(*pos, *att))
+        self._alt_amsl_m = tel.global_position[2] if tel.global_position else None  # AMSL, as peers see it
         sight = self._sight(now)
         self._held = self._button(now)
         self.lease.feed(self.client.lease_updates_nowait(self.zone))
@@ -226,9 +228,11 @@ class Worker:
         one it is picking (lanes handed over meanwhile do not take it away), and no other drone
         picking it right now (:mod:`fleet.worker.fleetsense`)."""
         picking = self.state.mode == "picking" and self.state.pick is not None
+        alt = self._alt_amsl_m if picking else None
         if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
-            return not self.taken.by_other(e, n, True)
-        return (self._mine is None or self._mine(e, n)) and not self.taken.by_other(e, n, picking)
+            return not self.taken.by_other(e, n, True, alt)
+        return (self._mine is None or self._mine(e, n)) and not self.taken.by_other(e, n, picking,
+                                                                                    alt)
 
     def _fleet_done(self) -> bool:
         if self.tally.expected <= 0:

@@ -97,3 +97,28 @@ def test_a_disc_another_drone_is_picking_is_not_mine_and_the_lower_id_keeps_it()
     assert mine_1.by_other(6.3, 6.5, picking=False)
     assert not mine_1.by_other(6.3, 6.5, picking=True), "both picking it: uav 1 keeps it"
     assert not Taken(2, client, lat0, lon0).by_other(6.3, 6.5, picking=True), "its own"
+
+
+def test_both_picking_one_disc_the_drone_further_down_keeps_it():
+    """bench/mission_sim.py, seed 3: uav 2 had been picking a disc for 6 s when uav 1 saw it
+    2.1 m from uav 2 (each estimate biased by a metre or two), came down onto it as the lower
+    id, and uav 2 gave up at 0.5 m under it: the two were 0.075 m apart.  Now a disc 3 m from
+    a picker is the picker's, and of two drones picking one disc the lower keeps it."""
+    import pymap3d
+
+    from fleet.worker.fleetsense import Taken
+
+    lat0, lon0 = 22.305, 39.103
+    lat, lon, _ = pymap3d.enu2geodetic(12.5, -0.7, 0.0, lat0, lon0, 0.0)
+    low = m.MemberView(uav=2, status="alive", state=m.MissionState.PICKING, lat_deg=float(lat),
+                       lon_deg=float(lon), alt_m=488.5)
+    mine_1 = Taken(1, _Client(m.FleetView(uav=1, stamp_s=0.0, members=[low])), lat0, lon0)
+    assert mine_1.by_other(13.4, -2.7, picking=False), "2.2 m off: the same disc, uav 2's"
+    assert not mine_1.by_other(12.5, 3.0, picking=False), "3.7 m off: another disc"
+    assert mine_1.by_other(12.6, -0.8, picking=True, alt_m=491.0), "uav 2 is 2.5 m lower"
+    assert not mine_1.by_other(12.6, -0.8, picking=True, alt_m=488.0), "uav 1 is lower"
+    assert not mine_1.by_other(12.6, -0.8, picking=True, alt_m=489.2), "level: the lower id"
+    assert not mine_1.by_other(12.6, -0.8, picking=True), "no altitude: the lower id"
+    mine_3 = Taken(3, _Client(m.FleetView(uav=3, stamp_s=0.0, members=[low])), lat0, lon0)
+    assert mine_3.by_other(12.6, -0.8, picking=True, alt_m=489.2), "level: uav 2 keeps it"
+    assert not mine_3.by_other(12.6, -0.8, picking=True, alt_m=487.0), "uav 3 is 1.5 m lower"
