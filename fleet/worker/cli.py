@@ -47,8 +47,9 @@ def register(sub) -> None:
                    help="height of the camera's lens above the gripper's pad (the drone's feet)")
     p.add_argument("--lidar-above-pad-m", type=float, default=0.1,
                    help="height of the downward range sensor above the pad")
-    p.add_argument("--lidar-below-m", type=float, default=4.0,
-                   help="below this height the range sensor gives the height, not the estimate")
+    p.add_argument("--lidar-below-m", type=float, default=None,
+                   help="below this height the range sensor gives the height, not the estimate "
+                        "(default: the drone's own layer + 1 m, so every layer is held on it)")
     p.add_argument("--mavlink", default=None, help="override the fleet file's mavlink address")
     p.add_argument("--strategy", choices=["static", "shared"], default="shared",
                    help="static: the paper's fixed partitions; shared: drones that finish take "
@@ -76,6 +77,18 @@ def open_link(address: str, uav: int):
 
 
 PARTITION_MARGIN_M = 0.0  # partitions tile the field: a disc is the drone's whose partition holds it
+
+
+LIDAR_OVER_LAYER_M = 1.0  # the range sensor holds the height up to this far above the layer
+
+
+def lidar_below_m(flag_m: float | None, layer_m: float) -> float:
+    """The height below which the range sensor gives the drone's height: ``--lidar-below-m``,
+    else its own layer + ``LIDAR_OVER_LAYER_M``.  It was 4 m for every drone, so the top layer
+    of three (4.6 m) flew on the estimate, whose vertical bias wanders by 0.3 m (baro, sigma)
+    while the layers are 0.8 m apart: two drones carrying discs to the zone crossed 0.436 m
+    apart, one on each sensor (``bench/mission_sim.py`` seed 4, session 13)."""
+    return flag_m if flag_m is not None else layer_m + LIDAR_OVER_LAYER_M
 
 
 def _partition_test(polygon, margin_m: float):
@@ -156,7 +169,8 @@ def main(args: argparse.Namespace) -> int:
                         fsm.initial(lanes), cfg.zone[0].name, plan.field.drop_zone.bounds,
                         args.object_height_m, cfg.rates.state_hz, args.camera_above_pad_m,
                         mine=mine, sharing=sharing, lidar_above_pad_m=args.lidar_above_pad_m,
-                        lidar_below_m=args.lidar_below_m, discs_known=args.discs_known)
+                        lidar_below_m=lidar_below_m(args.lidar_below_m, mission.search_alt_m),
+                        discs_known=args.discs_known)
         if not _preflight(worker, link, mission.search_alt_m, args.wait_start, stop):
             return 0
         worker.emit("worker_started", f"in OFFBOARD at {mission.search_alt_m:g} m")

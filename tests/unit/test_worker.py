@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import collections
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -228,6 +229,28 @@ def _worker(mode: str, pos=(0.0, 6.0, 3.0)):
     w = Worker(1, link, NoCamera(), None, FakeGripper(), client, HomeFrame(0.0, 0.0, 22.3, 39.1),
                cfg, st, "drop", (-2.0, -2.0, 2.0, 2.0), 0.3, 10.0)
     return w, link, client
+
+
+def test_every_drone_holds_its_layer_on_the_range_sensor():
+    """``fleet worker``'s default: the range sensor gives the height up to a metre above the
+    drone's own layer.  It was 4 m for all, so the top layer of three (4.6 m) flew on the
+    estimate, biased by a few tenths of a metre while the layers are 0.8 m apart: two drones
+    crossed 0.436 m apart (bench/mission_sim.py, seed 4)."""
+    from fleet.mission import plan as mplan
+    from fleet.mission.field import load
+    from fleet.worker import cli
+
+    root = Path(__file__).resolve().parents[2]
+    plan = mplan.build_plan(load(str(root / "deploy/field-paper.toml")), 3)
+    for u in plan.uavs:
+        layer = mplan.mission_config(plan, u.uav, layered=True).search_alt_m
+        w, link, _client = _worker("search", pos=(5.0, 5.0, layer + 0.4))  # estimate 0.4 m high
+        w.lidar_below_m = cli.lidar_below_m(None, layer)
+        # the range sensor is 0.1 m above the pad
+        link.tel.lidar_m, link.tel.stamps = layer + 0.1, {"DISTANCE_SENSOR": 1.0}
+        w.tick(1.0)
+        assert w.poses.at(1.0).u_m == pytest.approx(layer), f"uav {u.uav} at {layer} m"
+    assert cli.lidar_below_m(2.5, 4.6) == 2.5, "the flag still rules"
 
 
 def test_waits_at_the_spot_until_the_daemon_grants_then_enters():
