@@ -381,7 +381,9 @@ def main() -> int:
                     >= 0.90,
                     "pick_step_p90_le_25_s": (w["pick_step_p90_s"] or 1e9) <= 25.0,
                     "prediction_within_15_pct": pred["ratio_predicted_over_full_stack"] is not None
-                    and abs(pred["ratio_predicted_over_full_stack"] - 1) <= 0.15},
+                    and abs(pred["ratio_predicted_over_full_stack"] - 1) <= 0.15,
+                    "min_separation_ge_close_m": (w["min_separation_m"] or 0.0) >= CLOSE_M,
+                    "max_one_in_drop_zone": w["max_in_drop_zone"] <= 1},
         "runs": wind + calm}, indent=1))
     return 0
 
