@@ -63,6 +63,7 @@ class Taken:
         self._view = None
         self._pickers: list[tuple[int, float, float]] = []
         self.refused = 0
+        self.kept_by: tuple[int, str] | None = None  # the last refusal: (uav, why)
 
     def _update(self) -> None:
         view = self.client.latest_view()
@@ -86,10 +87,11 @@ class Taken:
             if math.hypot(pe - e_m, pn - n_m) > self.radius_m:
                 continue
             if picking and alt_m is not None and p_alt is not None and abs(p_alt - alt_m) > LOWER_M:
-                theirs = p_alt < alt_m
+                theirs, why = p_alt < alt_m, f"{alt_m - p_alt:.1f} m lower"
             else:
-                theirs = not picking or uav < self.me
+                theirs, why = not picking or uav < self.me, "the lower id" if picking else "picking"
             if theirs:
                 self.refused += 1
+                self.kept_by = (uav, why)
                 return True
         return False

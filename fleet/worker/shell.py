@@ -96,6 +96,7 @@ class Worker:
         self._gripper_bad_s = -1e9
         self._traced_s = -1e9
         self._alt_amsl_m: float | None = None
+        self._yielded_at: tuple[float, float] | None = None
         self.stats = {"ticks": 0, "late": 0, "frames": 0, "seen": 0}
 
     # -- events and reports -------------------------------------------------------------------
@@ -230,7 +231,14 @@ class Worker:
         picking = self.state.mode == "picking" and self.state.pick is not None
         alt = self._alt_amsl_m if picking else None
         if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
-            return not self.taken.by_other(e, n, True, alt)
+            if not self.taken.by_other(e, n, True, alt):
+                return True
+            if self._yielded_at != self.state.pick.object_xy:  # once per pick: why it is lost
+                self._yielded_at = self.state.pick.object_xy
+                uav, why = self.taken.kept_by or (0, "")
+                _log.info("uav %d: the disc at %.2f E %.2f N is uav %d's (%s): giving it up",
+                          self.uav, e, n, uav, why, extra={"uav": self.uav})
+            return False
         return (self._mine is None or self._mine(e, n)) and not self.taken.by_other(e, n, picking,
                                                                                     alt)
 
@@ -334,7 +342,8 @@ class Worker:
         out = {**self.stats, **self.execute.counts, "camera": self.camera.statistics(),
                "zone_sight": {"fixes": zs.fixes, "refused": zs.refused,
                               "offset_m": [round(v, 2) for v in zs.offset]},
-               "vision": self.vision.statistics(), "link": self.link.statistics()}
+               "vision": self.vision.statistics(), "link": self.link.statistics(),
+               "taken_refused": self.taken.refused}
         if self.sharing is not None:
             out["sharing"] = self.sharing.statistics()
         return out

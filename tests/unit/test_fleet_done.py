@@ -116,6 +116,7 @@ def test_both_picking_one_disc_the_drone_further_down_keeps_it():
     assert mine_1.by_other(13.4, -2.7, picking=False), "2.2 m off: the same disc, uav 2's"
     assert not mine_1.by_other(12.5, 3.0, picking=False), "3.7 m off: another disc"
     assert mine_1.by_other(12.6, -0.8, picking=True, alt_m=491.0), "uav 2 is 2.5 m lower"
+    assert mine_1.kept_by == (2, "2.5 m lower")
     assert not mine_1.by_other(12.6, -0.8, picking=True, alt_m=488.0), "uav 1 is lower"
     assert not mine_1.by_other(12.6, -0.8, picking=True, alt_m=489.2), "level: the lower id"
     assert not mine_1.by_other(12.6, -0.8, picking=True), "no altitude: the lower id"
