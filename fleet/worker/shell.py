@@ -96,7 +96,7 @@ class Worker:
         self._gripper_bad_s = -1e9
         self._traced_s = -1e9
         self._alt_amsl_m: float | None = None
-        self._yielded_at: tuple[float, float] | None = None
+        self._yielded_at: float | None = None  # when the pick given up began
         self.stats = {"ticks": 0, "late": 0, "frames": 0, "seen": 0}
 
     # -- events and reports -------------------------------------------------------------------
@@ -233,8 +233,8 @@ class Worker:
         if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
             if not self.taken.by_other(e, n, True, alt):
                 return True
-            if self._yielded_at != self.state.pick.object_xy:  # once per pick: why it is lost
-                self._yielded_at = self.state.pick.object_xy
+            if self._yielded_at != self.state.since_s:  # once per pick: why it is lost
+                self._yielded_at = self.state.since_s
                 uav, why = self.taken.kept_by or (0, "")
                 _log.info("uav %d: the disc at %.2f E %.2f N is uav %d's (%s): giving it up",
                           self.uav, e, n, uav, why, extra={"uav": self.uav})

@@ -330,3 +330,28 @@ def test_below_a_few_metres_the_height_is_the_range_sensors_and_setpoints_move_b
     assert w.poses.at(3.0).u_m == pytest.approx(2.4) and w.execute.z_offset_m == pytest.approx(0.9)
     w.tick(8.0)  # for a few seconds only
     assert w.poses.at(8.0).u_m == 3.3
+
+
+def test_a_pick_given_up_to_a_lower_peer_is_said_once(caplog):
+    """The worker's ``mine`` while picking: a peer 2.5 m lower over the same disc keeps it, the
+    worker says so once for the pick, and counts every refusal."""
+    import msgspec
+    import pymap3d
+
+    from fleet.mission import picking
+
+    w, link, client = _worker("search", pos=(5.0, 8.0, 3.0))
+    lat, lon, _ = pymap3d.enu2geodetic(5.3, 8.2, 0.0, 22.3, 39.1, 0.0)
+    peer = m.MemberView(uav=2, status="alive", state=m.MissionState.PICKING, lat_deg=float(lat),
+                        lon_deg=float(lon), alt_m=486.0)
+    client.latest_view = lambda: m.FleetView(uav=1, stamp_s=0.0, members=[peer])
+    pk = picking.start((5.0, 8.0), (5.0, 8.0, 3.0))
+    w.state = msgspec.structs.replace(w.state, mode="picking", pick=pk, since_s=12.0)
+    w._alt_amsl_m = 488.5
+    with caplog.at_level("INFO", logger="fleet.worker"):
+        assert not w.mine(5.0, 8.0) and not w.mine(5.1, 8.0)
+    said = [r.getMessage() for r in caplog.records if "giving it up" in r.getMessage()]
+    assert said == ["uav 1: the disc at 5.00 E 8.00 N is uav 2's (2.5 m lower): giving it up"]
+    assert w.statistics()["taken_refused"] == 2
+    w._alt_amsl_m = 485.0  # now I am the lower: mine
+    assert w.mine(5.0, 8.0)
