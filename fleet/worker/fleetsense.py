@@ -61,7 +61,7 @@ class Taken:
         self.me, self.client, self.radius_m = me, client, radius_m
         self.origin = (origin_lat_deg, origin_lon_deg)
         self._view = None
-        self._pickers: list[tuple[int, float, float]] = []
+        self._pickers: list[tuple[int, float, float, float | None]] = []  # uav, e, n, AMSL
         self.refused = 0
         self.kept_by: tuple[int, str] | None = None  # the last refusal: (uav, why)
 
@@ -88,8 +88,10 @@ class Taken:
                 continue
             if picking and alt_m is not None and p_alt is not None and abs(p_alt - alt_m) > LOWER_M:
                 theirs, why = p_alt < alt_m, f"{alt_m - p_alt:.1f} m lower"
+            elif picking:
+                theirs, why = uav < self.me, "the lower id"
             else:
-                theirs, why = not picking or uav < self.me, "the lower id" if picking else "picking"
+                theirs, why = True, "picking it"
             if theirs:
                 self.refused += 1
                 self.kept_by = (uav, why)

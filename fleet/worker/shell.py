@@ -150,7 +150,8 @@ class Worker:
         vel = tel.velocity_enu_m_s or (0.0, 0.0, 0.0)
         att = tel.attitude_rad or (0.0, 0.0, 0.0)
         self.poses.add(tel.stamps.get("LOCAL_POSITION_NED", now), Pose(*pos, *att))
-        self._alt_amsl_m = tel.global_position[2] if tel.global_position else None  # AMSL, as peers see it
+        gp = tel.global_position  # AMSL, as the peers see this drone in their views
+        self._alt_amsl_m = gp[2] if gp else None
         sight = self._sight(now)
         self._held = self._button(now)
         self.lease.feed(self.client.lease_updates_nowait(self.zone))
