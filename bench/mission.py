@@ -10,8 +10,9 @@ baselines are measured in the same run).  ``c.both_delivered``: the medians of `
 Cases: (a) 3 uavs, 6 discs, 90 x 60 m; (b) 3 uavs, 6 discs, the paper's ~40 x 35 m field;
 (c) case (a) with one uav lost at a random time (uniform 20-300 s, a random uav).
 ``zone_overlap_s`` (two drones in the zone) and ``in_zone_without_lease_s`` must be 0.
+``--gps-drift-m``: every drone flies and locates discs on an estimate off by a wandering bias.
 
-    .venv/bin/python bench/mission.py [--layouts 100] [--workers 2]
+    .venv/bin/python bench/mission.py [--layouts 100] [--workers 2] [--gps-drift-m 0.7]
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from fleet.mission.field import load  # noqa: E402
 from fleet.mission.plan import build_plan  # noqa: E402
+from fleet.fastsim.simkin import SimParams  # noqa: E402
 from fleet.fastsim.strategy import STRATEGIES, Sim  # noqa: E402
 
 CASES = {
@@ -47,8 +49,8 @@ def _plan(case: str):
     return _plans[case]
 
 
-def run_one(job: tuple[str, str, int]) -> tuple:
-    case, strategy, seed = job
+def run_one(job: tuple[str, str, int, float]) -> tuple:
+    case, strategy, seed, drift_m = job
     c = CASES[case]
     lose_at = lose_uav = None
     if c["lose"]:
@@ -56,7 +58,7 @@ def run_one(job: tuple[str, str, int]) -> tuple:
         lose_at, lose_uav = r.uniform(20.0, 300.0), r.randint(1, c["uavs"])
     t0 = time.perf_counter()
     res = Sim(_plan(case), strategy, seed, n_discs=c["discs"], lose_at_s=lose_at,
-              lose_uav=lose_uav).run()
+              lose_uav=lose_uav, params=SimParams(est_bias_sigma_m=drift_m)).run()
     wall = time.perf_counter() - t0
     return (case, strategy, seed, res.time_s, res.delivered, res.all_delivered and res.completed,
             res.zone_overlap_s, wall, res.ungranted_s)
@@ -73,8 +75,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--layouts", type=int, default=100)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--gps-drift-m", type=float, default=0.0,
+                    help="each drone's position estimate off by a wandering bias of this sigma per "
+                         "axis, as fleet sim mission's flag (default 0: every drone knows where it is)")
     args = ap.parse_args()
-    jobs = [(case, s, seed) for case in CASES for s in STRATEGIES for seed in range(args.layouts)]
+    jobs = [(case, s, seed, args.gps_drift_m) for case in CASES for s in STRATEGIES
+            for seed in range(args.layouts)]
     t0 = time.perf_counter()
     if args.workers > 1:
         with Pool(args.workers) as pool:

@@ -4,8 +4,9 @@
 :func:`fleet.fastsim.predict.predict` flies when it predicts a ``fleet sim mission`` run.  The
 figures are of three kinds, none fitted to a mission time:
 
-* the full stack's own vehicle and weather (``fleet/sim/physics.py``: PX4's MPC_* gains and
-  limits, the velocity loop's response, the drag towards the air, the gusts) and the worker's
+* the full stack's own vehicle, weather and position estimate (``fleet/sim/physics.py``: PX4's
+  MPC_* gains and limits, the velocity loop's response, the drag towards the air, the gusts;
+  ``fleet/sim/sensors.py``: the estimate's wandering bias) and the worker's
   own set-point rules (the 1 s carrot of ``fleet.worker.frames.carrot``, the wind trim of
   ``fleet.worker.trim``), read from those modules, so the simulator flies what they fly;
 * the camera as measured (``docs/vision.md``, ``bench/vision_accuracy.py``: recall and the
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 from fleet.fastsim.simkin import SimParams
 from fleet.sim.physics import Limits, wind
+from fleet.sim.sensors import EstimatorSpec
 from fleet.worker.frames import carrot
 
 # bench/mission_sim.py --runs 5 (session 7, the picking of issue 11's drift filter; wind 3 m/s,
@@ -56,10 +58,11 @@ CARROT_S = 1.0  # fleet.worker.frames.carrot's horizon: a set-point speed x 1 s 
 START_UP_S = 10.36 - 2.8
 
 
-def full_stack(wind_m_s: float = 3.0, wind_gust_m_s: float = 1.0, gust_m_s2: float = 0.0
-               ) -> SimParams:
-    """The preset for ``fleet sim mission --wind-m-s W --wind-gust-m-s G --gust-m-s2 A`` (its
-    defaults: 3 m/s, 1 m/s, 0; the direction comes from the seed)."""
+def full_stack(wind_m_s: float = 3.0, wind_gust_m_s: float = 1.0, gust_m_s2: float = 0.0,
+               gps_drift_m: float = EstimatorSpec().bias_sigma_h_m) -> SimParams:
+    """The preset for ``fleet sim mission --wind-m-s W --wind-gust-m-s G --gust-m-s2 A
+    --gps-drift-m D`` (its defaults: 3 m/s, 1 m/s, 0, 0.7 m; the wind's direction comes from
+    the seed)."""
     lim = Limits()
     w = wind(wind_m_s, 0.0, wind_gust_m_s, gust_m_s2)
     assert carrot((0.0, 0.0, 0.0), (10.0, 0.0, 0.0), 1.0) == (CARROT_S, 0.0, 0.0)
@@ -73,4 +76,6 @@ def full_stack(wind_m_s: float = 3.0, wind_gust_m_s: float = 1.0, gust_m_s2: flo
                      carrot_s=CARROT_S, wind_m_s=wind_m_s, wind_gust_m_s=w.wind_gust_m_s,
                      wind_gust_tau_s=w.wind_gust_tau_s, drag_per_s=w.drag_per_s,
                      accel_gust_m_s2=w.gust_sigma_m_s2, accel_gust_tau_s=w.gust_tau_s, trim=True,
-                     frame_period_s=FRAME_PERIOD_S, frame_latency_s=FRAME_LATENCY_S)
+                     frame_period_s=FRAME_PERIOD_S, frame_latency_s=FRAME_LATENCY_S,
+                     est_bias_sigma_m=gps_drift_m, est_bias_tau_s=EstimatorSpec().bias_tau_s,
+                     est_bias_smooth_s=EstimatorSpec().bias_smooth_s)

@@ -4,7 +4,9 @@ Pure and seeded: everything random comes from the ``random.Random`` handed in.  
 its last ``GotoEnu`` with a proportional velocity command (capped at the set-point speed
 laterally and ``vz_max_m_s`` vertically), a first-order velocity lag and gusts.  The camera sees
 a disc with a probability that falls with the distance from the image centre (relative to the
-footprint at the current altitude) and reports its position with noise that grows with altitude.
+footprint at the current altitude) and reports its position with noise that grows with altitude,
+in the frame of the drone's estimate (``est_bias_sigma_m``: its wandering bias, as the full
+stack's EKF2 on GPS; the drone flies and locates in that frame, and the truth is under it).
 The magnet grabs a disc, with probability ``pick_success``, when the pad touches it within
 ``grip_radius_m`` of its centre; the push-button reads what really happened.
 """
@@ -53,6 +55,13 @@ class SimParams:
     # capture (0, 0: a frame every step, at once)
     frame_period_s: float = 0.0
     frame_latency_s: float = 0.0
+    # the position estimate's horizontal bias (fleet.sim.sensors.EstimatorSpec): per axis, this
+    # sigma, wandering with this time constant and reaching the estimate low-passed (smooth, not
+    # in Brownian steps the FSM's drift filter would take for a moving disc); 0: each drone
+    # knows where it is
+    est_bias_sigma_m: float = 0.0
+    est_bias_tau_s: float = 60.0
+    est_bias_smooth_s: float = 4.0
 
 
 @dataclass
@@ -79,10 +88,28 @@ class Drone:
     wind: tuple[float, float] = (0.0, 0.0)  # the mean wind, ENU m/s (the air's velocity)
     gusts: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])  # wind e n, acc e n
     trim: WindTrim | None = None
+    # ``pos`` is the drone's estimate, the frame its FSM flies in; the truth is ``pos - bias``
+    # (the camera sees and the magnet grabs there).  The drop zone is taken as the estimate
+    # places it: the worker re-centres its drop on the zone its camera sees.
+    bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    wander: list[float] = field(default_factory=lambda: [0.0, 0.0])  # the bias before its low-pass
+    bias_rng: random.Random | None = None  # the wander's (None: no bias)
 
     @property
     def landed(self) -> bool:
         return self.pos[2] <= 0.01 and (self.landing or self.target is None)
+
+    @property
+    def true_xy(self) -> tuple[float, float]:
+        return self.pos[0] - self.bias[0], self.pos[1] - self.bias[1]
+
+
+def start_bias(d: Drone, p: SimParams, rng: random.Random) -> None:
+    """Draw the drone's estimate bias from its stationary spread; ``rng`` then drives its wander."""
+    if p.est_bias_sigma_m > 0.0:
+        d.bias = [rng.gauss(0.0, p.est_bias_sigma_m), rng.gauss(0.0, p.est_bias_sigma_m)]
+        d.wander, d.bias_rng = list(d.bias), rng
+        d.pos[0], d.pos[1] = d.pos[0] + d.bias[0], d.pos[1] + d.bias[1]
 
 
 def move(d: Drone, dt: float, p: SimParams, rng: random.Random) -> None:
@@ -129,6 +156,15 @@ def move(d: Drone, dt: float, p: SimParams, rng: random.Random) -> None:
         d.pos[2], d.vel = 0.0, [0.0, 0.0, 0.0]
     if airborne:
         d.flown_s += dt
+    if d.bias_rng is not None:  # the truth stays, the estimate moves with the bias
+        a = math.exp(-dt / p.est_bias_tau_s)  # Ornstein-Uhlenbeck, exact discretisation
+        k = min(1.0, dt / p.est_bias_smooth_s)
+        for i in range(2):
+            d.wander[i] = a * d.wander[i] + p.est_bias_sigma_m * math.sqrt(1.0 - a * a) \
+                * d.bias_rng.gauss(0.0, 1.0)
+            step = (d.wander[i] - d.bias[i]) * k
+            d.bias[i] += step
+            d.pos[i] += step
 
 
 def detect(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> Xy | None:
@@ -136,10 +172,11 @@ def detect(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> Xy 
     z = max(d.pos[2] - p.disc_top_m, 0.05)
     half = z * math.tan(math.radians(p.camera_fov_deg) / 2)
     best = None
+    x, y = d.true_xy
     for disc in discs:
         if disc.held_by is not None or disc.delivered:
             continue
-        r = math.hypot(disc.x_m - d.pos[0], disc.y_m - d.pos[1])
+        r = math.hypot(disc.x_m - x, disc.y_m - y)
         if r >= half or rng.random() > p.p_detect_centre * (1.0 - (r / half) ** 4):
             continue
         if best is None or r < best[0]:
@@ -147,7 +184,8 @@ def detect(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> Xy 
     if best is None:
         return None
     sigma = p.noise_base_m + p.noise_per_m * z
-    return (best[1].x_m + rng.gauss(0.0, sigma), best[1].y_m + rng.gauss(0.0, sigma))
+    return (best[1].x_m + d.bias[0] + rng.gauss(0.0, sigma),
+            best[1].y_m + d.bias[1] + rng.gauss(0.0, sigma))
 
 
 def touch(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> None:
@@ -160,9 +198,10 @@ def touch(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> None
     if d.touching or d.holding is not None:
         return
     d.touching = True
+    x, y = d.true_xy
     for disc in discs:
         if disc.held_by is None and not disc.delivered and \
-                math.hypot(disc.x_m - d.pos[0], disc.y_m - d.pos[1]) <= p.grip_radius_m:
+                math.hypot(disc.x_m - x, disc.y_m - y) <= p.grip_radius_m:
             if rng.random() < p.pick_success:
                 disc.held_by, d.holding = d.uav, disc
             return
@@ -178,7 +217,7 @@ def release(d: Drone, in_zone: bool) -> None:
     if in_zone:
         disc.delivered = True
     else:
-        disc.x_m, disc.y_m = d.pos[0], d.pos[1]
+        disc.x_m, disc.y_m = d.true_xy
 
 
 def place_discs(rng: random.Random, n: int, inside, zone, min_gap_m: float = 2.0) -> list[Disc]:

@@ -155,6 +155,7 @@ class Sim:
             st = fsm.initial(lanes, pick_on_sight=strategy != "scan-first")
             drone = simkin.Drone(u.uav, [u.home_xy[0], u.home_xy[1], 0.0], wind=wind,
                                  trim=WindTrim() if params.trim else None)
+            simkin.start_bias(drone, params, random.Random(seed * 613 + 11 * u.uav))
             a = Agent(u.uav, cfg, st, drone, t_next=start_s)  # on the ground until start_s
             if strategy == "shared":
                 a.link = SimLink(u.uav, self.fleet, view_phase_s=0.17 * k)

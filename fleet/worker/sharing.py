@@ -35,6 +35,12 @@ REPORT_PERIOD_S = 1.0
 HAND_OVER_BEYOND_M = discs.PICK_NOW_WITHIN_M  # closer discs are picked at once (discs.hand_on)
 SPOT_MINE_M = 3.0  # a disc this close to a spot this drone holds is the one it came for
 PEERS_SPOT_M = 1.0  # a disc this close to a spot a peer holds is that one (discs lie 2 m apart or more)
+# A disc by a cut (the nearest of my lanes no more than this further than a peer's) is mine
+# too.  Each drone places a disc with its own estimate, 1-2 m off, so both could put it on the
+# other's side and nobody pick it (bench/mission_sim.py seeds 8 and 9, session 13: a disc 0.7
+# and 1.5 m from the cut).  The biases of two drones differ by about 1 m per axis (sigma); a
+# disc d past the middle between two lanes moves the difference of distances by 2 d.
+CUT_BAND_M = 2.0
 
 
 def _seg_dist(p, a, b) -> float:
@@ -177,8 +183,17 @@ class WorkSharing:
             return True
         if self.peers_spot(p):
             return False
-        nearest = min(self._plan_lanes, key=lambda t: _seg_dist(p, t[1], t[2]))[0]
-        return nearest in core.own or nearest in core.done
+        ours = set(core.own) | set(core.done)
+        own_d = peer_d = math.inf
+        for ln, a, b in self._plan_lanes:
+            d = _seg_dist(p, a, b)
+            if ln in ours:
+                own_d = min(own_d, d)
+            else:
+                peer_d = min(peer_d, d)
+        # by a cut, mine too: a peer may see it too, and one of us comes to an empty place (not
+        # told apart by a wider peers_spot: a disc 2.7 m from a peer's spot was then missed)
+        return own_d - peer_d <= CUT_BAND_M
 
     def peers_spot(self, p) -> bool:
         """Is the disc at ``p`` a spot a live peer holds (its ``Progress.spots``, or one I granted

@@ -119,7 +119,7 @@ def test_a_disc_handed_on_by_a_finder_that_is_lost_goes_to_exactly_one_survivor(
 
 
 def test_in_the_simulator_a_disc_left_by_a_lost_finder_is_still_delivered():
-    seed, uav, t = 3, 1, 50.0  # on this layout uav 1 has handed a disc on by 50 s
+    seed, uav, t = 1, 1, 50.0  # on this layout uav 1 has handed a disc on by 50 s
     before = Sim(SMALL, "shared", seed, n_discs=4, max_time_s=t)
     before.run()
     assert any(ln >= SPOT_BASE for ln in before.by_uav[uav].core.own), \

@@ -7,10 +7,12 @@ import msgspec
 from fleet.wire import messages as m
 from fleet.mission import fsm
 from fleet.mission.commands import LaneDone
+from fleet.mission.coverage import Lane
 from fleet.mission.field import field_from_enu, rectangle
 from fleet.mission.plan import build_plan, mission_config
+from fleet.mission.claims import Send
 from fleet.wire.work import Adopt, Claim, Progress
-from fleet.worker.sharing import WorkSharing
+from fleet.worker.sharing import CUT_BAND_M, WorkSharing, _seg_dist
 from tests.sharing_check import owners
 
 PLAN = build_plan(field_from_enu("small", [(0, 0), (30, 0), (30, 24), (0, 24)],
@@ -65,10 +67,63 @@ def test_lanes_are_the_plans_under_the_real_ids_and_discs_go_to_the_lanes_owner(
     _, ws = fleet()
     own = {u: list(w.core.own) for u, w in ws.items()}
     assert own == {ROSTER[i]: [ln.id for ln in PLAN.uavs[i].lanes] for i in range(3)}
-    lane4, lane7 = PLAN.uavs[0].lanes[0], PLAN.uavs[1].lanes[0]
-    assert ws[4].mine(*lane4.end) and not ws[4].mine(*lane7.end)
-    assert ws[7].mine(*lane7.end) and not ws[9].mine(*lane7.end)
-    assert sum(w.mine(*lane7.start) for w in ws.values()) == 1  # a join: one owner still
+    on4, on7 = (24.3, 6.0), (15.0, 21.9)  # on lanes 4 and 15, 7 m and more from the others'
+    assert ws[4].mine(*on4) and not ws[7].mine(*on4) and not ws[9].mine(*on4)
+    assert ws[7].mine(*on7) and not ws[4].mine(*on7) and not ws[9].mine(*on7)
+
+
+def cut_fleet():
+    """Two drones, each with two parallel lanes 4 m apart, the cut between them at x 8."""
+    plan = build_plan(field_from_enu("cut", [(0, 0), (24, 0), (24, 30), (0, 30)],
+                                     rectangle(20, 2, 3, 3)), 2)
+    lanes = [Lane(k, (x, 6.0), (x, 28.0)) for k, x in enumerate((2.0, 6.0, 10.0, 14.0))]
+    plan = msgspec.structs.replace(plan, uavs=tuple(
+        msgspec.structs.replace(u, lanes=tuple(lanes[2 * i:2 * i + 2]))
+        for i, u in enumerate(plan.uavs)))
+    bus = Bus()
+    return plan, {u: WorkSharing(u, plan, [4, 9], FakeClient(bus, u), mission_config(plan, i + 1))
+                  for i, u in enumerate((4, 9))}
+
+
+def test_a_disc_by_a_cut_is_someones_even_when_both_neighbours_misplace_it():
+    """Each drone places a disc with its own estimate (1-2 m off): a disc by the cut between
+    two drones' lanes, seen by each up to 0.9 m towards the other's lane, was nobody's (full
+    stack, seeds 8 and 9, session 13).  Within the band both may take it; beyond, the owner."""
+    _, ws = cut_fleet()
+    for x in (7.0, 8.0, 9.0):  # the true place
+        for off in (0.0, 0.5, 0.9):  # drone 4 sees it off towards drone 9's lane, 9 towards 4's
+            assert ws[4].mine(x + off, 12.0) or ws[9].mine(x - off, 12.0), (x, off)
+    assert ws[4].mine(8.9, 12.0) and ws[9].mine(7.1, 12.0), "both, within the band"
+    assert not ws[4].mine(9.2, 12.0) and not ws[9].mine(6.8, 12.0), "beyond it, the owner's"
+    assert ws[9].mine(9.2, 12.0) and ws[4].mine(6.8, 12.0)
+
+
+def test_a_disc_by_a_cut_beside_a_peers_spot_is_still_mine():
+    """Only a disc within PEERS_SPOT_M of a peer's spot is taken for it: telling two drones'
+    estimates of one disc apart at 3 m left a second disc 2.7 m from the spot to nobody
+    (bench/mission.py (b), layout 16, in this session's first try)."""
+    _, ws = cut_fleet()
+    for e in ws[9].core.hand_over((8.6, 20.0), 1.0):  # drone 9 found it, leaves it for later
+        if isinstance(e, Send):
+            ws[4].core.receive(e.msg, 1.5)
+    assert ws[4].core.views[9].spots, "drone 4 heard of the spot"
+    assert not ws[4].mine(8.3, 20.0), "drone 9's spot, seen 0.3 m off"
+    assert ws[4].mine(8.6, 17.3), "2.7 m away: another disc, by the cut: mine too"
+
+
+def test_every_point_of_the_field_is_someones_and_a_peers_lane_beyond_the_band_is_not_mine():
+    _, ws = fleet()
+    lanes = [(ln.id, ln.start, ln.end) for u in PLAN.uavs for ln in u.lanes]
+    owner = {ln.id: ROSTER[i] for i, u in enumerate(PLAN.uavs) for ln in u.lanes}
+    for x in range(1, 30, 2):
+        for y in range(1, 24, 2):
+            says = {u for u, w in ws.items() if w.mine(x, y)}
+            assert says, f"({x}, {y}) is nobody's"
+            ds = {ln: _seg_dist((x, y), a, b) for ln, a, b in lanes}
+            nearest = min(ds.values())
+            for u in says:
+                own_d = min(d for ln, d in ds.items() if owner[ln] == u)
+                assert own_d - nearest <= CUT_BAND_M + 1e-9, (x, y, u)
 
 
 def test_a_drone_that_finished_claims_lanes_and_flies_them():
