@@ -28,8 +28,6 @@ import random
 from dataclasses import dataclass, field
 
 import msgspec
-from shapely.geometry import Point
-from shapely.prepared import prep
 
 from fleet.config import Lease
 from fleet.fastsim import simkin
@@ -42,6 +40,7 @@ from fleet.mission.plan import Plan, mission_config
 from fleet.mission.shared_work import spot_lane
 from fleet.mission.claims import Send, SharingCore
 from fleet.fastsim.simworker import Fleet, LinkTiming, SimLink
+from fleet.worker.perception import partition_test
 from fleet.worker.sharing import WorkSharing
 from fleet.worker.trim import WindTrim
 
@@ -162,8 +161,7 @@ class Sim:
                 a.ws = WorkSharing(u.uav, plan, ids, a.link, cfg, hand_over_beyond_m=pick_now_within_m)
                 a.mine = a.ws.mine
             elif strategy == "riscuer":
-                area = prep(u.partition)  # the worker's static rule: its own partition's discs
-                a.mine = lambda e, n, area=area: area.contains(Point(e, n))
+                a.mine = partition_test(u.partition)  # the worker's static rule
             self.agents.append(a)
         self.by_uav = {a.uav: a for a in self.agents}
 
@@ -232,7 +230,8 @@ class Sim:
                       fix_s=fix_s if obj is not None else None,
                       gripper_picked=d.holding is not None,
                       lease=self.lease.status(a.uav, self.now), work=w, more_work_expected=more,
-                      delegate=delegate, operator="go_home" if home else None)
+                      delegate=delegate, operator="go_home" if home else None,
+                      drop_xy=a.cfg.drop_xy)  # the zone always in sight (simkin.Drone.bias)
 
     def _camera(self, a: Agent):
         """The fix the FSM has now, and its capture instant: with ``frame_period_s`` 0, a frame

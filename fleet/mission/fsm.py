@@ -50,6 +50,13 @@ class MissionConfig(msgspec.Struct, frozen=True):
     release_confirm_s: float = 0.5
     release_retry_s: float = 2.0
     release_timeout_s: float = 6.0
+    # Without a fresh sight of the zone the drop stays at search altitude over the surveyed
+    # centre for this long, looking, before it comes down and releases there: it came straight
+    # down on the surveyed centre from a waiting spot whose view of the zone was stale, its
+    # estimate 1.6 m off, released 2.08 m west of the centre while still closing at 1 m/s,
+    # and the disc lay 8 cm outside the 4 x 4 m zone (bench/mission_sim.py seed 9, session 14).
+    drop_look_s: float = 3.0
+    release_speed_m_s: float = 0.5  # ... and releases only this slow (horizontal)
     skip_radius_m: float = 1.0
     # a disc picked this close to a spot lane's point ends that lane: the point is where the
     # finder's estimate put the disc, a minute or more ago, and two drones' estimates drift
@@ -74,7 +81,7 @@ class MissionState(msgspec.Struct, frozen=True):
     held: str | None = None
     skip: tuple[Xy, ...] = ()  # objects given up after failed picks
     handed: tuple[Xy, ...] = ()  # objects handed over (left for a spot search)
-    drop_phase: str = "enter"  # enter | release | exit
+    drop_phase: str = "enter"  # enter | look | release | exit
     drop_result: str = ""  # delivered | lease | gripper
     lease_sent_s: float = -1e9
     release_sent_s: float = -1e9
@@ -304,9 +311,16 @@ def _drop(s, inp, now, cfg, out):
         elif lease.remaining_s < cfg.renew_below_s and now - s.lease_sent_s >= cfg.lease_retry_s:
             out.append(RenewLease())
             s = msgspec.structs.replace(s, lease_sent_s=now)
-    if s.drop_phase == "enter":
+    if s.drop_phase in ("enter", "look"):
         drop = aim.drop_at(inp, cfg)
-        if aim.at(inp, drop, cfg.release_alt_m, cfg):
+        blind = s.drop_phase == "look" and now - s.since_s >= cfg.drop_look_s
+        if inp.drop_xy is None and not blind:  # the zone not seen lately: look from above first
+            if s.drop_phase == "enter" and aim.at(inp, drop, cfg.search_alt_m, cfg):
+                s = msgspec.structs.replace(s, drop_phase="look", since_s=now)
+            out.append(aim.goto(drop, cfg.search_alt_m, cfg))
+            return s, out
+        if aim.at(inp, drop, cfg.release_alt_m, cfg) \
+                and math.hypot(inp.vel[0], inp.vel[1]) <= cfg.release_speed_m_s:
             out.append(Release())
             s = msgspec.structs.replace(s, drop_phase="release", since_s=now, release_sent_s=now)
         out.append(aim.goto(drop, cfg.release_alt_m, cfg))

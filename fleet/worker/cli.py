@@ -76,9 +76,6 @@ def open_link(address: str, uav: int):
                                  f"{address!r}")
 
 
-PARTITION_MARGIN_M = 0.0  # partitions tile the field: a disc is the drone's whose partition holds it
-
-
 LIDAR_OVER_LAYER_M = 1.0  # the range sensor holds the height up to this far above the layer
 
 
@@ -91,14 +88,6 @@ def lidar_below_m(flag_m: float | None, layer_m: float) -> float:
     return flag_m if flag_m is not None else layer_m + LIDAR_OVER_LAYER_M
 
 
-def _partition_test(polygon, margin_m: float):
-    from shapely.geometry import Point
-    from shapely.prepared import prep
-
-    area = prep(polygon.buffer(margin_m))
-    return lambda e, n: area.contains(Point(e, n))
-
-
 def main(args: argparse.Namespace) -> int:
     from fleet.gripper.serial_backend import SerialGripper
     from fleet.mission import field as mfield
@@ -107,6 +96,7 @@ def main(args: argparse.Namespace) -> int:
     from fleet.peer.local import LocalClient
     from fleet.vision import thresholds as vth
     from fleet.vision.fast import FastDetector
+    from fleet.worker import perception
     from fleet.worker.camera import open_camera
     from fleet.worker.shell import Worker
 
@@ -150,7 +140,7 @@ def main(args: argparse.Namespace) -> int:
                   uav, frame.home_e_m, frame.home_n_m, len(up.lanes), args.strategy, extra=extra)
         sharing = None
         lanes = up.lanes
-        mine = _partition_test(up.partition, PARTITION_MARGIN_M)
+        mine = perception.partition_test(up.partition)
         if args.strategy == "shared":
             from fleet.worker.sharing import WorkSharing, wait_restart
 

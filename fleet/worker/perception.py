@@ -4,7 +4,8 @@ The vision thread localises every detection of a frame (:func:`localise`); the o
 picks the object (:func:`choose`).  The detector returns discs sorted by distance to the image
 centre; the closest disc whose
 localised position is outside the drop zone (grown by ``zone_margin_m``) and that is this
-drone's to pick (``mine(e, n)``: inside its own partition) is the object.  Discs in the drop zone
+drone's to pick (``mine(e, n)``: inside its own partition, :func:`partition_test`, or work
+sharing's rule) is the object.  Discs in the drop zone
 are delivered ones, never picked again; discs in a neighbour's partition (the wide lens sees
 6 m around) are left to their owner, whose lanes cover them, so that two drones never come
 down on one disc.  Localisation is the paper's
@@ -35,6 +36,10 @@ RULER_MIN_PX = 12.0  # a disc this big (radius, px) near the centre is measured 
 RULER_REACH = 0.6  # ... while wholly within this fraction of the half-frame from the centre
 RULER_NEAR_PX = 40.0  # a disc this big (the last half metre of a pick) is measured by its size
 RULER_NEAR_REACH = 0.95  # ... anywhere its measured size is whole (not cut by the frame's edge)
+# A disc this far outside the drone's partition is its too: each drone places a disc with its
+# own estimate, about 1 m off, so two neighbours could each put one by their border in the
+# other's partition (as work sharing's CUT_BAND_M, fleet.worker.sharing; docs/mission.md)
+PARTITION_MARGIN_M = 1.0
 
 
 class Sight(msgspec.Struct, frozen=True):
@@ -138,6 +143,15 @@ def observe(result: Result | None, pose: tuple[float, float, float], yaw_rad: fl
         return Sight(False)
     return choose(localise(result, pose, yaw_rad, lens, object_height_m, min_height_m),
                   zone_box, zone_margin_m, mine)
+
+
+def partition_test(polygon, margin_m: float = PARTITION_MARGIN_M) -> Callable[[float, float], bool]:
+    """``mine(e, n)`` of the partition strategies: inside ``polygon`` grown by ``margin_m``."""
+    from shapely.geometry import Point
+    from shapely.prepared import prep
+
+    area = prep(polygon.buffer(margin_m))
+    return lambda e, n: area.contains(Point(e, n))
 
 
 def _inside(e: float, n: float, box: Box, margin: float) -> bool:

@@ -97,7 +97,8 @@ class Worker:
         self._traced_s = -1e9
         self._alt_amsl_m: float | None = None
         self._yielded_at: float | None = None  # when the pick given up began
-        self.stats = {"ticks": 0, "late": 0, "frames": 0, "seen": 0}
+        self.stats = {"ticks": 0, "late": 0, "frames": 0, "seen": 0,
+                      "ignored": 0}  # ignored: discs in frames left (the zone, not mine)
 
     # -- events and reports -------------------------------------------------------------------
     def emit(self, kind: str, text: str = "", data: dict[str, Any] | None = None) -> None:
@@ -270,6 +271,7 @@ class Worker:
             self._look_seq = look.seq
             self.stats["frames"] += 1
             self.stats["seen"] += sight.seen
+            self.stats["ignored"] += sight.ignored
         return sight
 
     def _button(self, now: float) -> bool:

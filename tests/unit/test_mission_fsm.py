@@ -19,6 +19,7 @@ GRANTED = LeaseStatus("granted", 30.0)
 
 
 def inp(x, y, z, **kw) -> Inputs:
+    kw.setdefault("drop_xy", CFG.drop_xy)  # the zone in sight, where it was surveyed
     return Inputs((x, y, z), **kw)
 
 
@@ -386,6 +387,40 @@ def test_a_lane_passed_a_metre_aside_is_flown_and_the_next_one_follows():
                                 anchor=(0.0, 0.0, 3.0))
     s, cmds = fsm.step(s, inp(9.0, 0.8, 3.0), 0.1, CFG)  # short of the end: not flown yet
     assert not [c for c in cmds if isinstance(c, LaneDone)] and s.lanes[0].id == 0
+
+
+def test_a_drop_without_a_fresh_sight_of_the_zone_looks_from_above_first():
+    """The seed-9 drop (session 14): no sight of the zone for 72 s, the estimate 1.6 m off; it
+    came straight down on the surveyed centre and let go 2.08 m from the real one, outside."""
+    s = to_waiting()
+    blind = dict(lease=GRANTED, gripper_picked=True, drop_xy=None)
+    s, cmds = fsm.step(s, inp(6, 0, 3, **blind), 11.0, CFG)
+    assert s.mode == "drop" and setpoint(cmds) == GotoEnu(0, 0, CFG.search_alt_m, 2.0), \
+        "over the surveyed centre at search altitude, not down"
+    s, cmds = fsm.step(s, inp(0.1, 0, 3, **blind), 13.0, CFG)
+    assert s.drop_phase == "look" and Release() not in cmds
+    s, cmds = fsm.step(s, inp(0, 0, 3, **blind), 13.0 + CFG.drop_look_s - 0.1, CFG)
+    assert setpoint(cmds).z_m == CFG.search_alt_m, "still looking"
+    seen = (1.5, -0.5)  # the camera finds the zone: down over it
+    s, cmds = fsm.step(s, inp(0, 0, 3, **{**blind, "drop_xy": seen}), 14.0, CFG)
+    assert setpoint(cmds) == GotoEnu(1.5, -0.5, CFG.release_alt_m, 2.0)
+    fast = (1.0, 0.0, 0.0)  # at the point and height, still closing at 1 m/s: not yet
+    s, cmds = fsm.step(s, inp(1.3, -0.5, 2.0, vel=fast, **{**blind, "drop_xy": seen}), 16.0, CFG)
+    assert Release() not in cmds
+    s, cmds = fsm.step(s, inp(1.45, -0.5, 2.0, vel=(0.2, 0.0, 0.0),
+                              **{**blind, "drop_xy": seen}), 16.5, CFG)
+    assert Release() in cmds and s.drop_phase == "release"
+
+
+def test_a_drop_that_never_sees_the_zone_releases_over_the_surveyed_centre_after_looking():
+    s = to_waiting()
+    blind = dict(lease=GRANTED, gripper_picked=True, drop_xy=None)
+    s, _ = fsm.step(s, inp(6, 0, 3, **blind), 11.0, CFG)
+    s, _ = fsm.step(s, inp(0, 0, 3, **blind), 13.0, CFG)
+    s, cmds = fsm.step(s, inp(0, 0, 3, **blind), 13.0 + CFG.drop_look_s, CFG)
+    assert setpoint(cmds) == GotoEnu(0, 0, CFG.release_alt_m, 2.0), "looked long enough: down"
+    s, cmds = fsm.step(s, inp(0, 0, 2.0, **blind), 18.0, CFG)
+    assert Release() in cmds
 
 
 def test_the_drop_aims_at_the_zone_as_the_camera_sees_it():

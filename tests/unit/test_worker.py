@@ -22,6 +22,7 @@ from fleet.worker.camera import scaled_model
 from fleet.worker.execute import Executor
 from fleet.worker.frames import HomeFrame, carrot
 from fleet.worker.lease import LeaseTracker
+from fleet.worker.sharing import CUT_BAND_M
 from fleet.worker.shell import Worker
 
 
@@ -303,6 +304,17 @@ def test_observe_leaves_a_neighbours_disc_to_its_owner():
     s = perception.observe(Result(dets, None), (0.0, 0.0, 3.0), math.pi / 2, LENS, None, 0.3,
                            mine=lambda e, n: True)
     assert s.seen
+
+
+def test_a_disc_just_past_the_partitions_border_is_the_drones_too():
+    """Neighbours place a disc by their border each with its own estimate, about 1 m off: both
+    could put it in the other's partition (docs/mission.md, "A disc by a cut")."""
+    from fleet.mission.field import rectangle
+
+    mine = perception.partition_test(rectangle(5.0, 5.0, 10.0, 10.0))  # 0..10 x 0..10
+    assert mine(5.0, 5.0) and mine(10.9, 5.0) and mine(5.0, -0.9)
+    assert not mine(11.2, 5.0) and not mine(5.0, 11.5)
+    assert perception.PARTITION_MARGIN_M * 2 == CUT_BAND_M, "the same band as work sharing's"
 
 
 def test_below_a_few_metres_the_height_is_the_range_sensors_and_setpoints_move_back():
