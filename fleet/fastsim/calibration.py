@@ -52,6 +52,7 @@ MAGNET_RADIUS_M = 0.08  # fleet/sim/magnet.py: takes a disc within 8 cm
 # from its frame's capture to the FSM
 FRAME_PERIOD_S = 1 / 12
 FRAME_LATENCY_S = 0.23
+CAMERA_ABOVE_PAD_M = 0.2  # fleet worker --camera-above-pad-m's default (and the simulator's)
 CARROT_S = 1.0  # fleet.worker.frames.carrot's horizon: a set-point speed x 1 s ahead
 # the fast simulator's own climb to search altitude is 2.2-3.0 s with these physics
 # (tests/unit/test_fastsim_calibration.py); the rest of the full stack's 10.3-11.4 s is start-up
@@ -78,4 +79,5 @@ def full_stack(wind_m_s: float = 3.0, wind_gust_m_s: float = 1.0, gust_m_s2: flo
                      accel_gust_m_s2=w.gust_sigma_m_s2, accel_gust_tau_s=w.gust_tau_s, trim=True,
                      frame_period_s=FRAME_PERIOD_S, frame_latency_s=FRAME_LATENCY_S,
                      est_bias_sigma_m=gps_drift_m, est_bias_tau_s=EstimatorSpec().bias_tau_s,
-                     est_bias_smooth_s=EstimatorSpec().bias_smooth_s)
+                     est_bias_smooth_s=EstimatorSpec().bias_smooth_s,
+                     camera_above_pad_m=CAMERA_ABOVE_PAD_M)

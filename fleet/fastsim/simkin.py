@@ -24,6 +24,7 @@ from fleet.worker.trim import WindTrim
 @dataclass(frozen=True)
 class SimParams:
     camera_fov_deg: float = 90.0
+    camera_above_pad_m: float = 0.0  # the camera's height above the magnet's pad
     p_detect_centre: float = 0.9
     noise_base_m: float = 0.03
     noise_per_m: float = 0.03  # position noise sigma grows this much per metre of altitude
@@ -167,11 +168,12 @@ def move(d: Drone, dt: float, p: SimParams, rng: random.Random) -> None:
             d.pos[i] += step
 
 
-def detect(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> Xy | None:
-    """One camera frame: the estimated position of the disc nearest the image centre, if seen."""
-    z = max(d.pos[2] - p.disc_top_m, 0.05)
+def detect(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> list[Xy]:
+    """One camera frame: the estimated positions of the discs seen, nearest the image centre
+    first (perception takes the first that is the drone's and not left alone)."""
+    z = max(d.pos[2] + p.camera_above_pad_m - p.disc_top_m, 0.05)
     half = z * math.tan(math.radians(p.camera_fov_deg) / 2)
-    best = None
+    seen = []
     x, y = d.true_xy
     for disc in discs:
         if disc.held_by is not None or disc.delivered:
@@ -179,13 +181,11 @@ def detect(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> Xy 
         r = math.hypot(disc.x_m - x, disc.y_m - y)
         if r >= half or rng.random() > p.p_detect_centre * (1.0 - (r / half) ** 4):
             continue
-        if best is None or r < best[0]:
-            best = (r, disc)
-    if best is None:
-        return None
+        seen.append((r, disc))
+    seen.sort(key=lambda t: t[0])
     sigma = p.noise_base_m + p.noise_per_m * z
-    return (best[1].x_m + d.bias[0] + rng.gauss(0.0, sigma),
-            best[1].y_m + d.bias[1] + rng.gauss(0.0, sigma))
+    return [(disc.x_m + d.bias[0] + rng.gauss(0.0, sigma), disc.y_m + d.bias[1] + rng.gauss(0.0, sigma))
+            for _r, disc in seen]
 
 
 def touch(d: Drone, discs: list[Disc], p: SimParams, rng: random.Random) -> None:

@@ -64,7 +64,7 @@ class Agent:
     # the camera (SimParams.frame_period_s, frame_latency_s): frames captured, not yet seen,
     # as (capture_s, fix or None); the newest seen one, which the worker repeats until the next
     frames: list = field(default_factory=list)
-    seen_frame: tuple = (None, None)
+    seen_frame: tuple = (None, ())
     next_frame_s: float = 0.0
 
     @property
@@ -213,9 +213,10 @@ class Sim:
 
     def _inputs(self, a: Agent) -> Inputs:
         d = a.drone
-        obj, fix_s = self._camera(a)
-        if obj is not None and a.mine is not None and not self._mine(a, obj):
-            obj = None  # perception's filter: not this drone's to pick
+        fixes, fix_s = self._camera(a)
+        # perception's filter (fleet.worker.perception.choose): the first this drone's to pick
+        obj = next((f for f in fixes if (a.mine is None or self._mine(a, f))
+                    and not fsm.leaves(a.state, f, a.cfg)), None)
         more = delegate = False
         w, a.work = a.work, None
         if a.ws is not None:
@@ -234,7 +235,7 @@ class Sim:
                       drop_xy=a.cfg.drop_xy)  # the zone always in sight (simkin.Drone.bias)
 
     def _camera(self, a: Agent):
-        """The fix the FSM has now, and its capture instant: with ``frame_period_s`` 0, a frame
+        """The fixes of the frame the FSM has now, and its capture instant: with ``frame_period_s`` 0, a frame
         captured at every step and seen at once; else frames at that period, each seen
         ``frame_latency_s`` after its capture, the newest repeated until the next is seen."""
         p = self.p
@@ -254,10 +255,13 @@ class Sim:
         simulator's most costly call, and at 20 Hz over one disc it answers the same."""
         key = (a.core.version, len(a.core.done)) if a.core is not None else None
         c = a.mine_cache
-        if c is not None and c[0] == key and math.dist(c[1], obj) < MINE_REUSE_M:
-            return c[2]
+        if c is None or c[0] != key:
+            c = a.mine_cache = (key, [])
+        for xy, verdict in c[1]:
+            if math.dist(xy, obj) < MINE_REUSE_M:
+                return verdict
         verdict = bool(a.mine(*obj))
-        a.mine_cache = (key, obj, verdict)
+        c[1][:] = c[1][-3:] + [(obj, verdict)]  # the few discs in view
         return verdict
 
     def _step(self, a: Agent) -> None:

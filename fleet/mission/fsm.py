@@ -197,6 +197,18 @@ def _skipped(s: MissionState, xy: Xy, cfg: MissionConfig) -> bool:
     return any(math.dist(xy, k) <= cfg.skip_radius_m for k in s.skip)
 
 
+def leaves(s: MissionState, xy: Xy, cfg: MissionConfig) -> bool:
+    """Would the search leave an object seen at ``xy`` alone: given up after failed picks, or
+    handed on (unless this drone is on a spot, as a courier)?  Perception passes over such an
+    object to the next in the frame: a disc handed on, nearer the image centre all along, hid
+    a disc 2.3 m from it for a whole pass, and nobody came back for that one
+    (``bench/mission_sim.py`` seed 4, session 14)."""
+    if _skipped(s, xy, cfg):
+        return True
+    on_spot = bool(s.lanes) and s.lanes[0].dwell_s > 0
+    return not on_spot and any(math.dist(xy, k) <= cfg.skip_radius_m for k in s.handed)
+
+
 def _spot_later(s: MissionState, xy: Xy, cfg: MissionConfig) -> bool:
     """Is ``xy`` the disc of a spot further down my lanes (say, adopted from a lost finder)?"""
     return any(ln.dwell_s > 0 and math.dist(xy, ln.start) <= cfg.skip_radius_m for ln in s.lanes[1:])

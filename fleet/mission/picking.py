@@ -56,6 +56,10 @@ class PickConfig(msgspec.Struct, frozen=True):
     press_timeout_s: float = 2.0
     retreat_m: float = 0.5  # a press that held nothing climbs this far above the bottom
     hover_above_m: float = 0.08  # pressing but off centre, not yet touching: wait this high
+    # ... and unseen there this long, climb (a failed attempt): it re-centred on its dead
+    # reckoning for 900 s, the disc out of the camera's small view at the bottom and the
+    # estimate's bias walking the drone off it (the fast simulator with the bias, session 14)
+    hover_unseen_s: float = 3.0
     contact_m: float = 0.035  # below bottom + this the pad may be touching the disc
     max_attempts: int = 5
     speed_m_s: float = 1.0
@@ -266,7 +270,12 @@ def _press(s: PickState, f: Frame, cfg: PickConfig) -> tuple[PickState, GotoEnu]
     above = f.pos[2] - cfg.bottom_alt_m
     if above > cfg.contact_m and not (_inside(s, f, cfg) and _press_ready(s, f, cfg)):
         # blown off centre before the pad touched: hover just above the disc, re-centre, and
-        # only then come down (the press timer starts again)
+        # only then come down (the press timer starts again); unseen too long, climb and look
+        if s.seen_s is not None and f.now - s.seen_s >= cfg.hover_unseen_s:
+            z = _retreat_z(cfg)
+            s = msgspec.structs.replace(s, phase="retreat", target_z_m=z, good=(ox, oy, z),
+                                        why=f"lost from view {f.pos[2]:.2f} m up, off centre")
+            return s, _over(s, f, s.target_z_m, cfg)
         s = msgspec.structs.replace(s, since_s=f.now)
         return s, _over(s, f, cfg.bottom_alt_m + cfg.hover_above_m, cfg)
     if f.now - s.since_s > cfg.press_timeout_s:

@@ -228,8 +228,9 @@ class Worker:
 
     def mine(self, e: float, n: float) -> bool:
         """Is the object at (e, n) this drone's to pick: its partition or shared lanes, or the
-        one it is picking (lanes handed over meanwhile do not take it away), and no other drone
-        picking it right now (:mod:`fleet.worker.fleetsense`)."""
+        one it is picking (lanes handed over meanwhile do not take it away), not one its FSM
+        leaves alone (:func:`fleet.mission.fsm.leaves`), and no other drone picking it right now
+        (:mod:`fleet.worker.fleetsense`)."""
         picking = self.state.mode == "picking" and self.state.pick is not None
         alt = self._alt_amsl_m if picking else None
         if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
@@ -241,6 +242,8 @@ class Worker:
                 _log.info("uav %d: the disc at %.2f E %.2f N is uav %d's (%s): giving it up",
                           self.uav, e, n, uav, why, extra={"uav": self.uav})
             return False
+        if fsm.leaves(self.state, (e, n), self.cfg):
+            return False  # handed on or given up: the next disc in the frame is the object
         return (self._mine is None or self._mine(e, n)) and not self.taken.by_other(e, n, picking,
                                                                                     alt)
 

@@ -189,6 +189,21 @@ def test_blown_off_centre_before_touching_it_hovers_just_above_until_centred():
     s, cmd = picking.step(s, frame(t + CFG.press_timeout_s + 0.6, over(high)), CFG)
     assert s.phase == "press" and cmd.z_m == pytest.approx(CFG.bottom_alt_m - CFG.press_m)
 
+def test_off_centre_above_the_disc_and_unseen_too_long_it_climbs_and_looks():
+    """It re-centred on dead reckoning for 900 s, the disc out of the camera's view at the
+    bottom and the estimate's bias walking the drone off it (fast simulator, session 14)."""
+    s, t = descend_to_press()
+    high = CFG.bottom_alt_m + 0.06
+    off = (OBJ[0] + 0.3, OBJ[1], high)
+    k = 0
+    while s.phase == "press" and k < 200:  # 10 s at 20 Hz, bounded
+        s, cmd = picking.step(s, frame(t, off, seen=False), CFG)
+        t, k = t + 0.05, k + 1
+    assert s.phase == "retreat" and "lost from view" in s.why
+    assert k * 0.05 <= CFG.hover_unseen_s + 0.1
+    assert cmd.z_m == pytest.approx(CFG.bottom_alt_m + CFG.retreat_m)
+
+
 def test_fixes_are_averaged_since_the_disc_stays_put_and_a_far_fix_is_taken_whole():
     import random
 

@@ -89,11 +89,11 @@ def test_the_full_stack_camera_sees_each_frame_late_and_repeats_it_until_the_nex
         seen.append(sim._camera(a))
     # nothing until the first frame (captured at 0) is 0.25 s old; then each frame's fix with
     # its capture instant, held until the next one is old enough (one frame per 0.1 s)
-    assert seen[:5] == [(None, None)] * 5
+    assert seen[:5] == [((), None)] * 5
     assert [round(t, 2) for _, t in seen[5:]] == [0.0, 0.0, 0.1, 0.1, 0.2, 0.2, 0.3]
-    assert all(xy == (5.0, 20.0) for xy, _ in seen[5:])
+    assert all(xy == [(5.0, 20.0)] for xy, _ in seen[5:])
     # without a frame period (bench/mission.py's default) a frame every step, seen at once
     plain = Sim(SMALL, "shared", 3, layout=[(5.0, 20.0)])
     plain.agents[0].drone.pos = [5.0, 20.0, 3.0]
     xy, fix_s = plain._camera(plain.agents[0])
-    assert fix_s is None and xy is not None and abs(xy[0] - 5.0) < 0.5
+    assert fix_s is None and len(xy) == 1 and abs(xy[0][0] - 5.0) < 0.5

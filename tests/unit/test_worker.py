@@ -306,6 +306,22 @@ def test_observe_leaves_a_neighbours_disc_to_its_owner():
     assert s.seen
 
 
+def test_a_disc_handed_on_does_not_hide_the_next_disc_in_the_frame():
+    """The FSM leaves a disc it handed on alone, so perception must pass over it: nearer the
+    image centre all along, it hid a disc 2.3 m from it for a whole pass, and that disc was
+    never delivered (bench/mission_sim.py seed 4, session 14)."""
+    import msgspec
+
+    w, _link, _client = _worker("search")
+    w.state = msgspec.structs.replace(w.state, carrying=False, handed=((6.0, 8.0),))
+    handed, other = perception.Fix(6.2, 8.1, "red"), perception.Fix(8.2, 9.0, "orange")
+    sight = perception.choose([handed, other], None, mine=w.mine)
+    assert sight.seen and sight.object_xy == (8.2, 9.0) and sight.ignored == 1
+    spot = msgspec.structs.replace(w.state, lanes=(Lane(1000001, (6.0, 8.0), (6.0, 8.001), 3.0),))
+    w.state = spot  # back as the courier of that spot: it is the object again
+    assert perception.choose([handed, other], None, mine=w.mine).object_xy == (6.2, 8.1)
+
+
 def test_a_disc_just_past_the_partitions_border_is_the_drones_too():
     """Neighbours place a disc by their border each with its own estimate, about 1 m off: both
     could put it in the other's partition (docs/mission.md, "A disc by a cut")."""
