@@ -138,3 +138,4 @@ class Inputs(msgspec.Struct, frozen=True):
     delegate: bool = False  # a peer is idle: hand over objects seen instead of picking them
     fleet_done: bool = False  # the fleet's own deliveries reached the discs the operator expects
     drop_xy: Xy | None = None  # the drop zone's centre as the camera sees it (None: the plan's)
+    pick_taken: bool = False  # a peer keeps the disc this drone is picking: give the pick up

@@ -276,6 +276,11 @@ def _await_work(s, inp, now, cfg, out):
 
 
 def _picking(s, inp, now, cfg, out):
+    if inp.pick_taken:  # a peer keeps the disc: back up to my layer now, not on down onto it
+        # (the pick went on blind for 4.5 s, from 3.8 m down to 3.0 m, 0.28 m from the peer
+        # that kept it: bench/mission_sim.py seed 7, session 14); not skipped: it may fail
+        s = _to(s, "return", "the disc is a peer's", now, out)
+        return _return(s, inp, now, cfg, out)
     frame = picking.Frame(now, inp.pos, inp.vel, inp.seen, inp.object_xy, inp.gripper_picked,
                           inp.fix_s)
     pk, cmd = picking.step(s.pick, frame, cfg.pick)

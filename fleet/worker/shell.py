@@ -97,6 +97,7 @@ class Worker:
         self._traced_s = -1e9
         self._alt_amsl_m: float | None = None
         self._yielded_at: float | None = None  # when the pick given up began
+        self._pick_taken = False
         self.stats = {"ticks": 0, "late": 0, "frames": 0, "seen": 0,
                       "ignored": 0}  # ignored: discs in frames left (the zone, not mine)
 
@@ -153,6 +154,7 @@ class Worker:
         self.poses.add(tel.stamps.get("LOCAL_POSITION_NED", now), Pose(*pos, *att))
         gp = tel.global_position  # AMSL, as the peers see this drone in their views
         self._alt_amsl_m = gp[2] if gp else None
+        self._pick_taken = False  # set by mine() when a peer keeps the disc being picked
         sight = self._sight(now)
         self._held = self._button(now)
         self.lease.feed(self.client.lease_updates_nowait(self.zone))
@@ -172,7 +174,8 @@ class Worker:
                      gripper_picked=self._held, lease=self.lease.status(now), operator=op,
                      work=work, more_work_expected=more, delegate=delegate,
                      fleet_done=self._fleet_done(),
-                     drop_xy=zone_sight.drop_xy(self.zone_sight, self.cfg.drop_xy, now))
+                     drop_xy=zone_sight.drop_xy(self.zone_sight, self.cfg.drop_xy, now),
+                     pick_taken=self._pick_taken)
         before = self.state.pick
         self.state, cmds = fsm.step(self.state, inp, now, self.cfg)
         self._pick_retries(before, self.state.pick)
@@ -236,6 +239,7 @@ class Worker:
         if picking and math.dist((e, n), self.state.pick.object_xy) <= self.cfg.skip_radius_m:
             if not self.taken.by_other(e, n, True, alt):
                 return True
+            self._pick_taken = True
             if self._yielded_at != self.state.since_s:  # once per pick: why it is lost
                 self._yielded_at = self.state.since_s
                 uav, why = self.taken.kept_by or (0, "")

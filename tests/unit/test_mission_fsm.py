@@ -389,6 +389,20 @@ def test_a_lane_passed_a_metre_aside_is_flown_and_the_next_one_follows():
     assert not [c for c in cmds if isinstance(c, LaneDone)] and s.lanes[0].id == 0
 
 
+def test_a_pick_a_peer_keeps_ends_at_once_climbing_back_without_skipping_the_disc():
+    """Seed 7 (session 14): given up to the peer below, the pick went on blind for 4.5 s and
+    came down from 3.8 m to 3.0 m, 0.28 m from that peer."""
+    from fleet.mission import picking
+
+    pk = picking.start((20.0, 10.0), (19.0, 10.0, 3.8))
+    s = state("picking", pick=pk, resume_xy=(19.0, 10.0), lanes=LANES)
+    s, cmds = fsm.step(s, inp(19.8, 10.0, 3.5, seen=False, pick_taken=True), 5.0, CFG)
+    assert changes(cmds) == [("picking", "return")] and s.skip == ()
+    assert setpoint(cmds).z_m == CFG.search_alt_m, "back up to its own layer"
+    s, cmds = fsm.step(s, inp(19.0, 10.0, 3.0), 8.0, CFG)
+    assert changes(cmds) == [("return", "search")]
+
+
 def test_a_drop_without_a_fresh_sight_of_the_zone_looks_from_above_first():
     """The seed-9 drop (session 14): no sight of the zone for 72 s, the estimate 1.6 m off; it
     came straight down on the surveyed centre and let go 2.08 m from the real one, outside."""

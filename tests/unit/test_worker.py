@@ -381,5 +381,6 @@ def test_a_pick_given_up_to_a_lower_peer_is_said_once(caplog):
     said = [r.getMessage() for r in caplog.records if "giving it up" in r.getMessage()]
     assert said == ["uav 1: the disc at 5.00 E 8.00 N is uav 2's (2.5 m lower): giving it up"]
     assert w.statistics()["taken_refused"] == 2
+    assert w._pick_taken, "the FSM is told on this tick's inputs"
     w._alt_amsl_m = 485.0  # now I am the lower: mine
     assert w.mine(5.0, 8.0)
